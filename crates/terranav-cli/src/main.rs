@@ -1,0 +1,42 @@
+//! `terranav`: the command-line tool. Parses arguments, calls the library,
+//! prints, and maps errors to a non-zero exit code.
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+mod cmd;
+
+/// Terrain-referenced visual navigation for multicopters without GNSS.
+///
+/// A downward camera frame is turned into a one-dimensional structural signal
+/// (preprocess → geometric correction → grayscale → working area → scale →
+/// linearise) and compared with reference signals by six recognition methods:
+/// amplitude (AM), derivative (DM), DTW, DDTW, Fourier (FT) and wavelet (WT).
+#[derive(Parser)]
+#[command(name = "terranav", version, about, long_about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    Signal(cmd::signal::Args),
+    Compare(cmd::compare::Args),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Signal(args) => cmd::signal::run(args),
+        Command::Compare(args) => cmd::compare::run(args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(err) => {
+            eprintln!("terranav: error: {err:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

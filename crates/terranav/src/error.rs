@@ -1,0 +1,140 @@
+//! The library's one error type.
+//!
+//! Variants are sorted by who is at fault: the caller's data (images, signals,
+//! configuration values), then the environment (files).
+
+use std::path::PathBuf;
+
+/// Result with the library's [`Error`].
+pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+/// Everything that can go wrong in terranav on user data.
+///
+/// The library never panics on user data; each variant carries what a user
+/// needs to find the cause (the file, field or value).
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum Error {
+    /// An image has no pixels.
+    #[error("image has no pixels ({width}×{height})")]
+    EmptyImage {
+        /// Width in pixels.
+        width: usize,
+        /// Height in pixels.
+        height: usize,
+    },
+    /// The pixel buffer does not match the stated dimensions.
+    #[error("pixel buffer has {len} values, expected {width}×{height} = {}", width * height)]
+    PixelBufferSize {
+        /// Width in pixels.
+        width: usize,
+        /// Height in pixels.
+        height: usize,
+        /// Number of values given.
+        len: usize,
+    },
+    /// A pixel value is NaN or infinite.
+    #[error("pixel ({x}, {y}) is not finite ({value})")]
+    NonFinitePixel {
+        /// Column.
+        x: usize,
+        /// Row.
+        y: usize,
+        /// The offending value.
+        value: f32,
+    },
+    /// The working area has (almost) no contrast: water, a uniform field, haze
+    /// or a blank frame. Brightness normalisation would divide by σ ≈ 0, so the
+    /// frame carries no structural signal.
+    #[error(
+        "flat terrain: the working area has no contrast (σ = {std_dev:.3e}); water, a uniform field or a blank frame carries no structural signal"
+    )]
+    FlatTerrain {
+        /// Standard deviation of the working area before normalisation.
+        std_dev: f64,
+    },
+    /// A structural signal with no samples.
+    #[error("structural signal is empty")]
+    EmptySignal,
+    /// A structural signal with a NaN or infinite sample.
+    #[error("structural signal sample S({index}) is not finite ({value})")]
+    NonFiniteSignal {
+        /// Index t of the sample.
+        index: usize,
+        /// The offending value.
+        value: f64,
+    },
+    /// Two signals or feature vectors that must have equal length do not.
+    #[error("length mismatch: reference has {reference} values, observed has {observed}")]
+    LengthMismatch {
+        /// Length of the reference.
+        reference: usize,
+        /// Length of the observed signal.
+        observed: usize,
+    },
+    /// A configuration or argument value is out of its valid range.
+    #[error("invalid {field} = {value}: {reason}")]
+    InvalidParameter {
+        /// Name of the field or option (as the user wrote it, e.g. `size`).
+        field: String,
+        /// The value given.
+        value: String,
+        /// What is expected instead.
+        reason: String,
+    },
+    /// A recognition method name that is not one of the six.
+    #[error("unknown recognition method {name:?}: expected one of am, dm, dtw, ddtw, ft, wt (or all)")]
+    UnknownMethod {
+        /// The name given.
+        name: String,
+    },
+    /// A method named twice in a list.
+    #[error("recognition method {name:?} is listed twice")]
+    DuplicateMethod {
+        /// The repeated name.
+        name: String,
+    },
+    /// A linearisation operator name that is not known.
+    #[error("unknown linearisation {name:?}: expected one of raster, snake, hilbert, profiles")]
+    UnknownLinearization {
+        /// The name given.
+        name: String,
+    },
+    /// An image file could not be decoded.
+    #[error("cannot decode image {}: {source}", path.display())]
+    ImageDecode {
+        /// The file.
+        path: PathBuf,
+        /// What the decoder said.
+        #[source]
+        source: image::ImageError,
+    },
+    /// A file could not be read or written.
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The operating system's error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// A plot could not be drawn or written.
+    #[error("cannot draw plot {}: {message}", path.display())]
+    Plot {
+        /// The output file.
+        path: PathBuf,
+        /// What the plotting backend said.
+        message: String,
+    },
+}
+
+impl Error {
+    /// Shorthand for [`Error::InvalidParameter`].
+    pub fn invalid(field: impl Into<String>, value: impl ToString, reason: impl Into<String>) -> Self {
+        Error::InvalidParameter {
+            field: field.into(),
+            value: value.to_string(),
+            reason: reason.into(),
+        }
+    }
+}

@@ -1,0 +1,1 @@
+//! Artificial families Ω_h of a base image (paper §3.3, eq. 2).

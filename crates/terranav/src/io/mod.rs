@@ -1,0 +1,4 @@
+//! Files: image frames, plots.
+
+pub mod frame;
+pub mod plot;

@@ -1,0 +1,1 @@
+//! PNG line charts (plotters, bitmap backend, no system fonts needed).
