@@ -83,7 +83,9 @@ pub enum Error {
         reason: String,
     },
     /// A recognition method name that is not one of the six.
-    #[error("unknown recognition method {name:?}: expected one of am, dm, dtw, ddtw, ft, wt (or all)")]
+    #[error(
+        "unknown recognition method {name:?}: expected one of am, dm, dtw, ddtw, ft, wt (or all)"
+    )]
     UnknownMethod {
         /// The name given.
         name: String,
@@ -130,7 +132,11 @@ pub enum Error {
 
 impl Error {
     /// Shorthand for [`Error::InvalidParameter`].
-    pub fn invalid(field: impl Into<String>, value: impl ToString, reason: impl Into<String>) -> Self {
+    pub fn invalid(
+        field: impl Into<String>,
+        value: impl ToString,
+        reason: impl Into<String>,
+    ) -> Self {
         Error::InvalidParameter {
             field: field.into(),
             value: value.to_string(),

@@ -51,7 +51,11 @@ impl GrayImage {
                 value: data[i],
             });
         }
-        Ok(GrayImage { width, height, data })
+        Ok(GrayImage {
+            width,
+            height,
+            data,
+        })
     }
 
     /// Width in pixels (never 0).
@@ -117,7 +121,9 @@ impl Default for SignalConfig {
             working_area: WorkingArea::default(),
             size: 32,
             quantization_levels: None,
-            linearization: crate::method::PerMethod::from_fn(crate::method::Method::default_linearization),
+            linearization: crate::method::PerMethod::from_fn(
+                crate::method::Method::default_linearization,
+            ),
         }
     }
 }

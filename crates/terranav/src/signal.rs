@@ -48,7 +48,10 @@ impl Signal {
                 .flat_map(|y| (0..w).map(move |i| if y % 2 == 0 { (i, y) } else { (w - 1 - i, y) }))
                 .map(|(x, y)| px(x, y))
                 .collect(),
-            Linearization::Hilbert => hilbert_order(w, h).into_iter().map(|(x, y)| px(x, y)).collect(),
+            Linearization::Hilbert => hilbert_order(w, h)
+                .into_iter()
+                .map(|(x, y)| px(x, y))
+                .collect(),
             Linearization::Profiles => {
                 let rows = (0..h).map(|y| (0..w).map(|x| px(x, y)).sum::<f64>() / w as f64);
                 let cols = (0..w).map(|x| (0..h).map(|y| px(x, y)).sum::<f64>() / h as f64);
@@ -176,7 +179,9 @@ impl std::str::FromStr for Linearization {
             "snake" | "boustrophedon" => Ok(Linearization::Snake),
             "hilbert" => Ok(Linearization::Hilbert),
             "profiles" | "profile" | "projection" => Ok(Linearization::Profiles),
-            _ => Err(Error::UnknownLinearization { name: s.to_string() }),
+            _ => Err(Error::UnknownLinearization {
+                name: s.to_string(),
+            }),
         }
     }
 }
@@ -310,7 +315,10 @@ mod tests {
         let a = Signal::linearize(&world_frame(w, h, 0, 0), Linearization::Snake);
         let b = Signal::linearize(&world_frame(w, h, 1, 0), Linearization::Snake);
         for y in 0..h {
-            let (ra, rb) = (&a.values()[y * w..(y + 1) * w], &b.values()[y * w..(y + 1) * w]);
+            let (ra, rb) = (
+                &a.values()[y * w..(y + 1) * w],
+                &b.values()[y * w..(y + 1) * w],
+            );
             if y % 2 == 0 {
                 assert_eq!(&rb[..w - 1], &ra[1..], "even row {y} is delayed");
             } else {

@@ -122,7 +122,9 @@ impl std::str::FromStr for Method {
             "ddtw" => Ok(Method::Ddtw),
             "ft" | "fourier" => Ok(Method::Fourier),
             "wt" | "wavelet" => Ok(Method::Wavelet),
-            _ => Err(Error::UnknownMethod { name: s.to_string() }),
+            _ => Err(Error::UnknownMethod {
+                name: s.to_string(),
+            }),
         }
     }
 }
@@ -348,11 +350,16 @@ mod tests {
             parse_methods("ft, wt").unwrap(),
             vec![Method::Fourier, Method::Wavelet]
         );
-        assert!(matches!(parse_methods("am,sift"), Err(Error::UnknownMethod { name }) if name == "sift"));
+        assert!(
+            matches!(parse_methods("am,sift"), Err(Error::UnknownMethod { name }) if name == "sift")
+        );
         assert!(matches!(
             parse_methods("dtw,DTW"),
             Err(Error::DuplicateMethod { .. })
         ));
-        assert!(matches!(parse_methods(""), Err(Error::UnknownMethod { .. })));
+        assert!(matches!(
+            parse_methods(""),
+            Err(Error::UnknownMethod { .. })
+        ));
     }
 }
