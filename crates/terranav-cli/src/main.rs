@@ -6,6 +6,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 mod cmd;
+mod config;
 
 /// Terrain-referenced visual navigation for multicopters without GNSS.
 ///
@@ -24,6 +25,7 @@ struct Cli {
 enum Command {
     Signal(cmd::signal::Args),
     Compare(cmd::compare::Args),
+    Config(cmd::config::Args),
 }
 
 fn main() -> ExitCode {
@@ -31,6 +33,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Signal(args) => cmd::signal::run(args),
         Command::Compare(args) => cmd::compare::run(args),
+        Command::Config(args) => cmd::config::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,11 +1,134 @@
-//! `terranav compare`.
+//! `terranav compare`: D_k(reference, image) for each method and image (the
+//! layout of the paper's Table 5).
 
-/// Arguments of `terranav compare`.
+use std::path::PathBuf;
+
+use anyhow::Context;
+use serde::Serialize;
+use terranav::{Features, Method, Methods};
+
+use super::geometry::GeometryArgs;
+use crate::config::PipelineConfig;
+
+/// Compare images with a reference by the recognition methods.
+///
+/// Each image and the reference become structural signals (see `terranav
+/// signal`), each method with its own linearisation (FT on the raster, DTW and
+/// DDTW on projection profiles, AM, DM and WT on the snake; set per method in
+/// the configuration). The table gives D_k(reference, image): one row per
+/// method, one column L_1, L_2, … per image, as the paper's Table 5. Smaller
+/// is more similar; 0 means identical signals. Distances of different
+/// methods are in different units: compare along a row, not down a column.
 #[derive(clap::Args)]
-pub struct Args {}
+pub struct Args {
+    /// The reference image (a checkpoint's reference R).
+    #[arg(value_name = "REFERENCE")]
+    pub reference: PathBuf,
+    /// The images to compare with it (current frames S_cur).
+    #[arg(value_name = "IMAGE", required = true)]
+    pub images: Vec<PathBuf>,
+    /// Recognition methods: all, or a comma-separated list of am (amplitude),
+    /// dm (derivative), dtw, ddtw (derivative DTW), ft (Fourier), wt
+    /// (wavelet).
+    #[arg(long, value_name = "LIST", default_value = "all")]
+    pub methods: String,
+    /// Pipeline configuration (TOML; `terranav config` prints the defaults).
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// Geometry of the images (applied to the reference and every image).
+    #[command(flatten)]
+    pub geometry: GeometryArgs,
+    /// Print JSON instead of a table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Serialize)]
+struct Report {
+    reference: PathBuf,
+    images: Vec<PathBuf>,
+    rows: Vec<Row>,
+}
+
+#[derive(Serialize)]
+struct Row {
+    method: &'static str,
+    distances: Vec<f64>,
+}
 
 /// Runs `terranav compare`.
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let Args {} = args;
+    let config = PipelineConfig::load(args.config.as_deref())?;
+    let methods_used = terranav::method::parse_methods(&args.methods).context("--methods")?;
+    let methods = Methods::new(&config.methods)?;
+    let view = args.geometry.view()?;
+
+    let prepare = |path: &PathBuf| -> anyhow::Result<Vec<Features>> {
+        let cs = super::frame_structural_image(path, &config, view.as_ref())?;
+        Ok(methods_used
+            .iter()
+            .map(|&m| {
+                let signal = terranav::Signal::linearize(&cs, *config.signal.linearization.get(m));
+                methods.get(m).prepare(&signal)
+            })
+            .collect())
+    };
+    let reference = prepare(&args.reference)?;
+    let images = args
+        .images
+        .iter()
+        .map(prepare)
+        .collect::<anyhow::Result<Vec<_>>>()?;
+
+    let rows: Vec<Row> = methods_used
+        .iter()
+        .enumerate()
+        .map(|(i, &m)| Row {
+            method: m.label(),
+            distances: images
+                .iter()
+                .map(|f| methods.get(m).distance(&reference[i], &f[i]))
+                .collect(),
+        })
+        .collect();
+    let report = Report {
+        reference: args.reference.clone(),
+        images: args.images.clone(),
+        rows,
+    };
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
+        print_table(&report, &methods_used);
+    }
     Ok(())
+}
+
+fn print_table(report: &Report, methods: &[Method]) {
+    println!("Reference: {}", report.reference.display());
+    for (i, image) in report.images.iter().enumerate() {
+        println!("L_{}: {}", i + 1, image.display());
+    }
+    println!();
+    print!("{:<8}", "Method");
+    for i in 0..report.images.len() {
+        print!(" {:>12}", format!("L_{}", i + 1));
+    }
+    println!();
+    for (row, method) in report.rows.iter().zip(methods) {
+        print!("{:<8}", method.label());
+        for d in &row.distances {
+            print!(" {:>12}", format_distance(*d));
+        }
+        println!();
+    }
+}
+
+/// Five significant digits, as the paper's tables.
+pub fn format_distance(d: f64) -> String {
+    if d == 0.0 {
+        return "0".into();
+    }
+    let digits = (4 - d.abs().log10().floor() as i32).clamp(0, 8) as usize;
+    format!("{d:.digits$}")
 }
