@@ -128,6 +128,22 @@ pub enum Error {
         /// What the plotting backend said.
         message: String,
     },
+    /// Too much of the working area falls outside the camera frame (after
+    /// geometric correction), where it could only be filled by replicating
+    /// the frame's border: the frame was taken lower than the altitude its
+    /// ground sampling distance needs, the view is tilted too far, or the
+    /// working area is too large for the heading.
+    #[error(
+        "working area is {:.0}% outside the frame (at most {:.0}% allowed): fly higher, choose a larger gsd_m or a smaller working_area.fraction",
+        outside_fraction * 100.0,
+        limit * 100.0
+    )]
+    WorkingAreaOutsideFrame {
+        /// Share of the working area outside the frame, in [0, 1].
+        outside_fraction: f64,
+        /// The largest share accepted.
+        limit: f64,
+    },
 }
 
 impl Error {

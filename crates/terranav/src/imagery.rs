@@ -196,58 +196,1055 @@ pub enum AreaShape {
     Disc,
 }
 
-/// Viewing geometry of one frame, for geometric correction.
+/// Viewing geometry of one frame, for geometric correction (paper §3.2).
+///
+/// # Conventions
+/// - The camera looks straight down when the vehicle is level (nadir pinhole
+///   camera, square pixels, principal point at the frame centre). Its "up"
+///   axis (the direction of row 0, the top of the frame) is the vehicle's
+///   forward axis.
+/// - `heading_deg`: the direction the camera's up axis points to, degrees
+///   clockwise from north. A frame taken at heading ψ shows the ground
+///   rotated by ψ counter-clockwise; correction rotates it by −ψ so the
+///   output is north-up (row 0 north, x east). Heading 90° (up axis east)
+///   makes the corrected frame the source frame rotated 90° clockwise.
+/// - `roll_deg` > 0: right side down; `pitch_deg` > 0: nose up (aircraft
+///   yaw–pitch–roll order). Tilting the camera is a rotation about its
+///   optical centre, so the tilted and the nadir images are related by the
+///   homography K·R·K⁻¹ whatever the terrain relief; correction removes it.
+///   At pitch > 0 the camera looks ahead of the nadir, so the nadir point
+///   appears below the frame centre.
+/// - The frame's ground sampling distance at the nadir point is
+///   `2·altitude_m·tan(hfov_deg/2)/width` metres per pixel
+///   ([`ViewGeometry::gsd_m`]).
 ///
 /// # Units
-/// Degrees and metres; heading clockwise from north (the camera's "up" axis
-/// points to the heading).
+/// Degrees and metres.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ViewGeometry {
-    /// Heading of the camera's up axis, degrees clockwise from north.
+    /// Heading of the camera's up axis, degrees clockwise from north (any
+    /// finite value; taken modulo 360).
     pub heading_deg: f64,
     /// Altitude above ground, metres (> 0).
     pub altitude_m: f64,
     /// Horizontal field of view of the camera, degrees (0 < F < 180).
     pub hfov_deg: f64,
-    /// Roll, degrees (small; corrected by a homography).
+    /// Roll, degrees, right side down positive (|roll| ≤ 45; corrected by a
+    /// homography).
     pub roll_deg: f64,
-    /// Pitch, degrees (small; corrected by a homography).
+    /// Pitch, degrees, nose up positive (|pitch| ≤ 45; corrected by a
+    /// homography).
     pub pitch_deg: f64,
+}
+
+/// Largest |roll| and |pitch| accepted, degrees. Beyond it the camera sees
+/// an oblique view, not a downward one.
+pub const MAX_TILT_DEG: f64 = 45.0;
+
+/// Smallest side N of C_s (see [`SignalConfig::validate`]).
+pub const MIN_SIZE: usize = 4;
+
+/// Largest side N of C_s: a guard against an accidental huge allocation
+/// (N² values per signal).
+pub const MAX_SIZE: usize = 4096;
+
+/// Largest Gaussian σ accepted, source pixels (the kernel has 6σ + 1 taps).
+pub const MAX_SIGMA_PX: f64 = 256.0;
+
+/// Largest median radius accepted, pixels (the cost per pixel is (2r+1)²).
+pub const MAX_MEDIAN_RADIUS_PX: usize = 32;
+
+/// Largest share of the working area that may fall outside the frame (and
+/// be filled by border replication) before [`structural_image`] refuses the
+/// frame with [`Error::WorkingAreaOutsideFrame`].
+pub const MAX_OUTSIDE_FRACTION: f64 = 0.25;
+
+/// Relative contrast below which a working area is flat: σ ≤ this × the
+/// largest absolute value in the area ([`Error::FlatTerrain`]).
+pub const FLAT_RELATIVE_STD: f64 = 1e-6;
+
+impl ViewGeometry {
+    /// A level (roll = pitch = 0) view.
+    pub fn level(heading_deg: f64, altitude_m: f64, hfov_deg: f64) -> Self {
+        ViewGeometry {
+            heading_deg,
+            altitude_m,
+            hfov_deg,
+            roll_deg: 0.0,
+            pitch_deg: 0.0,
+        }
+    }
+
+    /// Ground sampling distance at the nadir point of a frame `width_px`
+    /// pixels wide: `2·altitude_m·tan(hfov_deg/2)/width_px`, metres per pixel.
+    pub fn gsd_m(&self, width_px: usize) -> f64 {
+        2.0 * self.altitude_m * (self.hfov_deg.to_radians() / 2.0).tan() / width_px as f64
+    }
+
+    /// Checks every field's range.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] naming the field (`view.altitude_m`,
+    /// `view.hfov_deg`, `view.heading_deg`, `view.roll_deg`,
+    /// `view.pitch_deg`): altitude ≤ 0, field of view outside (0°, 180°),
+    /// |roll| or |pitch| above [`MAX_TILT_DEG`], or a non-finite value.
+    pub fn validate(&self) -> Result<()> {
+        if !self.heading_deg.is_finite() {
+            return Err(Error::invalid(
+                "view.heading_deg",
+                self.heading_deg,
+                "must be a finite angle, degrees clockwise from north",
+            ));
+        }
+        if !(self.altitude_m.is_finite() && self.altitude_m > 0.0) {
+            return Err(Error::invalid(
+                "view.altitude_m",
+                self.altitude_m,
+                "must be a finite altitude above ground > 0 m",
+            ));
+        }
+        if !(self.hfov_deg.is_finite() && self.hfov_deg > 0.0 && self.hfov_deg < 180.0) {
+            return Err(Error::invalid(
+                "view.hfov_deg",
+                self.hfov_deg,
+                "must be a horizontal field of view in (0, 180) degrees",
+            ));
+        }
+        for (field, value) in [
+            ("view.roll_deg", self.roll_deg),
+            ("view.pitch_deg", self.pitch_deg),
+        ] {
+            if !(value.is_finite() && value.abs() <= MAX_TILT_DEG) {
+                return Err(Error::invalid(
+                    field,
+                    value,
+                    format!(
+                        "must be finite with |value| ≤ {MAX_TILT_DEG} degrees (a downward view)"
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
 }
 
 impl SignalConfig {
     /// Checks every field's range.
     ///
+    /// - `size` ≥ [`MIN_SIZE`] (4) and ≤ [`MAX_SIZE`]: N = 1 is a single
+    ///   value, whose variance is 0, so every frame would be flat; at N = 2 or
+    ///   3 a disc has no interior and the profiles and wavelet levels of the
+    ///   signal have no room. 4 is the smallest useful side.
+    /// - `working_area.fraction` in (0, 1].
+    /// - Gaussian `sigma_px` finite, > 0 and ≤ [`MAX_SIGMA_PX`]; median
+    ///   `radius_px` in 1..=[`MAX_MEDIAN_RADIUS_PX`].
+    /// - `quantization_levels` ≥ 2 (one level is a flat image).
+    /// - `gsd_m` finite and > 0.
+    ///
     /// # Errors
-    /// [`Error::InvalidParameter`] naming the field.
+    /// [`Error::InvalidParameter`] naming the field (`size`,
+    /// `working_area.fraction`, `denoise.sigma_px`, `denoise.radius_px`,
+    /// `quantization_levels`, `gsd_m`).
     pub fn validate(&self) -> Result<()> {
-        unimplemented!("imagery helper")
+        if !(MIN_SIZE..=MAX_SIZE).contains(&self.size) {
+            return Err(Error::invalid(
+                "size",
+                self.size,
+                format!(
+                    "the side N of C_s must be in {MIN_SIZE}..={MAX_SIZE} (N < 4 leaves no structure: one pixel has no variance)"
+                ),
+            ));
+        }
+        let fraction = self.working_area.fraction;
+        if !(fraction.is_finite() && fraction > 0.0 && fraction <= 1.0) {
+            return Err(Error::invalid(
+                "working_area.fraction",
+                fraction,
+                "must be in (0, 1] (a share of the shorter side of the corrected frame)",
+            ));
+        }
+        match self.denoise {
+            Denoise::None => {}
+            Denoise::Gaussian { sigma_px } => {
+                if !(sigma_px.is_finite() && sigma_px > 0.0 && sigma_px <= MAX_SIGMA_PX) {
+                    return Err(Error::invalid(
+                        "denoise.sigma_px",
+                        sigma_px,
+                        format!("must be finite, > 0 and ≤ {MAX_SIGMA_PX} pixels"),
+                    ));
+                }
+            }
+            Denoise::Median { radius_px } => {
+                if !(1..=MAX_MEDIAN_RADIUS_PX).contains(&radius_px) {
+                    return Err(Error::invalid(
+                        "denoise.radius_px",
+                        radius_px,
+                        format!("must be in 1..={MAX_MEDIAN_RADIUS_PX} pixels"),
+                    ));
+                }
+            }
+        }
+        if let Some(levels) = self.quantization_levels
+            && levels < 2
+        {
+            return Err(Error::invalid(
+                "quantization_levels",
+                levels,
+                "must be ≥ 2 (one grey level is a flat image)",
+            ));
+        }
+        if let Some(gsd) = self.gsd_m
+            && !(gsd.is_finite() && gsd > 0.0)
+        {
+            return Err(Error::invalid(
+                "gsd_m",
+                gsd,
+                "must be a finite ground sampling distance > 0 m/px",
+            ));
+        }
+        Ok(())
     }
 }
 
 /// The whole of §3.2 for one frame: grayscale frame → C_s (N×N, normalised).
 ///
 /// `view` enables geometric correction; without it the frame is taken as
-/// north-up at its own resolution.
+/// north-up at its own resolution (and `config.gsd_m` is not used).
+///
+/// # Geometry
+/// The corrected frame is a north-up raster of the source frame's pixel size
+/// (W×H) centred on the nadir point, at `config.gsd_m` metres per pixel (or
+/// the frame's own GSD when `gsd_m` is `None`): the frame a level camera
+/// heading north would take at the altitude where its GSD is `gsd_m`. The
+/// working area is a centred square (or disc) of side `fraction·min(W, H)`
+/// corrected pixels, so with a fixed `gsd_m` it covers the same ground
+/// whatever the altitude of the frame. Each pixel of C_s is the average over
+/// its footprint (area averaging, anti-aliased): exact box weights when the
+/// correction is axis-aligned (no view, or heading ≡ 0 with no tilt),
+/// otherwise a grid of ⌈footprint⌉² bilinear samples, one per source pixel
+/// or closer, in a single inverse-mapped pass over the working area only.
+///
+/// # Borders
+/// Points of the working area outside the frame take the value of the
+/// nearest border pixel (clamp / replicate), as the blur does at the frame
+/// edge. This happens at the corners of a square working area that is
+/// rotated (heading not a multiple of 90°) with `fraction` > 1/√2, and when
+/// the frame was taken lower than the altitude `gsd_m` needs. When more than
+/// [`MAX_OUTSIDE_FRACTION`] of the working area (counted at the centres of
+/// the C_s pixels inside it) lies outside, the frame is refused.
 ///
 /// # Errors
-/// Invalid configuration, [`Error::FlatTerrain`] when the working area has
-/// no contrast.
+/// [`Error::InvalidParameter`] from [`SignalConfig::validate`] and
+/// [`ViewGeometry::validate`]; [`Error::WorkingAreaOutsideFrame`] (see
+/// Borders); [`Error::FlatTerrain`] when the working area has no contrast.
 pub fn structural_image(
     frame: &GrayImage,
     config: &SignalConfig,
     view: Option<&ViewGeometry>,
 ) -> Result<GrayImage> {
-    let _ = (frame, config, view);
-    unimplemented!("imagery helper")
+    config.validate()?;
+    if let Some(view) = view {
+        view.validate()?;
+    }
+    let n = config.size;
+    let map = SourceMap::new(frame.width, frame.height, config, view);
+    let mask = area_mask(n, config.working_area.shape);
+
+    let outside = map.outside_fraction(frame.width, frame.height, n, &mask);
+    if outside > MAX_OUTSIDE_FRACTION {
+        return Err(Error::WorkingAreaOutsideFrame {
+            outside_fraction: outside,
+            limit: MAX_OUTSIDE_FRACTION,
+        });
+    }
+
+    let mut values = match map.axis_aligned() {
+        Some((kx, x0, ky, y0)) => {
+            let axes = [(kx, x0, frame.width), (ky, y0, frame.height)];
+            match config.denoise {
+                // The Gaussian is folded into the area-averaging weights:
+                // exactly "blur the frame (border replicated), then average".
+                Denoise::Gaussian { sigma_px } => {
+                    let kernel = gaussian_kernel(sigma_px);
+                    separable_area_average(&frame.view(), axes, n, &kernel)
+                }
+                Denoise::None => separable_area_average(&frame.view(), axes, n, &[1.0]),
+                Denoise::Median { radius_px } => {
+                    let bbox = map.source_bbox(frame.width, frame.height, n, 1);
+                    let crop = frame.crop_with_margin(bbox, radius_px);
+                    let filtered = median_filter_raw(&crop.view(), radius_px);
+                    let raster = Raster {
+                        data: &filtered,
+                        ..crop.view()
+                    };
+                    separable_area_average(&raster, axes, n, &[1.0])
+                }
+            }
+        }
+        None => {
+            let sub = map.subsamples(n);
+            let bbox = map.source_bbox(frame.width, frame.height, n, sub);
+            let margin = match config.denoise {
+                Denoise::None => 0,
+                Denoise::Gaussian { sigma_px } => gaussian_radius(sigma_px),
+                Denoise::Median { radius_px } => radius_px,
+            };
+            let crop = frame.crop_with_margin(bbox, margin);
+            let filtered = denoise_raw(&crop.view(), config.denoise);
+            let raster = Raster {
+                data: &filtered,
+                ..crop.view()
+            };
+            map.supersample(&raster, frame.width, frame.height, n, sub)
+        }
+    };
+
+    normalize(&mut values, &mask, config.normalization)?;
+    if let Some(levels) = config.quantization_levels {
+        quantize(&mut values, &mask, levels);
+    }
+    GrayImage::new(n, n, values)
+}
+
+/// Noise suppression of a whole frame (paper §3.2, "noise suppression"): the
+/// filter of `denoise`, border replicated. [`structural_image`] applies the
+/// same filter, on the part of the frame it needs.
+///
+/// # Errors
+/// [`Error::InvalidParameter`] for a σ or radius out of range (as in
+/// [`SignalConfig::validate`]).
+pub fn denoise(frame: &GrayImage, denoise: Denoise) -> Result<GrayImage> {
+    SignalConfig {
+        denoise,
+        ..SignalConfig::default()
+    }
+    .validate()?;
+    let data = denoise_raw(&frame.view(), denoise);
+    GrayImage::new(frame.width, frame.height, data)
+}
+
+/// BT.601 luma of sRGB values in [0, 1]: `Y = 0.299 R + 0.587 G + 0.114 B`
+/// (ITU-R BT.601, on the gamma-encoded values, as video and JPEG do).
+pub fn luma_bt601(r: f32, g: f32, b: f32) -> f32 {
+    0.299 * r + 0.587 * g + 0.114 * b
 }
 
 /// BT.601 luma of an 8/16-bit or float image, values in [0, 1] (16-bit data
-/// scaled by 1/65535; float data kept as is).
+/// scaled by 1/65535; float data kept as is). The alpha channel is ignored;
+/// a single-channel image is taken as its own luma. Paper §3.2:
+/// `I(x, y) → C(x, y)`.
+///
+/// 11-bit panchromatic data stored in 16 bits occupies [0, 2047/65535]; the
+/// brightness normalisation of [`structural_image`] removes that scale.
 ///
 /// # Errors
-/// [`Error::EmptyImage`] for a 0×0 image.
+/// [`Error::EmptyImage`] for a 0×0 image, [`Error::NonFinitePixel`] for a
+/// NaN or infinite float sample.
 pub fn grayscale(image: &image::DynamicImage) -> Result<GrayImage> {
-    let _ = image;
-    unimplemented!("imagery helper")
+    use image::DynamicImage as D;
+    let (width, height) = (image.width() as usize, image.height() as usize);
+    if width == 0 || height == 0 {
+        return Err(Error::EmptyImage { width, height });
+    }
+    const U8: f32 = 1.0 / 255.0;
+    const U16: f32 = 1.0 / 65535.0;
+    fn rgb<T: Copy>(raw: &[T], channels: usize, scale: f32, to: impl Fn(T) -> f32) -> Vec<f32> {
+        let (wr, wg, wb) = (0.299 * scale, 0.587 * scale, 0.114 * scale);
+        raw.chunks_exact(channels)
+            .map(|p| wr * to(p[0]) + wg * to(p[1]) + wb * to(p[2]))
+            .collect()
+    }
+    fn luma<T: Copy>(raw: &[T], channels: usize, scale: f32, to: impl Fn(T) -> f32) -> Vec<f32> {
+        raw.chunks_exact(channels)
+            .map(|p| scale * to(p[0]))
+            .collect()
+    }
+    let data = match image {
+        D::ImageLuma8(b) => luma(b.as_raw(), 1, U8, f32::from),
+        D::ImageLumaA8(b) => luma(b.as_raw(), 2, U8, f32::from),
+        D::ImageRgb8(b) => rgb(b.as_raw(), 3, U8, f32::from),
+        D::ImageRgba8(b) => rgb(b.as_raw(), 4, U8, f32::from),
+        D::ImageLuma16(b) => luma(b.as_raw(), 1, U16, f32::from),
+        D::ImageLumaA16(b) => luma(b.as_raw(), 2, U16, f32::from),
+        D::ImageRgb16(b) => rgb(b.as_raw(), 3, U16, f32::from),
+        D::ImageRgba16(b) => rgb(b.as_raw(), 4, U16, f32::from),
+        D::ImageRgb32F(b) => rgb(b.as_raw(), 3, 1.0, |v| v),
+        D::ImageRgba32F(b) => rgb(b.as_raw(), 4, 1.0, |v| v),
+        // `DynamicImage` is non-exhaustive: anything newer goes through f32.
+        other => rgb(other.to_rgb32f().as_raw(), 3, 1.0, |v| v),
+    };
+    GrayImage::new(width, height, data)
+}
+
+// ---------------------------------------------------------------------------
+// Rasters and crops.
+
+/// A borrowed row-major raster with its position in the frame.
+#[derive(Clone, Copy)]
+struct Raster<'a> {
+    data: &'a [f32],
+    width: usize,
+    height: usize,
+    /// Column of the frame where this raster starts.
+    x0: usize,
+    /// Row of the frame where this raster starts.
+    y0: usize,
+}
+
+/// An owned crop of a frame.
+struct Crop {
+    data: Vec<f32>,
+    width: usize,
+    height: usize,
+    x0: usize,
+    y0: usize,
+}
+
+impl Crop {
+    fn view(&self) -> Raster<'_> {
+        Raster {
+            data: &self.data,
+            width: self.width,
+            height: self.height,
+            x0: self.x0,
+            y0: self.y0,
+        }
+    }
+}
+
+/// Inclusive pixel rectangle `[x_min, x_max] × [y_min, y_max]`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct PixelBox {
+    x_min: usize,
+    x_max: usize,
+    y_min: usize,
+    y_max: usize,
+}
+
+impl GrayImage {
+    fn view(&self) -> Raster<'_> {
+        Raster {
+            data: &self.data,
+            width: self.width,
+            height: self.height,
+            x0: 0,
+            y0: 0,
+        }
+    }
+
+    /// The rectangle `bbox` grown by `margin` pixels on each side, clipped to
+    /// the frame. A filter of radius ≤ `margin` run on the crop (border
+    /// replicated) then gives, inside `bbox`, exactly what it gives on the
+    /// whole frame.
+    fn crop_with_margin(&self, bbox: PixelBox, margin: usize) -> Crop {
+        let x0 = bbox.x_min.saturating_sub(margin);
+        let y0 = bbox.y_min.saturating_sub(margin);
+        let x1 = (bbox.x_max + margin).min(self.width - 1);
+        let y1 = (bbox.y_max + margin).min(self.height - 1);
+        let (width, height) = (x1 - x0 + 1, y1 - y0 + 1);
+        let mut data = Vec::with_capacity(width * height);
+        for y in y0..=y1 {
+            data.extend_from_slice(&self.data[y * self.width + x0..=y * self.width + x1]);
+        }
+        Crop {
+            data,
+            width,
+            height,
+            x0,
+            y0,
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------
+// Noise suppression.
+
+fn gaussian_radius(sigma_px: f64) -> usize {
+    (3.0 * sigma_px).ceil().max(1.0) as usize
+}
+
+/// Sampled Gaussian, radius ⌈3σ⌉, normalised to sum 1.
+fn gaussian_kernel(sigma_px: f64) -> Vec<f32> {
+    let r = gaussian_radius(sigma_px) as i64;
+    let weights: Vec<f64> = (-r..=r)
+        .map(|t| (-(t * t) as f64 / (2.0 * sigma_px * sigma_px)).exp())
+        .collect();
+    let sum: f64 = weights.iter().sum();
+    weights.iter().map(|w| (w / sum) as f32).collect()
+}
+
+fn denoise_raw(raster: &Raster<'_>, denoise: Denoise) -> Vec<f32> {
+    match denoise {
+        Denoise::None => raster.data.to_vec(),
+        Denoise::Gaussian { sigma_px } => gaussian_blur_raw(raster, &gaussian_kernel(sigma_px)),
+        Denoise::Median { radius_px } => median_filter_raw(raster, radius_px),
+    }
+}
+
+/// Separable convolution with `kernel` (odd length), border replicated.
+fn gaussian_blur_raw(raster: &Raster<'_>, kernel: &[f32]) -> Vec<f32> {
+    let (w, h) = (raster.width, raster.height);
+    let r = kernel.len() / 2;
+    // Horizontal pass through a padded row buffer (no index clamping inside).
+    let mut horizontal = vec![0.0f32; w * h];
+    let mut padded = vec![0.0f32; w + 2 * r];
+    for y in 0..h {
+        let row = &raster.data[y * w..(y + 1) * w];
+        padded[..r].fill(row[0]);
+        padded[r..r + w].copy_from_slice(row);
+        padded[r + w..].fill(row[w - 1]);
+        let out = &mut horizontal[y * w..(y + 1) * w];
+        for (x, o) in out.iter_mut().enumerate() {
+            let window = &padded[x..x + kernel.len()];
+            *o = window.iter().zip(kernel).map(|(a, b)| a * b).sum();
+        }
+    }
+    // Vertical pass: row-wise multiply-add of the clamped source rows.
+    let mut out = vec![0.0f32; w * h];
+    for y in 0..h {
+        let dst = &mut out[y * w..(y + 1) * w];
+        for (t, &k) in kernel.iter().enumerate() {
+            let sy = (y + t).saturating_sub(r).min(h - 1);
+            let src = &horizontal[sy * w..(sy + 1) * w];
+            for (d, s) in dst.iter_mut().zip(src) {
+                *d += k * s;
+            }
+        }
+    }
+    out
+}
+
+/// Median over the (2r+1)² window, border replicated.
+fn median_filter_raw(raster: &Raster<'_>, radius: usize) -> Vec<f32> {
+    let (w, h) = (raster.width, raster.height);
+    let side = 2 * radius + 1;
+    let mut window = Vec::with_capacity(side * side);
+    let mut out = Vec::with_capacity(w * h);
+    for y in 0..h {
+        for x in 0..w {
+            window.clear();
+            for dy in 0..side {
+                let sy = (y + dy).saturating_sub(radius).min(h - 1);
+                let row = &raster.data[sy * w..(sy + 1) * w];
+                for dx in 0..side {
+                    window.push(row[(x + dx).saturating_sub(radius).min(w - 1)]);
+                }
+            }
+            let mid = window.len() / 2;
+            let (_, median, _) = window.select_nth_unstable_by(mid, f32::total_cmp);
+            out.push(*median);
+        }
+    }
+    out
+}
+
+// ---------------------------------------------------------------------------
+// Geometric correction: one projective map from C_s to the source frame.
+
+/// Maps continuous C_s coordinates (U, V) ∈ [0, N]² (pixel (u, v) covers
+/// [u, u+1] × [v, v+1]) to source *index* coordinates (pixel i's centre at
+/// i) in homogeneous form: `[x', y', w'] = P·[U, V, 1]`, source = (x'/w',
+/// y'/w').
+///
+/// P = K' · R_cn · A, where A takes (U, V) to the ground (east, south, metres
+/// from the nadir point) and on to normalised nadir-camera coordinates
+/// rotated into the camera's heading, R_cn rotates them into the tilted
+/// camera, and K' is the camera matrix in index coordinates.
+struct SourceMap {
+    p: [[f64; 3]; 3],
+}
+
+impl SourceMap {
+    fn new(
+        width: usize,
+        height: usize,
+        config: &SignalConfig,
+        view: Option<&ViewGeometry>,
+    ) -> Self {
+        let n = config.size as f64;
+        let (w, h) = (width as f64, height as f64);
+        // Side of the working area, corrected pixels.
+        let side = config.working_area.fraction * w.min(h);
+        // (gsd of the corrected frame, metres/px; focal/altitude, 1/m;
+        // heading; tilt rotation camera ← nadir camera).
+        let (gsd_out, inv_gsd_src, heading, r_cn) = match view {
+            None => (1.0, 1.0, 0.0, IDENTITY),
+            Some(v) => {
+                let gsd_src = v.gsd_m(width);
+                (
+                    config.gsd_m.unwrap_or(gsd_src),
+                    1.0 / gsd_src,
+                    v.heading_deg.to_radians(),
+                    tilt_rotation(v.roll_deg.to_radians(), v.pitch_deg.to_radians()),
+                )
+            }
+        };
+        // (U, V) → (east, south) metres: e = (U/N − 1/2)·side·gsd_out.
+        let m = side * gsd_out / n;
+        let c = -side * gsd_out / 2.0;
+        // (east, south) → nadir camera (x_n right, y_n down), scaled by
+        // focal/altitude = 1/gsd_src so K' needs only the principal point:
+        // up = n cosψ + e sinψ, right = −n sinψ + e cosψ, with n = −s.
+        let (sin, cos) = (heading.sin(), heading.cos());
+        // x = right = e cos + s sin;  y = −up = s cos − e sin.
+        let rot = [[cos, sin], [-sin, cos]];
+        let mut a = [[0.0; 3]; 3];
+        for i in 0..2 {
+            a[i][0] = rot[i][0] * m * inv_gsd_src;
+            a[i][1] = rot[i][1] * m * inv_gsd_src;
+            a[i][2] = (rot[i][0] + rot[i][1]) * c * inv_gsd_src;
+        }
+        a[2] = [0.0, 0.0, 1.0];
+        // The homogeneous coordinate is scaled by the focal length in pixels
+        // so that K' = [[1, 0, cx], [0, 1, cy], [0, 0, 1/f]] after R_cn.
+        let focal_px = match view {
+            None => 1.0,
+            Some(v) => (w / 2.0) / (v.hfov_deg.to_radians() / 2.0).tan(),
+        };
+        // In normalised camera coordinates the third component is 1/f of
+        // the pixel units used above; fold that into A's last row and K'.
+        let mut a_norm = a;
+        a_norm[2] = [0.0, 0.0, focal_px];
+        // Now [x_px, y_px, f] = A·[U,V,1] with pixel offsets from the
+        // principal point; R_cn acts on directions, which are (x, y, f).
+        let rotated = mat_mul(&r_cn, &a_norm);
+        let k = [
+            [1.0, 0.0, (w - 1.0) / 2.0 / focal_px],
+            [0.0, 1.0, (h - 1.0) / 2.0 / focal_px],
+            [0.0, 0.0, 1.0 / focal_px],
+        ];
+        let mut p = mat_mul(&k, &rotated);
+        // Scale so that P[2][2] = 1 in the level case (cosmetic, exact).
+        let s = p[2][2];
+        if s.abs() > 0.0 {
+            for row in &mut p {
+                for v in row.iter_mut() {
+                    *v /= s;
+                }
+            }
+        }
+        SourceMap { p }
+    }
+
+    /// Source index coordinates of C_s point (U, V), or `None` behind the
+    /// camera.
+    fn apply(&self, u: f64, v: f64) -> Option<(f64, f64)> {
+        let p = &self.p;
+        let w = p[2][0] * u + p[2][1] * v + p[2][2];
+        if w <= 1e-9 {
+            return None;
+        }
+        Some((
+            (p[0][0] * u + p[0][1] * v + p[0][2]) / w,
+            (p[1][0] * u + p[1][1] * v + p[1][2]) / w,
+        ))
+    }
+
+    fn is_affine(&self) -> bool {
+        self.p[2][0] == 0.0 && self.p[2][1] == 0.0
+    }
+
+    /// `Some((kx, x0, ky, y0))` when the map is x = kx·U + x0, y = ky·V + y0
+    /// with kx, ky > 0 (no rotation, no tilt).
+    fn axis_aligned(&self) -> Option<(f64, f64, f64, f64)> {
+        let p = &self.p;
+        let tiny = 1e-12 * (p[0][0].abs() + p[1][1].abs());
+        (self.is_affine()
+            && p[0][1].abs() <= tiny
+            && p[1][0].abs() <= tiny
+            && p[0][0] > 0.0
+            && p[1][1] > 0.0)
+            .then(|| (p[0][0], p[0][2], p[1][1], p[1][2]))
+    }
+
+    /// Share of the C_s pixels inside the working area whose centre maps
+    /// outside the frame (beyond its outer pixel edges) or behind the camera.
+    fn outside_fraction(&self, width: usize, height: usize, n: usize, mask: &[bool]) -> f64 {
+        let (w, h) = (width as f64, height as f64);
+        let mut inside_area = 0usize;
+        let mut outside = 0usize;
+        for v in 0..n {
+            for u in 0..n {
+                if !mask[v * n + u] {
+                    continue;
+                }
+                inside_area += 1;
+                let out = match self.apply(u as f64 + 0.5, v as f64 + 0.5) {
+                    None => true,
+                    Some((x, y)) => !(x >= -0.5 && x <= w - 0.5 && y >= -0.5 && y <= h - 0.5),
+                };
+                outside += usize::from(out);
+            }
+        }
+        outside as f64 / inside_area.max(1) as f64
+    }
+
+    /// Sub-samples per C_s pixel side: ⌈footprint in source pixels⌉, so the
+    /// samples are at most one source pixel apart.
+    fn subsamples(&self, n: usize) -> usize {
+        let nf = n as f64;
+        let corners = [(0.0, 0.0), (nf, 0.0), (nf, nf), (0.0, nf)];
+        let pts: Vec<Option<(f64, f64)>> = corners.iter().map(|&(u, v)| self.apply(u, v)).collect();
+        let mut longest: f64 = 1.0;
+        for i in 0..4 {
+            if let (Some(a), Some(b)) = (pts[i], pts[(i + 1) % 4]) {
+                longest = longest.max(((a.0 - b.0).powi(2) + (a.1 - b.1).powi(2)).sqrt());
+            }
+        }
+        ((longest / nf).ceil() as usize).clamp(1, 256)
+    }
+
+    /// Bounding box (clamped to the frame) of the source positions the
+    /// sampling reads, including the bilinear neighbour.
+    fn source_bbox(&self, width: usize, height: usize, n: usize, sub: usize) -> PixelBox {
+        let (w, h) = (width as f64 - 1.0, height as f64 - 1.0);
+        let (lo, hi) = (0.5 / sub as f64, n as f64 - 0.5 / sub as f64);
+        let mut x_min = f64::INFINITY;
+        let mut x_max = f64::NEG_INFINITY;
+        let mut y_min = f64::INFINITY;
+        let mut y_max = f64::NEG_INFINITY;
+        for (u, v) in [
+            (lo, lo),
+            (hi, lo),
+            (hi, hi),
+            (lo, hi),
+            (0.0, 0.0),
+            (n as f64, n as f64),
+            (0.0, n as f64),
+            (n as f64, 0.0),
+        ] {
+            match self.apply(u, v) {
+                Some((x, y)) => {
+                    let (x, y) = (x.clamp(0.0, w), y.clamp(0.0, h));
+                    x_min = x_min.min(x);
+                    x_max = x_max.max(x);
+                    y_min = y_min.min(y);
+                    y_max = y_max.max(y);
+                }
+                None => {
+                    return PixelBox {
+                        x_min: 0,
+                        x_max: width - 1,
+                        y_min: 0,
+                        y_max: height - 1,
+                    };
+                }
+            }
+        }
+        PixelBox {
+            x_min: x_min.floor() as usize,
+            x_max: (x_max.ceil() as usize + 1).min(width - 1),
+            y_min: y_min.floor() as usize,
+            y_max: (y_max.ceil() as usize + 1).min(height - 1),
+        }
+    }
+
+    /// Area averaging by `sub`×`sub` bilinear samples per C_s pixel, in one
+    /// inverse-mapped pass. Positions are clamped to the frame (border
+    /// replicated); `raster` must cover [`SourceMap::source_bbox`].
+    fn supersample(
+        &self,
+        raster: &Raster<'_>,
+        width: usize,
+        height: usize,
+        n: usize,
+        sub: usize,
+    ) -> Vec<f32> {
+        let (fw, fh) = (width as f64 - 1.0, height as f64 - 1.0);
+        let step = 1.0 / sub as f64;
+        let weight = 1.0 / (sub * sub) as f32;
+        let affine = self.is_affine();
+        let p = &self.p;
+        let mut out = Vec::with_capacity(n * n);
+        for v in 0..n {
+            for u in 0..n {
+                let mut acc = 0.0f32;
+                for j in 0..sub {
+                    let vv = v as f64 + (j as f64 + 0.5) * step;
+                    let u0 = u as f64 + 0.5 * step;
+                    // Row start and increment along U, homogeneous.
+                    let mut x = p[0][0] * u0 + p[0][1] * vv + p[0][2];
+                    let mut y = p[1][0] * u0 + p[1][1] * vv + p[1][2];
+                    let mut hw = p[2][0] * u0 + p[2][1] * vv + p[2][2];
+                    let (dx, dy, dw) = (p[0][0] * step, p[1][0] * step, p[2][0] * step);
+                    for _ in 0..sub {
+                        let (sx, sy) = if affine {
+                            (x, y)
+                        } else if hw > 1e-9 {
+                            (x / hw, y / hw)
+                        } else {
+                            // Behind the camera: counted by
+                            // `outside_fraction`; any finite value will do.
+                            (fw / 2.0, fh / 2.0)
+                        };
+                        acc += weight * bilinear(raster, sx.clamp(0.0, fw), sy.clamp(0.0, fh));
+                        x += dx;
+                        y += dy;
+                        hw += dw;
+                    }
+                }
+                out.push(acc);
+            }
+        }
+        out
+    }
+}
+
+/// Bilinear interpolation at frame index coordinates (x, y), already clamped
+/// to the frame and inside `raster`.
+#[inline]
+fn bilinear(raster: &Raster<'_>, x: f64, y: f64) -> f32 {
+    let lx = (x - raster.x0 as f64).max(0.0);
+    let ly = (y - raster.y0 as f64).max(0.0);
+    let x0 = (lx as usize).min(raster.width - 1);
+    let y0 = (ly as usize).min(raster.height - 1);
+    let x1 = (x0 + 1).min(raster.width - 1);
+    let y1 = (y0 + 1).min(raster.height - 1);
+    let fx = (lx - x0 as f64) as f32;
+    let fy = (ly - y0 as f64) as f32;
+    let row0 = &raster.data[y0 * raster.width..];
+    let row1 = &raster.data[y1 * raster.width..];
+    let top = row0[x0] + fx * (row0[x1] - row0[x0]);
+    let bottom = row1[x0] + fx * (row1[x1] - row1[x0]);
+    top + fy * (bottom - top)
+}
+
+/// Dense 1-D weights of one output sample: `weights[j]` applies to source
+/// index `first + j`.
+struct Taps {
+    first: usize,
+    weights: Vec<f32>,
+}
+
+/// Box weights of the N output samples along one axis: output u covers the
+/// continuous source interval [k·u + x0 + 1/2, k·(u+1) + x0 + 1/2] (index
+/// coordinates shifted to pixel edges), weighted by overlap, with indices
+/// clamped to [0, len) (border replicated), convolved with `kernel` (also
+/// clamped), and normalised to sum 1.
+fn area_taps(k: f64, x0: f64, n: usize, len: usize, kernel: &[f32]) -> Vec<Taps> {
+    let r = (kernel.len() / 2) as i64;
+    let last = len as i64 - 1;
+    (0..n)
+        .map(|u| {
+            let start = k * u as f64 + x0 + 0.5;
+            let end = start + k;
+            let i_first = start.floor() as i64;
+            let i_last = ((end.ceil() as i64) - 1).max(i_first);
+            let q_first = (i_first.clamp(0, last) - r).clamp(0, last);
+            let q_last = (i_last.clamp(0, last) + r).clamp(0, last);
+            let mut weights = vec![0.0f64; (q_last - q_first + 1) as usize];
+            for i in i_first..=i_last {
+                let overlap = (end.min((i + 1) as f64) - start.max(i as f64)).max(0.0);
+                if overlap == 0.0 {
+                    continue;
+                }
+                let ci = i.clamp(0, last);
+                for (t, &g) in kernel.iter().enumerate() {
+                    let q = (ci + t as i64 - r).clamp(0, last);
+                    weights[(q - q_first) as usize] += overlap * f64::from(g);
+                }
+            }
+            let sum: f64 = weights.iter().sum();
+            Taps {
+                first: q_first as usize,
+                weights: weights.iter().map(|w| (w / sum) as f32).collect(),
+            }
+        })
+        .collect()
+}
+
+/// Exact area averaging (box weights with border replication, optionally
+/// convolved with a separable kernel) for an axis-aligned map. `axes` holds
+/// (scale, offset, frame length) for x and y; `raster` must cover the taps.
+fn separable_area_average(
+    raster: &Raster<'_>,
+    axes: [(f64, f64, usize); 2],
+    n: usize,
+    kernel: &[f32],
+) -> Vec<f32> {
+    let [(kx, x0, width), (ky, y0, height)] = axes;
+    let taps_x = area_taps(kx, x0, n, width, kernel);
+    let taps_y = area_taps(ky, y0, n, height, kernel);
+    let row_first = taps_y.iter().map(|t| t.first).min().unwrap_or(0);
+    let row_last = taps_y
+        .iter()
+        .map(|t| t.first + t.weights.len() - 1)
+        .max()
+        .unwrap_or(0);
+    // Horizontal pass over the rows the vertical taps need.
+    let rows = row_last - row_first + 1;
+    let mut tmp = vec![0.0f32; rows * n];
+    for (ri, row) in (row_first..=row_last).enumerate() {
+        let src = &raster.data[(row - raster.y0) * raster.width..][..raster.width];
+        for (u, t) in taps_x.iter().enumerate() {
+            let seg = &src[t.first - raster.x0..][..t.weights.len()];
+            tmp[ri * n + u] = seg.iter().zip(&t.weights).map(|(a, b)| a * b).sum();
+        }
+    }
+    // Vertical pass.
+    let mut out = vec![0.0f32; n * n];
+    for (v, t) in taps_y.iter().enumerate() {
+        let dst = &mut out[v * n..(v + 1) * n];
+        for (j, &wgt) in t.weights.iter().enumerate() {
+            let src = &tmp[(t.first + j - row_first) * n..][..n];
+            for (d, s) in dst.iter_mut().zip(src) {
+                *d += wgt * s;
+            }
+        }
+    }
+    out
+}
+
+const IDENTITY: [[f64; 3]; 3] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+
+fn mat_mul(a: &[[f64; 3]; 3], b: &[[f64; 3]; 3]) -> [[f64; 3]; 3] {
+    let mut c = [[0.0; 3]; 3];
+    for i in 0..3 {
+        for j in 0..3 {
+            c[i][j] = (0..3).map(|k| a[i][k] * b[k][j]).sum();
+        }
+    }
+    c
+}
+
+fn transpose(a: &[[f64; 3]; 3]) -> [[f64; 3]; 3] {
+    let mut t = [[0.0; 3]; 3];
+    for i in 0..3 {
+        for j in 0..3 {
+            t[i][j] = a[j][i];
+        }
+    }
+    t
+}
+
+/// Rotation taking directions in the level (nadir) camera to the tilted
+/// camera: R_cn = Mᵀ·(R_y(pitch)·R_x(roll))ᵀ·M, where the body axes are
+/// forward–right–down and M holds the camera axes (x right, y = −forward,
+/// z down) in body coordinates.
+fn tilt_rotation(roll: f64, pitch: f64) -> [[f64; 3]; 3] {
+    let (sr, cr) = roll.sin_cos();
+    let (sp, cp) = pitch.sin_cos();
+    let rx = [[1.0, 0.0, 0.0], [0.0, cr, -sr], [0.0, sr, cr]];
+    let ry = [[cp, 0.0, sp], [0.0, 1.0, 0.0], [-sp, 0.0, cp]];
+    let level_from_body = mat_mul(&ry, &rx);
+    let body_from_camera = [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]];
+    let level_from_camera = mat_mul(&level_from_body, &body_from_camera);
+    // camera ← nadir camera = camera ← body · body ← level · level ← nadir.
+    mat_mul(&transpose(&level_from_camera), &body_from_camera)
+}
+
+// ---------------------------------------------------------------------------
+// Working area mask, brightness normalisation, quantisation.
+
+/// `true` for the C_s pixels inside the working area: all of them for a
+/// square; for a disc, those whose centre lies within N/2 of the centre.
+fn area_mask(n: usize, shape: AreaShape) -> Vec<bool> {
+    match shape {
+        AreaShape::Square => vec![true; n * n],
+        AreaShape::Disc => {
+            let c = n as f64 / 2.0;
+            (0..n * n)
+                .map(|i| {
+                    let (x, y) = ((i % n) as f64 + 0.5 - c, (i / n) as f64 + 0.5 - c);
+                    x * x + y * y <= c * c
+                })
+                .collect()
+        }
+    }
+}
+
+/// Mean and population standard deviation over the mask (f64).
+fn mean_std(values: &[f32], mask: &[bool]) -> (f64, f64) {
+    let inside = || {
+        values
+            .iter()
+            .zip(mask)
+            .filter(|(_, m)| **m)
+            .map(|(v, _)| f64::from(*v))
+    };
+    let count = inside().count().max(1) as f64;
+    let mean = inside().sum::<f64>() / count;
+    let var = inside().map(|v| (v - mean).powi(2)).sum::<f64>() / count;
+    (mean, var.sqrt())
+}
+
+/// z-score over the mask, 0 outside.
+fn z_score(values: &mut [f32], mask: &[bool]) {
+    let (mean, std) = mean_std(values, mask);
+    for (v, &m) in values.iter_mut().zip(mask) {
+        *v = if m {
+            ((f64::from(*v) - mean) / std) as f32
+        } else {
+            0.0
+        };
+    }
+}
+
+/// Brightness normalisation (paper §3.2) over the working area, in place.
+fn normalize(values: &mut [f32], mask: &[bool], normalization: Normalization) -> Result<()> {
+    let (_, std) = mean_std(values, mask);
+    let scale = values
+        .iter()
+        .zip(mask)
+        .filter(|(_, m)| **m)
+        .map(|(v, _)| f64::from(v.abs()))
+        .fold(0.0, f64::max);
+    if !(std.is_finite() && std > FLAT_RELATIVE_STD * scale && std > 0.0) {
+        return Err(Error::FlatTerrain { std_dev: std });
+    }
+    if normalization == Normalization::HistogramEqualization {
+        equalize(values, mask);
+    }
+    z_score(values, mask);
+    Ok(())
+}
+
+/// Histogram equalisation by rank: each value becomes its empirical CDF,
+/// (mid-rank + 1/2)/n, ties sharing their mean rank, so the result is as
+/// uniform as the data allow and equal inputs stay equal.
+fn equalize(values: &mut [f32], mask: &[bool]) {
+    let mut order: Vec<usize> = (0..values.len()).filter(|&i| mask[i]).collect();
+    order.sort_by(|&a, &b| values[a].total_cmp(&values[b]));
+    let n = order.len() as f64;
+    let mut start = 0;
+    while start < order.len() {
+        let mut end = start + 1;
+        while end < order.len() && values[order[end]] == values[order[start]] {
+            end += 1;
+        }
+        let cdf = ((start + end - 1) as f64 / 2.0 + 0.5) / n;
+        for &i in &order[start..end] {
+            values[i] = cdf as f32;
+        }
+        start = end;
+    }
+}
+
+/// Quantisation into `levels` equal-width grey levels between the minimum
+/// and maximum of the working area, then z-scored again, so C_s keeps zero
+/// mean and unit variance and takes exactly `levels` values where the data
+/// fill every level (0 outside a disc).
+fn quantize(values: &mut [f32], mask: &[bool], levels: u32) {
+    let inside = || {
+        values
+            .iter()
+            .zip(mask)
+            .filter(|(_, m)| **m)
+            .map(|(v, _)| *v)
+    };
+    let lo = inside().fold(f32::INFINITY, f32::min);
+    let hi = inside().fold(f32::NEG_INFINITY, f32::max);
+    let k = levels as f32;
+    let span = hi - lo;
+    for (v, &m) in values.iter_mut().zip(mask) {
+        if m {
+            let level = if span > 0.0 {
+                ((*v - lo) / span * k).floor().min(k - 1.0)
+            } else {
+                0.0
+            };
+            *v = level;
+        }
+    }
+    z_score(values, mask);
 }

@@ -1,18 +1,75 @@
 //! Reading camera frames and images from PNG, JPEG and TIFF files.
+//!
+//! Supported (by the `image` crate): PNG and JPEG of any bit depth; TIFF with
+//! 8- or 16-bit gray, gray + alpha, RGB, RGBA or CMYK samples (including
+//! 11-bit panchromatic data stored in 16 bits), 32-bit float RGB/RGBA,
+//! compressed (deflate, LZW, PackBits) and tiled. A 3-band TIFF is read as
+//! RGB (a false-colour composite goes through the BT.601 weights like any
+//! other). Not supported, reported as [`crate::Error::ImageDecode`]: TIFF
+//! with more than four bands or with single-channel float samples.
 
+use std::io::Cursor;
 use std::path::Path;
 
-use crate::error::Result;
-use crate::imagery::GrayImage;
+use image::error::{DecodingError, ImageFormatHint};
+use image::{DynamicImage, ImageError, ImageReader};
+
+use crate::error::{Error, Result};
+use crate::imagery::{GrayImage, grayscale};
 
 /// Reads an image file (PNG, JPEG or TIFF; 8-bit, 16-bit or float) as a
-/// BT.601 grayscale frame.
+/// BT.601 grayscale frame (paper §3.2, `I(x, y) → C(x, y)`; see
+/// [`grayscale`] for the scaling of each sample type).
 ///
 /// # Errors
 /// [`crate::Error::Io`] when the file cannot be read,
 /// [`crate::Error::ImageDecode`] when it is not a decodable image (naming the
-/// file), [`crate::Error::EmptyImage`] for a 0×0 image.
+/// file), [`crate::Error::EmptyImage`] for a 0×0 image,
+/// [`crate::Error::NonFinitePixel`] for a NaN or infinite float sample.
 pub fn read_gray(path: &Path) -> Result<GrayImage> {
-    let _ = path;
-    unimplemented!("imagery helper")
+    grayscale(&read_image(path)?)
+}
+
+/// Reads an image file (PNG, JPEG or TIFF) as decoded, with its own sample
+/// type and channels: for callers that need the colour (plots, reports) or
+/// the raw 16-bit values. The format is recognised from the file's content,
+/// not its name.
+///
+/// Decoding runs with the `image` crate's default memory limits, so a file
+/// whose header claims a huge size is refused rather than allocated. A panic
+/// inside a decoder on a malformed file is caught and reported as a decoding
+/// error: the library does not panic on user data.
+///
+/// # Errors
+/// [`crate::Error::Io`] when the file cannot be read,
+/// [`crate::Error::ImageDecode`] when it is not a decodable image,
+/// [`crate::Error::EmptyImage`] for a 0×0 image.
+pub fn read_image(path: &Path) -> Result<DynamicImage> {
+    let bytes = std::fs::read(path).map_err(|source| Error::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let decoded = std::panic::catch_unwind(|| {
+        ImageReader::new(Cursor::new(bytes.as_slice()))
+            .with_guessed_format()
+            .map_err(ImageError::IoError)?
+            .decode()
+    })
+    .unwrap_or_else(|_| {
+        Err(ImageError::Decoding(DecodingError::new(
+            ImageFormatHint::Unknown,
+            "the decoder panicked on this file",
+        )))
+    });
+    let image = decoded.map_err(|source| Error::ImageDecode {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    if image.width() == 0 || image.height() == 0 {
+        return Err(Error::EmptyImage {
+            width: image.width() as usize,
+            height: image.height() as usize,
+        });
+    }
+    Ok(image)
 }
