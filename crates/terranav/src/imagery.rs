@@ -1248,3 +1248,622 @@ fn quantize(values: &mut [f32], mask: &[bool], levels: u32) {
     }
     z_score(values, mask);
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn image(width: usize, height: usize, f: impl Fn(usize, usize) -> f32) -> GrayImage {
+        let data = (0..width * height)
+            .map(|i| f(i % width, i / width))
+            .collect();
+        GrayImage::new(width, height, data).unwrap()
+    }
+
+    /// A smooth, non-periodic test pattern.
+    fn pattern(x: usize, y: usize) -> f32 {
+        let (x, y) = (x as f32, y as f32);
+        (0.5 + 0.2 * (x * 0.11).sin()
+            + 0.2 * (y * 0.07 + x * 0.03).cos()
+            + 0.1 * (x * y * 0.001).sin())
+        .clamp(0.0, 1.0)
+    }
+
+    fn raw_config(size: usize) -> SignalConfig {
+        SignalConfig {
+            denoise: Denoise::None,
+            size,
+            ..SignalConfig::default()
+        }
+    }
+
+    fn mean_and_std(values: &[f32]) -> (f64, f64) {
+        let n = values.len() as f64;
+        let mean = values.iter().map(|&v| f64::from(v)).sum::<f64>() / n;
+        let var = values
+            .iter()
+            .map(|&v| (f64::from(v) - mean).powi(2))
+            .sum::<f64>()
+            / n;
+        (mean, var.sqrt())
+    }
+
+    #[test]
+    fn bt601_luma_weights_red_green_blue() {
+        assert!((luma_bt601(1.0, 0.0, 0.0) - 0.299).abs() < 1e-7);
+        assert!((luma_bt601(0.0, 1.0, 0.0) - 0.587).abs() < 1e-7);
+        assert!((luma_bt601(0.0, 0.0, 1.0) - 0.114).abs() < 1e-7);
+        assert!((luma_bt601(1.0, 1.0, 1.0) - 1.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn grayscale_scales_each_sample_type_to_unit_range() {
+        let rgb8 = image::RgbImage::from_raw(3, 1, vec![255, 0, 0, 0, 255, 0, 0, 0, 255]).unwrap();
+        let g = grayscale(&image::DynamicImage::ImageRgb8(rgb8)).unwrap();
+        let expected = [0.299, 0.587, 0.114];
+        for (v, e) in g.pixels().iter().zip(expected) {
+            assert!((v - e).abs() < 1e-6, "{v} vs {e}");
+        }
+        let l16 = image::ImageBuffer::<image::Luma<u16>, _>::from_raw(2, 1, vec![65535u16, 2047])
+            .unwrap();
+        let g = grayscale(&image::DynamicImage::ImageLuma16(l16)).unwrap();
+        assert!((g.get(0, 0) - 1.0).abs() < 1e-7);
+        assert!((g.get(1, 0) - 2047.0 / 65535.0).abs() < 1e-7);
+        let rgba8 = image::RgbaImage::from_raw(1, 1, vec![128, 128, 128, 0]).unwrap();
+        let g = grayscale(&image::DynamicImage::ImageRgba8(rgba8)).unwrap();
+        assert!(
+            (g.get(0, 0) - 128.0 / 255.0).abs() < 1e-6,
+            "alpha must be ignored"
+        );
+        let f32img = image::Rgb32FImage::from_raw(1, 1, vec![0.5, 0.25, 2.0]).unwrap();
+        let g = grayscale(&image::DynamicImage::ImageRgb32F(f32img)).unwrap();
+        assert!((g.get(0, 0) - (0.299 * 0.5 + 0.587 * 0.25 + 0.114 * 2.0)).abs() < 1e-6);
+    }
+
+    #[test]
+    fn grayscale_of_an_empty_or_non_finite_image_is_an_error() {
+        let empty = image::DynamicImage::new_luma8(0, 0);
+        assert!(matches!(grayscale(&empty), Err(Error::EmptyImage { .. })));
+        let nan = image::Rgb32FImage::from_raw(1, 1, vec![f32::NAN, 0.0, 0.0]).unwrap();
+        let err = grayscale(&image::DynamicImage::ImageRgb32F(nan)).unwrap_err();
+        assert!(matches!(err, Error::NonFinitePixel { x: 0, y: 0, .. }));
+    }
+
+    #[test]
+    fn z_score_gives_zero_mean_unit_std_over_the_square() {
+        let frame = image(64, 48, pattern);
+        let cs = structural_image(&frame, &SignalConfig::default(), None).unwrap();
+        assert_eq!((cs.width(), cs.height()), (32, 32));
+        let (mean, std) = mean_and_std(cs.pixels());
+        assert!(
+            mean.abs() < 1e-5 && (std - 1.0).abs() < 1e-5,
+            "{mean} {std}"
+        );
+    }
+
+    #[test]
+    fn z_score_over_a_disc_uses_only_the_disc_and_zeroes_the_rest() {
+        let frame = image(64, 64, pattern);
+        let config = SignalConfig {
+            working_area: WorkingArea {
+                shape: AreaShape::Disc,
+                fraction: 1.0,
+            },
+            ..SignalConfig::default()
+        };
+        let cs = structural_image(&frame, &config, None).unwrap();
+        let mask = area_mask(32, AreaShape::Disc);
+        let inside: Vec<f32> = cs
+            .pixels()
+            .iter()
+            .zip(&mask)
+            .filter(|(_, m)| **m)
+            .map(|(v, _)| *v)
+            .collect();
+        let (mean, std) = mean_and_std(&inside);
+        assert!(
+            mean.abs() < 1e-5 && (std - 1.0).abs() < 1e-5,
+            "{mean} {std}"
+        );
+        assert!(
+            inside.len() < 32 * 32 && inside.len() > 700,
+            "{}",
+            inside.len()
+        );
+        for (v, m) in cs.pixels().iter().zip(&mask) {
+            if !m {
+                assert_eq!(*v, 0.0);
+            }
+        }
+        assert_eq!(cs.get(0, 0), 0.0, "corner is outside the disc");
+    }
+
+    #[test]
+    fn area_averaging_of_blocks_gives_the_block_means() {
+        // 4×4 blocks of distinct values in a 16×16 frame, scaled to 4×4:
+        // each C_s pixel is its block, up to the z-score.
+        let block = |x: usize, y: usize| ((x / 4) * 4 + (y / 4) * 13 % 7) as f32 / 20.0;
+        let frame = image(16, 16, block);
+        let cs = structural_image(&frame, &raw_config(4), None).unwrap();
+        let expected: Vec<f32> = (0..16).map(|i| block((i % 4) * 4, (i / 4) * 4)).collect();
+        let (mean, std) = mean_and_std(&expected);
+        for (v, e) in cs.pixels().iter().zip(&expected) {
+            let z = ((f64::from(*e) - mean) / std) as f32;
+            assert!((v - z).abs() < 1e-5, "{v} vs {z}");
+        }
+    }
+
+    #[test]
+    fn area_averaging_with_fractional_footprints_is_exact() {
+        // A staircase 10 px wide (pixel i has value i over [i, i+1]) scaled
+        // to 4 samples of 2.5 px: sample 0 covers [0, 2.5], so its mean is
+        // (0 + 1 + 2/2)/2.5 = 0.8, and so on.
+        let taps = area_taps(2.5, -0.5, 4, 10, &[1.0]);
+        let expected = [0.8, 3.2, 5.8, 8.2];
+        for (t, e) in taps.iter().zip(expected) {
+            let sum: f32 = t.weights.iter().sum();
+            assert!((sum - 1.0).abs() < 1e-6);
+            let mean: f32 = t
+                .weights
+                .iter()
+                .enumerate()
+                .map(|(j, w)| w * (t.first + j) as f32)
+                .sum();
+            assert!((mean - e).abs() < 1e-5, "{mean} vs {e}");
+        }
+    }
+
+    #[test]
+    fn folded_gaussian_equals_blur_then_average() {
+        let frame = image(40, 30, pattern);
+        let config = SignalConfig {
+            denoise: Denoise::Gaussian { sigma_px: 1.5 },
+            size: 8,
+            normalization: Normalization::ZScore,
+            ..SignalConfig::default()
+        };
+        let folded = structural_image(&frame, &config, None).unwrap();
+        let blurred = denoise(&frame, config.denoise).unwrap();
+        let two_step = structural_image(&blurred, &raw_config(8), None).unwrap();
+        for (a, b) in folded.pixels().iter().zip(two_step.pixels()) {
+            assert!((a - b).abs() < 1e-4, "{a} vs {b}");
+        }
+    }
+
+    #[test]
+    fn supersampling_agrees_with_exact_area_averaging() {
+        let frame = image(96, 80, pattern);
+        let config = raw_config(16);
+        let map = SourceMap::new(96, 80, &config, None);
+        let (kx, x0, ky, y0) = map.axis_aligned().unwrap();
+        let exact = separable_area_average(&frame.view(), [(kx, x0, 96), (ky, y0, 80)], 16, &[1.0]);
+        let sub = map.subsamples(16);
+        assert_eq!(sub, 5);
+        let sampled = map.supersample(&frame.view(), 96, 80, 16, sub);
+        for (a, b) in exact.iter().zip(&sampled) {
+            assert!((a - b).abs() < 5e-3, "{a} vs {b}");
+        }
+    }
+
+    #[test]
+    fn gaussian_blur_keeps_sum_and_constants() {
+        let impulse = image(15, 15, |x, y| if (x, y) == (7, 7) { 1.0 } else { 0.0 });
+        let blurred = denoise(&impulse, Denoise::Gaussian { sigma_px: 1.0 }).unwrap();
+        let sum: f32 = blurred.pixels().iter().sum();
+        assert!((sum - 1.0).abs() < 1e-5);
+        assert!(blurred.get(7, 7) < 0.2 && blurred.get(7, 7) > 0.1);
+        assert!((blurred.get(6, 7) - blurred.get(8, 7)).abs() < 1e-7);
+        assert!((blurred.get(7, 6) - blurred.get(6, 7)).abs() < 1e-7);
+        let flat = image(9, 5, |_, _| 0.25);
+        let blurred = denoise(&flat, Denoise::Gaussian { sigma_px: 2.0 }).unwrap();
+        assert!(blurred.pixels().iter().all(|v| (v - 0.25).abs() < 1e-6));
+    }
+
+    #[test]
+    fn median_removes_a_salt_pixel_and_keeps_an_edge() {
+        let frame = image(9, 9, |x, y| {
+            if (x, y) == (2, 2) {
+                1.0
+            } else if x >= 5 {
+                0.8
+            } else {
+                0.2
+            }
+        });
+        let filtered = denoise(&frame, Denoise::Median { radius_px: 1 }).unwrap();
+        assert_eq!(filtered.get(2, 2), 0.2);
+        assert_eq!(filtered.get(4, 4), 0.2);
+        assert_eq!(filtered.get(5, 4), 0.8);
+        let blurred = denoise(&frame, Denoise::Gaussian { sigma_px: 1.0 }).unwrap();
+        assert!(
+            blurred.get(2, 2) > 0.25,
+            "a Gaussian only spreads the salt pixel"
+        );
+    }
+
+    #[test]
+    fn histogram_equalization_gives_a_uniform_histogram() {
+        // Skewed input: most values dark.
+        let frame = image(64, 64, |x, y| (pattern(x, y) - 0.1).powi(4));
+        let config = SignalConfig {
+            normalization: Normalization::HistogramEqualization,
+            ..SignalConfig::default()
+        };
+        let cs = structural_image(&frame, &config, None).unwrap();
+        let (mean, std) = mean_and_std(cs.pixels());
+        assert!(mean.abs() < 1e-5 && (std - 1.0).abs() < 1e-5);
+        let (lo, hi) = cs
+            .pixels()
+            .iter()
+            .fold((f32::MAX, f32::MIN), |(a, b), &v| (a.min(v), b.max(v)));
+        let mut bins = [0usize; 8];
+        for &v in cs.pixels() {
+            bins[(((v - lo) / (hi - lo) * 8.0) as usize).min(7)] += 1;
+        }
+        for b in bins {
+            assert!((b as f64 - 128.0).abs() <= 4.0, "{bins:?}");
+        }
+        // Without equalisation the same frame is far from uniform.
+        let plain = structural_image(&frame, &SignalConfig::default(), None).unwrap();
+        let (lo, hi) = plain
+            .pixels()
+            .iter()
+            .fold((f32::MAX, f32::MIN), |(a, b), &v| (a.min(v), b.max(v)));
+        let mut bins = [0usize; 8];
+        for &v in plain.pixels() {
+            bins[(((v - lo) / (hi - lo) * 8.0) as usize).min(7)] += 1;
+        }
+        assert!(
+            bins.iter().any(|&b| (b as f64 - 128.0).abs() > 40.0),
+            "{bins:?}"
+        );
+    }
+
+    #[test]
+    fn quantization_gives_k_levels_with_unit_variance() {
+        let frame = image(64, 64, pattern);
+        for k in [2u32, 5, 16] {
+            let config = SignalConfig {
+                quantization_levels: Some(k),
+                ..SignalConfig::default()
+            };
+            let cs = structural_image(&frame, &config, None).unwrap();
+            let mut levels: Vec<f32> = cs.pixels().to_vec();
+            levels.sort_by(f32::total_cmp);
+            levels.dedup();
+            assert_eq!(levels.len(), k as usize);
+            let (mean, std) = mean_and_std(cs.pixels());
+            assert!(mean.abs() < 1e-5 && (std - 1.0).abs() < 1e-5);
+        }
+    }
+
+    #[test]
+    fn a_constant_frame_is_flat_terrain() {
+        for value in [0.0, 0.5, 1000.0] {
+            let frame = image(50, 40, |_, _| value);
+            for config in [SignalConfig::default(), raw_config(16)] {
+                let err = structural_image(&frame, &config, None).unwrap_err();
+                assert!(matches!(err, Error::FlatTerrain { .. }), "{err}");
+                let view = ViewGeometry::level(33.0, 100.0, 60.0);
+                let err = structural_image(&frame, &config, Some(&view)).unwrap_err();
+                assert!(matches!(err, Error::FlatTerrain { .. }), "{err}");
+            }
+        }
+        // One grey level of 8-bit data is not flat.
+        let frame = image(50, 40, |x, _| if x < 25 { 0.5 } else { 0.5 + 1.0 / 255.0 });
+        assert!(structural_image(&frame, &SignalConfig::default(), None).is_ok());
+    }
+
+    fn field_of(err: Error) -> String {
+        match err {
+            Error::InvalidParameter { field, .. } => field,
+            other => panic!("expected InvalidParameter, got {other}"),
+        }
+    }
+
+    #[test]
+    fn validate_rejects_each_bad_field_by_name() {
+        let ok = SignalConfig::default();
+        assert!(ok.validate().is_ok());
+        let cases: Vec<(SignalConfig, &str)> = vec![
+            (
+                SignalConfig {
+                    size: 0,
+                    ..ok.clone()
+                },
+                "size",
+            ),
+            (
+                SignalConfig {
+                    size: 1,
+                    ..ok.clone()
+                },
+                "size",
+            ),
+            (
+                SignalConfig {
+                    size: 3,
+                    ..ok.clone()
+                },
+                "size",
+            ),
+            (
+                SignalConfig {
+                    size: MAX_SIZE + 1,
+                    ..ok.clone()
+                },
+                "size",
+            ),
+            (
+                SignalConfig {
+                    working_area: WorkingArea {
+                        shape: AreaShape::Square,
+                        fraction: 0.0,
+                    },
+                    ..ok.clone()
+                },
+                "working_area.fraction",
+            ),
+            (
+                SignalConfig {
+                    working_area: WorkingArea {
+                        shape: AreaShape::Disc,
+                        fraction: 1.01,
+                    },
+                    ..ok.clone()
+                },
+                "working_area.fraction",
+            ),
+            (
+                SignalConfig {
+                    working_area: WorkingArea {
+                        shape: AreaShape::Disc,
+                        fraction: f64::NAN,
+                    },
+                    ..ok.clone()
+                },
+                "working_area.fraction",
+            ),
+            (
+                SignalConfig {
+                    denoise: Denoise::Gaussian { sigma_px: 0.0 },
+                    ..ok.clone()
+                },
+                "denoise.sigma_px",
+            ),
+            (
+                SignalConfig {
+                    denoise: Denoise::Gaussian { sigma_px: -1.0 },
+                    ..ok.clone()
+                },
+                "denoise.sigma_px",
+            ),
+            (
+                SignalConfig {
+                    denoise: Denoise::Gaussian {
+                        sigma_px: f64::INFINITY,
+                    },
+                    ..ok.clone()
+                },
+                "denoise.sigma_px",
+            ),
+            (
+                SignalConfig {
+                    denoise: Denoise::Median { radius_px: 0 },
+                    ..ok.clone()
+                },
+                "denoise.radius_px",
+            ),
+            (
+                SignalConfig {
+                    quantization_levels: Some(1),
+                    ..ok.clone()
+                },
+                "quantization_levels",
+            ),
+            (
+                SignalConfig {
+                    quantization_levels: Some(0),
+                    ..ok.clone()
+                },
+                "quantization_levels",
+            ),
+            (
+                SignalConfig {
+                    gsd_m: Some(0.0),
+                    ..ok.clone()
+                },
+                "gsd_m",
+            ),
+            (
+                SignalConfig {
+                    gsd_m: Some(f64::NAN),
+                    ..ok.clone()
+                },
+                "gsd_m",
+            ),
+            (
+                SignalConfig {
+                    gsd_m: Some(-0.5),
+                    ..ok.clone()
+                },
+                "gsd_m",
+            ),
+        ];
+        for (config, field) in cases {
+            assert_eq!(
+                field_of(config.validate().unwrap_err()),
+                field,
+                "{config:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn view_validate_rejects_each_bad_field_by_name() {
+        let ok = ViewGeometry::level(10.0, 100.0, 60.0);
+        assert!(ok.validate().is_ok());
+        let cases = [
+            (
+                ViewGeometry {
+                    altitude_m: 0.0,
+                    ..ok
+                },
+                "view.altitude_m",
+            ),
+            (
+                ViewGeometry {
+                    altitude_m: -5.0,
+                    ..ok
+                },
+                "view.altitude_m",
+            ),
+            (
+                ViewGeometry {
+                    altitude_m: f64::NAN,
+                    ..ok
+                },
+                "view.altitude_m",
+            ),
+            (
+                ViewGeometry {
+                    hfov_deg: 0.0,
+                    ..ok
+                },
+                "view.hfov_deg",
+            ),
+            (
+                ViewGeometry {
+                    hfov_deg: 180.0,
+                    ..ok
+                },
+                "view.hfov_deg",
+            ),
+            (
+                ViewGeometry {
+                    hfov_deg: f64::INFINITY,
+                    ..ok
+                },
+                "view.hfov_deg",
+            ),
+            (
+                ViewGeometry {
+                    heading_deg: f64::NAN,
+                    ..ok
+                },
+                "view.heading_deg",
+            ),
+            (
+                ViewGeometry {
+                    roll_deg: 60.0,
+                    ..ok
+                },
+                "view.roll_deg",
+            ),
+            (
+                ViewGeometry {
+                    pitch_deg: f64::NEG_INFINITY,
+                    ..ok
+                },
+                "view.pitch_deg",
+            ),
+        ];
+        for (view, field) in cases {
+            assert_eq!(field_of(view.validate().unwrap_err()), field, "{view:?}");
+            let frame = image(8, 8, pattern);
+            let err = structural_image(&frame, &SignalConfig::default(), Some(&view)).unwrap_err();
+            assert_eq!(field_of(err), field);
+        }
+    }
+
+    #[test]
+    fn structural_image_validates_its_config() {
+        let frame = image(8, 8, pattern);
+        let err = structural_image(
+            &frame,
+            &SignalConfig {
+                size: 0,
+                ..SignalConfig::default()
+            },
+            None,
+        )
+        .unwrap_err();
+        assert_eq!(field_of(err), "size");
+    }
+
+    #[test]
+    fn frame_gsd_follows_altitude_and_field_of_view() {
+        let view = ViewGeometry::level(0.0, 100.0, 90.0);
+        assert!((view.gsd_m(200) - 1.0).abs() < 1e-12);
+        let higher = ViewGeometry {
+            altitude_m: 200.0,
+            ..view
+        };
+        assert!((higher.gsd_m(200) - 2.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn level_north_view_at_own_gsd_is_the_identity_map() {
+        let config = SignalConfig::default();
+        let none = SourceMap::new(64, 48, &config, None);
+        let level = SourceMap::new(64, 48, &config, Some(&ViewGeometry::level(0.0, 50.0, 70.0)));
+        let a = none.axis_aligned().unwrap();
+        let b = level.axis_aligned().unwrap();
+        assert!(
+            (a.0 - b.0).abs() < 1e-9 && (a.1 - b.1).abs() < 1e-9,
+            "{a:?} {b:?}"
+        );
+        assert!(
+            (a.2 - b.2).abs() < 1e-9 && (a.3 - b.3).abs() < 1e-9,
+            "{a:?} {b:?}"
+        );
+        // Working area 48 px centred in 64: x from 8 to 56 (edges).
+        assert!((a.0 - 1.5).abs() < 1e-12 && (a.1 + 0.5 - 8.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn heading_east_reads_the_top_of_the_frame_into_the_east() {
+        // Camera up axis east: the ground to the east is at the frame's top.
+        let config = SignalConfig::default();
+        let map = SourceMap::new(
+            64,
+            64,
+            &config,
+            Some(&ViewGeometry::level(90.0, 50.0, 70.0)),
+        );
+        let n = config.size as f64;
+        let (x, y) = map.apply(n - 0.5, n / 2.0).unwrap(); // east edge of C_s
+        assert!(y < 2.0 && (x - 31.5).abs() < 1e-6, "({x}, {y})");
+        let (x, y) = map.apply(n / 2.0, 0.5).unwrap(); // north edge of C_s
+        assert!(x < 2.0 && (y - 31.5).abs() < 1e-6, "({x}, {y})");
+    }
+
+    #[test]
+    fn nose_up_pitch_puts_the_nadir_below_the_frame_centre() {
+        let config = SignalConfig::default();
+        let n = config.size as f64;
+        let pitched = ViewGeometry {
+            pitch_deg: 10.0,
+            ..ViewGeometry::level(0.0, 50.0, 70.0)
+        };
+        let map = SourceMap::new(64, 64, &config, Some(&pitched));
+        let (x, y) = map.apply(n / 2.0, n / 2.0).unwrap();
+        let focal = 32.0 / 35f64.to_radians().tan();
+        assert!((x - 31.5).abs() < 1e-9, "{x}");
+        assert!(
+            (y - 31.5 - focal * 10f64.to_radians().tan()).abs() < 1e-9,
+            "{y}"
+        );
+        let rolled = ViewGeometry {
+            roll_deg: 10.0,
+            ..ViewGeometry::level(0.0, 50.0, 70.0)
+        };
+        let map = SourceMap::new(64, 64, &config, Some(&rolled));
+        let (x, y) = map.apply(n / 2.0, n / 2.0).unwrap();
+        assert!(
+            (x - 31.5 - focal * 10f64.to_radians().tan()).abs() < 1e-9,
+            "{x}"
+        );
+        assert!((y - 31.5).abs() < 1e-9, "{y}");
+    }
+}
