@@ -124,8 +124,11 @@ pub fn line_chart(path: &Path, chart: &LineChart) -> Result<()> {
                 .iter()
                 .copied()
                 .filter(|p| p.0.is_finite() && p.1.is_finite());
+            // Thick polylines get miter spikes at sharp turns: dense series
+            // (signals) are drawn one pixel wide.
+            let width = if series.points.len() > 200 { 1 } else { 2 };
             let drawn = ctx
-                .draw_series(LineSeries::new(points.clone(), color.stroke_width(2)))
+                .draw_series(LineSeries::new(points.clone(), color.stroke_width(width)))
                 .map_err(|e| plot_error(path, e))?;
             if !series.name.is_empty() {
                 drawn.label(&series.name).legend(move |(x, y)| {
