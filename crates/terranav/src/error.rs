@@ -128,6 +128,73 @@ pub enum Error {
         /// What the plotting backend said.
         message: String,
     },
+    /// A TIFF/GeoTIFF file could not be decoded, or its georeference is not
+    /// usable.
+    #[error("GeoTIFF {}: {message}", path.display())]
+    GeoTiff {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
+    /// A map has no georeference and no ground sampling distance was given.
+    #[error("map {} has no georeference; pass --gsd-m", path.display())]
+    NoGeoreference {
+        /// The map file.
+        path: PathBuf,
+    },
+    /// A CSV file (route, preliminary flight) has a bad header, row or field.
+    #[error("{}:{line}: {message}", path.display())]
+    Csv {
+        /// The file.
+        path: PathBuf,
+        /// 1-based line number (0 when the file as a whole is at fault).
+        line: usize,
+        /// What is wrong, naming the column where one is at fault.
+        message: String,
+    },
+    /// A camera footprint, or a route waypoint, is not inside the map.
+    #[error(
+        "{what} at local ({x_m:.2}, {y_m:.2}) m leaves map {} (extent x {:.2}..{:.2} m, y {:.2}..{:.2} m)",
+        map.display(), bounds_m[0], bounds_m[2], bounds_m[1], bounds_m[3]
+    )]
+    OutsideMap {
+        /// The map file.
+        map: PathBuf,
+        /// What left the map, e.g. `footprint` or `waypoint on line 4 of route.csv`.
+        what: String,
+        /// The point, local x (east), metres.
+        x_m: f64,
+        /// The point, local y (north), metres.
+        y_m: f64,
+        /// The map's extent in local metres: `[min_x, min_y, max_x, max_y]`.
+        bounds_m: [f64; 4],
+    },
+    /// A camera footprint covers too many nodata pixels of the map.
+    #[error(
+        "footprint at local ({x_m:.2}, {y_m:.2}) m covers {:.1} % nodata pixels of map {} (at most {:.1} % allowed)",
+        fraction * 100.0, map.display(), max_fraction * 100.0
+    )]
+    NoData {
+        /// The map file.
+        map: PathBuf,
+        /// Footprint centre, local x (east), metres.
+        x_m: f64,
+        /// Footprint centre, local y (north), metres.
+        y_m: f64,
+        /// Fraction of output pixels that touch nodata.
+        fraction: f64,
+        /// The allowed fraction.
+        max_fraction: f64,
+    },
+    /// A coordinate transformation is not available for a map's CRS.
+    #[error("map {}: {message}", map.display())]
+    Crs {
+        /// The map file.
+        map: PathBuf,
+        /// What is not supported.
+        message: String,
+    },
 }
 
 impl Error {

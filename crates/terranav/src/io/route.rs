@@ -1,0 +1,481 @@
+//! Routes (waypoint CSVs), checkpoints along them, and the preliminary
+//! flight's frame list.
+//!
+//! # CSV format
+//!
+//! Comma-separated, one header line naming the columns (any order), then one
+//! row per waypoint. `#` starts a comment to the end of the line; blank lines
+//! and whitespace around fields are ignored. Errors name the file, the line
+//! and the column.
+//!
+//! - Route in local metres (see [`crate::io::map`] for the frame):
+//!   `x_m,y_m,z_m`: east, north, height above the ground, from home.
+//! - Route in WGS-84: `lat,lon,alt_m` (degrees, degrees, metres above the
+//!   ground), converted with a georeferenced [`Map`].
+//! - The preliminary flight (paper §3.6): `image,x_m,y_m,z_m,heading_deg`,
+//!   image paths relative to the CSV's folder.
+//!
+//! Example:
+//!
+//! ```text
+//! # survey leg, 100 m above home
+//! x_m, y_m, z_m
+//! 0,   0,   100
+//! 400, 0,   100
+//! 400, 300, 120
+//! ```
+
+use std::path::{Path, PathBuf};
+
+use crate::error::{Error, Result};
+use crate::io::map::Map;
+
+/// One waypoint in local metres.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Waypoint {
+    /// East of home, metres.
+    pub x_m: f64,
+    /// North of home, metres.
+    pub y_m: f64,
+    /// Height above the ground, metres.
+    pub z_m: f64,
+}
+
+/// A route: a polyline of at least two waypoints in local metres, with
+/// positive horizontal length.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Route {
+    waypoints: Vec<Waypoint>,
+    /// Where each waypoint came from (file, line), for error messages.
+    source: Option<PathBuf>,
+    lines: Vec<usize>,
+}
+
+/// A checkpoint: a point on the route where a reference image is taken.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Checkpoint {
+    /// Sequence number along the route, from 0.
+    pub seq: usize,
+    /// East of home, metres.
+    pub x_m: f64,
+    /// North of home, metres.
+    pub y_m: f64,
+    /// Height above the ground, metres (linear along each leg).
+    pub z_m: f64,
+    /// Direction of travel, degrees clockwise from north, in [0, 360).
+    pub heading_deg: f64,
+    /// Horizontal distance along the route from its start, metres.
+    pub distance_m: f64,
+}
+
+impl Route {
+    /// A route from waypoints.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] for an empty route, a single waypoint, a
+    /// non-finite coordinate, or a route whose waypoints all share one
+    /// horizontal position.
+    pub fn new(waypoints: Vec<Waypoint>) -> Result<Route> {
+        let lines = (1..=waypoints.len()).collect();
+        Route::with_source(waypoints, None, lines)
+    }
+
+    fn with_source(
+        waypoints: Vec<Waypoint>,
+        source: Option<PathBuf>,
+        lines: Vec<usize>,
+    ) -> Result<Route> {
+        let name = source
+            .as_ref()
+            .map_or_else(|| "route".to_string(), |p| p.display().to_string());
+        match waypoints.len() {
+            0 => return Err(Error::invalid("route", name, "has no waypoints")),
+            1 => {
+                return Err(Error::invalid(
+                    "route",
+                    name,
+                    "has a single waypoint; a route needs at least two",
+                ));
+            }
+            _ => {}
+        }
+        if let Some(i) = waypoints
+            .iter()
+            .position(|w| !(w.x_m.is_finite() && w.y_m.is_finite() && w.z_m.is_finite()))
+        {
+            return Err(Error::invalid(
+                "route",
+                name,
+                format!("waypoint {} has a non-finite coordinate", i + 1),
+            ));
+        }
+        let route = Route {
+            waypoints,
+            source,
+            lines,
+        };
+        if route.length_m() <= 0.0 {
+            return Err(Error::invalid(
+                "route",
+                name,
+                "has zero horizontal length (all waypoints at one point)",
+            ));
+        }
+        Ok(route)
+    }
+
+    /// Reads a route CSV: `x_m,y_m,z_m` in local metres, or `lat,lon,alt_m`
+    /// converted by `map` (which must then be georeferenced).
+    ///
+    /// # Errors
+    /// [`Error::Io`] when the file cannot be read; [`Error::Csv`] naming the
+    /// line and column of a bad header, row or field, or a `lat,lon,alt_m`
+    /// route without a map that can convert lat/lon; the errors of
+    /// [`Route::new`] for an empty or one-point route.
+    pub fn read_csv(path: &Path, map: Option<&Map>) -> Result<Route> {
+        let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Route::parse_csv(&text, path, map)
+    }
+
+    /// Parses route CSV text; `path` names it in errors. See
+    /// [`Route::read_csv`].
+    ///
+    /// # Errors
+    /// As [`Route::read_csv`].
+    pub fn parse_csv(text: &str, path: &Path, map: Option<&Map>) -> Result<Route> {
+        let table = Table::parse(text, path)?;
+        let local = ["x_m", "y_m", "z_m"];
+        let geo = ["lat", "lon", "alt_m"];
+        let (is_geo, cols) = if let Some(c) = table.columns(&local) {
+            (false, c)
+        } else if let Some(c) = table.columns(&geo) {
+            (true, c)
+        } else {
+            return Err(table.header_error(
+                "expected the columns x_m,y_m,z_m (local metres) or lat,lon,alt_m (WGS-84)",
+            ));
+        };
+        if is_geo && map.is_none() {
+            return Err(Error::Csv {
+                path: path.to_path_buf(),
+                line: table.header_line,
+                message: "a lat,lon,alt_m route needs a georeferenced map (GeoTIFF)".into(),
+            });
+        }
+        let mut waypoints = Vec::with_capacity(table.rows.len());
+        let mut lines = Vec::with_capacity(table.rows.len());
+        for row in &table.rows {
+            let a = table.number(row, cols[0])?;
+            let b = table.number(row, cols[1])?;
+            let z_m = table.number(row, cols[2])?;
+            let (x_m, y_m) = match (is_geo, map) {
+                (true, Some(m)) => m.local_from_lat_lon(a, b).map_err(|e| Error::Csv {
+                    path: path.to_path_buf(),
+                    line: row.line,
+                    message: format!("lat {a}, lon {b}: {e}"),
+                })?,
+                _ => (a, b),
+            };
+            waypoints.push(Waypoint { x_m, y_m, z_m });
+            lines.push(row.line);
+        }
+        if waypoints.is_empty() {
+            return Err(Error::Csv {
+                path: path.to_path_buf(),
+                line: table.header_line,
+                message: "route has no waypoints (only a header)".into(),
+            });
+        }
+        if waypoints.len() == 1 {
+            return Err(Error::Csv {
+                path: path.to_path_buf(),
+                line: lines[0],
+                message: "route has a single waypoint; a route needs at least two".into(),
+            });
+        }
+        Route::with_source(waypoints, Some(path.to_path_buf()), lines)
+    }
+
+    /// The waypoints, in order.
+    pub fn waypoints(&self) -> &[Waypoint] {
+        &self.waypoints
+    }
+
+    /// The file the route was read from, if any.
+    pub fn source(&self) -> Option<&Path> {
+        self.source.as_deref()
+    }
+
+    /// The return route T⁻¹ (paper §3.6): the same waypoints in reverse
+    /// order.
+    pub fn reversed(&self) -> Route {
+        Route {
+            waypoints: self.waypoints.iter().rev().copied().collect(),
+            source: self.source.clone(),
+            lines: self.lines.iter().rev().copied().collect(),
+        }
+    }
+
+    /// Horizontal length of the polyline, metres.
+    pub fn length_m(&self) -> f64 {
+        self.waypoints
+            .windows(2)
+            .map(|w| (w[1].x_m - w[0].x_m).hypot(w[1].y_m - w[0].y_m))
+            .sum()
+    }
+
+    /// Checks that every waypoint lies on the map.
+    ///
+    /// # Errors
+    /// [`Error::OutsideMap`] naming the first waypoint (and its line) that
+    /// does not.
+    pub fn check_inside(&self, map: &Map) -> Result<()> {
+        for (i, w) in self.waypoints.iter().enumerate() {
+            if !map.contains_local(w.x_m, w.y_m) {
+                let what = match &self.source {
+                    Some(p) => format!("waypoint on line {} of {}", self.lines[i], p.display()),
+                    None => format!("waypoint {}", i + 1),
+                };
+                return Err(map.outside(what, w.x_m, w.y_m));
+            }
+        }
+        Ok(())
+    }
+
+    /// Checkpoints along the route every `spacing_m` metres of horizontal
+    /// distance: the first at the start, then at spacing_m, 2·spacing_m, …,
+    /// and the last at the end (unless a regular one already falls within
+    /// 1 mm of it; the last gap may thus be shorter than the spacing).
+    /// Heights are interpolated linearly along each leg; the heading is the
+    /// direction of the leg the checkpoint lies on (at a waypoint, the leg
+    /// leaving it; at the end, the last leg). Legs of zero horizontal length
+    /// are skipped.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] for a spacing that is not positive and
+    /// finite.
+    pub fn checkpoints(&self, spacing_m: f64) -> Result<Vec<Checkpoint>> {
+        if !(spacing_m.is_finite() && spacing_m > 0.0) {
+            return Err(Error::invalid(
+                "spacing",
+                spacing_m,
+                "checkpoint spacing must be positive and finite (metres)",
+            ));
+        }
+        let total = self.length_m();
+        let legs: Vec<(Waypoint, Waypoint, f64, f64)> = {
+            let mut start = 0.0;
+            self.waypoints
+                .windows(2)
+                .filter_map(|w| {
+                    let len = (w[1].x_m - w[0].x_m).hypot(w[1].y_m - w[0].y_m);
+                    let leg = (w[0], w[1], start, len);
+                    start += len;
+                    (len > 0.0).then_some(leg)
+                })
+                .collect()
+        };
+        let mut distances = Vec::new();
+        let mut k = 0usize;
+        loop {
+            let d = k as f64 * spacing_m;
+            if d > total - 1e-3 {
+                break;
+            }
+            distances.push(d);
+            k += 1;
+        }
+        distances.push(total);
+        let mut out = Vec::with_capacity(distances.len());
+        let mut leg_i = 0;
+        for (seq, &d) in distances.iter().enumerate() {
+            while leg_i + 1 < legs.len() && d >= legs[leg_i + 1].2 {
+                leg_i += 1;
+            }
+            let (a, b, start, len) = legs[leg_i];
+            let t = ((d - start) / len).clamp(0.0, 1.0);
+            let (dx, dy) = (b.x_m - a.x_m, b.y_m - a.y_m);
+            let heading = dx.atan2(dy).to_degrees().rem_euclid(360.0);
+            out.push(Checkpoint {
+                seq,
+                x_m: a.x_m + t * dx,
+                y_m: a.y_m + t * dy,
+                z_m: a.z_m + t * (b.z_m - a.z_m),
+                heading_deg: if heading >= 360.0 { 0.0 } else { heading },
+                distance_m: d,
+            });
+        }
+        Ok(out)
+    }
+}
+
+/// One frame of the preliminary flight: an image and where it was taken.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FlightFrame {
+    /// The image file (resolved against the CSV's folder).
+    pub image: PathBuf,
+    /// East of home, metres.
+    pub x_m: f64,
+    /// North of home, metres.
+    pub y_m: f64,
+    /// Height above the ground, metres.
+    pub z_m: f64,
+    /// Camera heading, degrees clockwise from north.
+    pub heading_deg: f64,
+    /// Line of the CSV the frame came from.
+    pub line: usize,
+}
+
+/// Reads the preliminary flight's CSV `image,x_m,y_m,z_m,heading_deg`; image
+/// paths are relative to the CSV's folder (absolute paths are kept).
+///
+/// # Errors
+/// [`Error::Io`] when the file cannot be read; [`Error::Csv`] naming the line
+/// and column of a bad header, field, or an image file that does not exist,
+/// or for a file without rows.
+pub fn read_preliminary_flight(path: &Path) -> Result<Vec<FlightFrame>> {
+    let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let table = Table::parse(&text, path)?;
+    let names = ["image", "x_m", "y_m", "z_m", "heading_deg"];
+    let Some(cols) = table.columns(&names) else {
+        return Err(table.header_error("expected the columns image,x_m,y_m,z_m,heading_deg"));
+    };
+    let dir = path.parent().unwrap_or(Path::new(""));
+    let mut frames = Vec::with_capacity(table.rows.len());
+    for row in &table.rows {
+        let name = row.fields[cols[0]].as_str();
+        if name.is_empty() {
+            return Err(table.field_error(row, cols[0], "empty image path"));
+        }
+        let image = dir.join(name);
+        if !image.is_file() {
+            return Err(table.field_error(
+                row,
+                cols[0],
+                &format!("image {} does not exist", image.display()),
+            ));
+        }
+        frames.push(FlightFrame {
+            image,
+            x_m: table.number(row, cols[1])?,
+            y_m: table.number(row, cols[2])?,
+            z_m: table.number(row, cols[3])?,
+            heading_deg: table.number(row, cols[4])?,
+            line: row.line,
+        });
+    }
+    if frames.is_empty() {
+        return Err(Error::Csv {
+            path: path.to_path_buf(),
+            line: table.header_line,
+            message: "preliminary flight has no frames (only a header)".into(),
+        });
+    }
+    Ok(frames)
+}
+
+/// A parsed CSV: header names and rows of trimmed fields.
+struct Table<'a> {
+    path: &'a Path,
+    header: Vec<String>,
+    header_line: usize,
+    rows: Vec<Row>,
+}
+
+struct Row {
+    line: usize,
+    fields: Vec<String>,
+}
+
+impl<'a> Table<'a> {
+    fn parse(text: &str, path: &'a Path) -> Result<Table<'a>> {
+        let mut header: Option<(usize, Vec<String>)> = None;
+        let mut rows = Vec::new();
+        for (i, raw) in text.lines().enumerate() {
+            let line = i + 1;
+            let content = raw.split('#').next().unwrap_or("").trim();
+            let content = content.trim_start_matches('\u{feff}');
+            if content.is_empty() {
+                continue;
+            }
+            let fields: Vec<String> = content.split(',').map(|f| f.trim().to_string()).collect();
+            match &header {
+                None => header = Some((line, fields)),
+                Some((_, h)) => {
+                    if fields.len() != h.len() {
+                        return Err(Error::Csv {
+                            path: path.to_path_buf(),
+                            line,
+                            message: format!(
+                                "{} fields, the header has {} ({})",
+                                fields.len(),
+                                h.len(),
+                                h.join(",")
+                            ),
+                        });
+                    }
+                    rows.push(Row { line, fields });
+                }
+            }
+        }
+        let Some((header_line, header)) = header else {
+            return Err(Error::Csv {
+                path: path.to_path_buf(),
+                line: 0,
+                message: "empty file: no header and no rows".into(),
+            });
+        };
+        Ok(Table {
+            path,
+            header,
+            header_line,
+            rows,
+        })
+    }
+
+    /// Indices of exactly these columns (in any order, no others).
+    fn columns<const N: usize>(&self, names: &[&str; N]) -> Option<[usize; N]> {
+        if self.header.len() != N {
+            return None;
+        }
+        let mut out = [0; N];
+        for (k, name) in names.iter().enumerate() {
+            out[k] = self
+                .header
+                .iter()
+                .position(|h| h.eq_ignore_ascii_case(name))?;
+        }
+        Some(out)
+    }
+
+    fn header_error(&self, expected: &str) -> Error {
+        Error::Csv {
+            path: self.path.to_path_buf(),
+            line: self.header_line,
+            message: format!("header {:?}: {expected}", self.header.join(",")),
+        }
+    }
+
+    fn field_error(&self, row: &Row, col: usize, message: &str) -> Error {
+        Error::Csv {
+            path: self.path.to_path_buf(),
+            line: row.line,
+            message: format!("column {} ({}): {message}", col + 1, self.header[col]),
+        }
+    }
+
+    fn number(&self, row: &Row, col: usize) -> Result<f64> {
+        let text = &row.fields[col];
+        match text.parse::<f64>() {
+            Ok(v) if v.is_finite() => Ok(v),
+            Ok(v) => Err(self.field_error(row, col, &format!("{v} is not finite"))),
+            Err(_) => Err(self.field_error(row, col, &format!("{text:?} is not a number"))),
+        }
+    }
+}
