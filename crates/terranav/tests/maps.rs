@@ -610,3 +610,187 @@ fn camera_view_of_a_checkpoint_on_a_real_map() {
         Err(Error::OutsideMap { .. })
     ));
 }
+
+// ------------------------------------------------ GeoTIFF pixels, synthetic
+
+#[test]
+fn geotiff_pixels_are_the_files_raw_values_scaled() {
+    use terranav::io::geotiff::read_geotiff;
+    // Raw u16 values read independently (a plain struct-based TIFF strip
+    // reader in Python): (col, row) → value, and the file's maximum.
+    let cases: [(&str, u16, [((usize, usize), u16); 4]); 3] = [
+        (
+            "spacenet_atlanta_pan_0.5m.tif",
+            6615,
+            [
+                ((0, 0), 132),
+                ((450, 450), 686),
+                ((899, 899), 949),
+                ((456, 123), 579),
+            ],
+        ),
+        (
+            "spacenet_vegas_pan_0.3m.tif",
+            2047,
+            [
+                ((0, 0), 632),
+                ((650, 650), 398),
+                ((1299, 1299), 721),
+                ((456, 123), 706),
+            ],
+        ),
+        (
+            "spacenet_rotterdam_pan_0.5m.tif",
+            1848,
+            [
+                ((0, 0), 252),
+                ((300, 300), 157),
+                ((599, 599), 136),
+                ((456, 123), 153),
+            ],
+        ),
+    ];
+    for (name, max, pixels) in cases {
+        let tif = read_geotiff(&aerial(name)).unwrap();
+        assert_eq!((tif.bands, tif.bits_per_sample), (1, 16));
+        let k = 16 - max.leading_zeros();
+        assert_eq!(tif.value_scale, f64::from((1u32 << k) - 1), "{name}");
+        for ((c, r), raw) in pixels {
+            let got = f64::from(tif.image.get(c, r)) * tif.value_scale;
+            assert_eq!(got.round(), f64::from(raw), "{name} ({c}, {r})");
+        }
+        // No pixel equals the nodata value 0 in these files.
+        assert!(tif.nodata_mask.is_none(), "{name}");
+    }
+}
+
+fn write_tiff(name: &str, write: impl FnOnce(&mut std::fs::File)) -> PathBuf {
+    let p = temp_file(name, b"");
+    let mut f = std::fs::File::create(&p).unwrap();
+    write(&mut f);
+    p
+}
+
+#[test]
+fn four_band_float64_geotiff_is_bt601_of_the_first_three_with_nodata() {
+    use tiff::encoder::{TiffEncoder, colortype::RGBA64Float};
+    use tiff::tags::Tag;
+    let (w, h) = (40u32, 30u32);
+    let mut data = Vec::new();
+    for k in 0..(w * h) as usize {
+        let v = (k % 7) as f64 + 1.0;
+        if k == 5 {
+            data.extend_from_slice(&[0.0, 0.0, 0.0, 9.0]); // nodata: first 3 bands 0
+        } else {
+            data.extend_from_slice(&[v, 2.0 * v, 3.0 * v, 100.0]);
+        }
+    }
+    let p = write_tiff("ms4.tif", |f| {
+        let mut enc = TiffEncoder::new(f).unwrap();
+        let mut img = enc.new_image::<RGBA64Float>(w, h).unwrap();
+        let e = img.encoder();
+        e.write_tag(Tag::ModelPixelScaleTag, &[2.0f64, 2.0, 0.0][..])
+            .unwrap();
+        e.write_tag(
+            Tag::ModelTiepointTag,
+            &[0.0f64, 0.0, 0.0, 733_600.0, 3_725_140.0, 0.0][..],
+        )
+        .unwrap();
+        e.write_tag(
+            Tag::GeoKeyDirectoryTag,
+            &[
+                1u16, 1, 0, 3, 1024, 0, 1, 1, 1025, 0, 1, 1, 3072, 0, 1, 32616,
+            ][..],
+        )
+        .unwrap();
+        e.write_tag(Tag::GdalNodata, "0").unwrap();
+        img.write_data(&data).unwrap();
+    });
+    let map = Map::open(&p, None).unwrap();
+    assert_eq!(map.crs().epsg(), Some(32616));
+    assert_eq!((map.width(), map.height()), (40, 30));
+    assert_eq!(map.origin_crs(), (733_601.0, 3_725_139.0));
+    assert!(close(map.gsd_x_m(), 2.0, 2e-3));
+    assert!(map.is_nodata(5, 0) && !map.is_nodata(6, 0));
+    // Luma of (v, 2v, 3v) = 1.815 v; floats scaled by the largest |sample|.
+    let scale = 100.0;
+    let v = 3.0; // pixel k = 2
+    let want = (0.299 * v + 0.587 * 2.0 * v + 0.114 * 3.0 * v) / scale;
+    assert!((f64::from(map.image().get(2, 0)) - want).abs() < 1e-6);
+    assert_eq!(map.image().get(5, 0), 0.0);
+}
+
+#[test]
+fn tiff_without_georeference_needs_a_gsd() {
+    use tiff::encoder::{TiffEncoder, colortype::Gray16};
+    let p = write_tiff("plain16.tif", |f| {
+        let data: Vec<u16> = (0..100u16).map(|k| k * 600).collect();
+        TiffEncoder::new(f)
+            .unwrap()
+            .write_image::<Gray16>(10, 10, &data)
+            .unwrap();
+    });
+    let err = Map::open(&p, None).unwrap_err();
+    assert!(matches!(err, Error::NoGeoreference { .. }));
+    assert_eq!(
+        err.to_string(),
+        format!("map {} has no georeference; pass --gsd-m", p.display())
+    );
+    assert!(matches!(
+        Map::from_geotiff(&p),
+        Err(Error::NoGeoreference { .. })
+    ));
+    let map = Map::open(&p, Some(2.0)).unwrap();
+    assert_eq!(map.crs(), Crs::Unreferenced);
+    assert_eq!(map.bounds_m(), [-10.0, -10.0, 10.0, 10.0]);
+    // Full 16-bit range: divided by 65535.
+    assert!((f64::from(map.image().get(9, 9)) - 99.0 * 600.0 / 65535.0).abs() < 1e-6);
+}
+
+#[test]
+fn pixel_is_point_geographic_tiff_ties_the_pixel_centre() {
+    use tiff::encoder::{TiffEncoder, colortype::Gray8};
+    use tiff::tags::Tag;
+    let p = write_tiff("point.tif", |f| {
+        let mut enc = TiffEncoder::new(f).unwrap();
+        let mut img = enc.new_image::<Gray8>(20, 20).unwrap();
+        let e = img.encoder();
+        e.write_tag(Tag::ModelPixelScaleTag, &[1e-5f64, 1e-5, 0.0][..])
+            .unwrap();
+        e.write_tag(
+            Tag::ModelTiepointTag,
+            &[0.0f64, 0.0, 0.0, 10.0, 50.0, 0.0][..],
+        )
+        .unwrap();
+        e.write_tag(
+            Tag::GeoKeyDirectoryTag,
+            &[
+                1u16, 1, 0, 3, 1024, 0, 1, 2, 1025, 0, 1, 2, 2048, 0, 1, 4326,
+            ][..],
+        )
+        .unwrap();
+        img.write_data(&[128u8; 400]).unwrap();
+    });
+    let map = Map::open(&p, None).unwrap();
+    assert_eq!(map.crs(), Crs::Geographic { epsg: Some(4326) });
+    assert_eq!(map.origin_crs(), (10.0, 50.0));
+    let (x, y) = map.local_from_lat_lon(50.0, 10.0).unwrap();
+    let (c, r) = map.pixel_from_local(x, y);
+    assert!(close(c, 0.0, 1e-6) && close(r, 0.0, 1e-6));
+    // 1e-5° at 50° N: ≈ 0.717 m E–W, ≈ 1.112 m N–S.
+    assert!(close(map.gsd_x_m(), 0.7169, 1e-3), "{}", map.gsd_x_m());
+    assert!(close(map.gsd_y_m(), 1.1122, 1e-3), "{}", map.gsd_y_m());
+    assert!((map.image().get(3, 3) - 128.0 / 255.0).abs() < 1e-6);
+}
+
+#[test]
+fn home_can_be_moved_to_a_local_point_or_lat_lon() {
+    let map = Map::from_geotiff(&aerial("spacenet_atlanta_pan_0.5m.tif")).unwrap();
+    let (lat, lon) = map.lat_lon_from_local(100.0, -40.0).unwrap();
+    let moved = map.clone().with_home_lat_lon(lat, lon).unwrap();
+    let (x, y) = moved.local_from_pixel(449.5, 449.5);
+    assert!(close(x, -100.0, 1e-6) && close(y, 40.0, 1e-6), "{x} {y}");
+    let shifted = map.with_home_local(10.0, 20.0);
+    let (x, y) = shifted.local_from_pixel(449.5, 449.5);
+    assert!(close(x, -10.0, 1e-9) && close(y, -20.0, 1e-9));
+}
