@@ -618,7 +618,8 @@ fn geotiff_pixels_are_the_files_raw_values_scaled() {
     use terranav::io::geotiff::read_geotiff;
     // Raw u16 values read independently (a plain struct-based TIFF strip
     // reader in Python): (col, row) → value, and the file's maximum.
-    let cases: [(&str, u16, [((usize, usize), u16); 4]); 3] = [
+    type Pixels = [((usize, usize), u16); 4];
+    let cases: [(&str, u16, Pixels); 3] = [
         (
             "spacenet_atlanta_pan_0.5m.tif",
             6615,
