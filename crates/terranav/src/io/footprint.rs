@@ -99,7 +99,9 @@ impl Map {
     /// pixel grid reproduces the map's pixels exactly.
     ///
     /// Sample points within half a pixel of the map's edge take the edge
-    /// pixels.
+    /// pixels. There is no prefilter: an output much coarser than the map
+    /// aliases, so blur first (or cut at the map's sampling and scale down
+    /// with an area filter) when downsampling by more than about 2×.
     ///
     /// # Errors
     /// [`Error::OutsideMap`] (naming the centre) when a sample point leaves

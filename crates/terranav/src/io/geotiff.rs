@@ -12,7 +12,7 @@
 //!
 //! # Bands and values
 //!
-//! - 1 band: gray. 2 bands (gray + alpha): the first band.
+//! - 1 band: gray. 2 bands (gray + alpha): the first band. YCbCr: Y.
 //! - 3 or more bands: BT.601 luma of the first three,
 //!   `Y = 0.299·b₁ + 0.587·b₂ + 0.114·b₃`, whatever the bands are (for
 //!   false-colour or multispectral rasters this is a fixed mix, not luma).
@@ -142,7 +142,8 @@ pub fn read_geotiff(path: &Path) -> Result<GeoTiff> {
     let (bands, bits) = match color {
         tiff::ColorType::Gray(b) => (1, b),
         tiff::ColorType::GrayA(b) => (2, b),
-        tiff::ColorType::RGB(b) | tiff::ColorType::YCbCr(b) => (3, b),
+        tiff::ColorType::RGB(b) => (3, b),
+        tiff::ColorType::YCbCr(b) => (3, b),
         tiff::ColorType::RGBA(b) => (4, b),
         tiff::ColorType::Multiband {
             bit_depth,
@@ -198,7 +199,9 @@ pub fn read_geotiff(path: &Path) -> Result<GeoTiff> {
             ),
         ));
     }
-    let used = if bands >= 3 { 3 } else { 1 };
+    // YCbCr already carries luma in its first band.
+    let ycbcr = matches!(color, tiff::ColorType::YCbCr(_));
+    let used = if bands >= 3 && !ycbcr { 3 } else { 1 };
     let at = |p: usize, b: usize| -> f64 {
         if planar {
             samples.values[b * n + p]
