@@ -170,6 +170,8 @@ fn banded_dtw_equals_the_full_matrix_oracle() {
                 let what = format!("f={f} n={n} m={m}");
                 assert!(oracle.is_finite(), "{what}: no path in the band");
                 assert_close(dtw.distance_slices(&a, &b), oracle, &what);
+                // Same additions and minima as the recurrence: bit for bit.
+                assert_eq!(dtw.distance_slices(&a, &b), oracle, "{what}");
                 // The scratch twin, reused across lengths, agrees bit for bit.
                 let with_scratch = dtw.distance_slices_with_scratch(&a, &b, &mut scratch);
                 assert_eq!(with_scratch, dtw.distance_slices(&a, &b), "{what}");

@@ -45,9 +45,13 @@
 //!
 //! # Memory and early abandoning
 //!
-//! The kernel keeps two rows of `m + 1` values ([`DtwScratch`], allocated
-//! once and reused through the `*_with_scratch` twins) and visits only the
-//! band's cells. [`Dtw::distance_with_cutoff`] abandons as soon as a whole
+//! The kernel keeps one row of `m + 1` values, updated in place (within the
+//! two rows of DESIGN.md §3; [`DtwScratch`], allocated once and reused
+//! through the `*_with_scratch` twins), visits only the band's cells, and
+//! sweeps two matrix rows at a time so that two dependency chains are in
+//! flight. The arithmetic of every cell is exactly the textbook recurrence
+//! (same additions, same minima), so results are bit-identical to the
+//! full-matrix oracle and symmetric in (a, b) bit for bit. [`Dtw::distance_with_cutoff`] abandons as soon as a whole
 //! row exceeds the best-so-far (every warping path crosses every row, and
 //! costs are ≥ 0), returning `f64::INFINITY`.
 use std::collections::VecDeque;
@@ -106,7 +110,7 @@ impl Dtw {
         (r.max(0.0) as usize).clamp(1, l.max(1)).min(l)
     }
 
-    /// DTW between two raw sample slices (allocates the two rows; see
+    /// DTW between two raw sample slices (allocates its row; see
     /// [`Dtw::distance_slices_with_scratch`] to reuse them).
     ///
     /// Two empty slices are at distance 0; an empty and a non-empty slice
@@ -115,7 +119,7 @@ impl Dtw {
         self.distance_slices_with_scratch(a, b, &mut DtwScratch::new())
     }
 
-    /// [`Dtw::distance_slices`] with caller-provided rows (no allocation once
+    /// [`Dtw::distance_slices`] with caller-provided memory (no allocation once
     /// `scratch` has grown to `b.len() + 1`).
     pub fn distance_slices_with_scratch(
         &self,
@@ -174,14 +178,15 @@ impl RecognitionMethod for Dtw {
         Features(signal.values().to_vec())
     }
 
-    /// [`Dtw::distance_slices`] on the prepared samples (allocates two rows).
+    /// [`Dtw::distance_slices`] on the prepared samples (allocates its row).
     fn distance(&self, a: &Features, b: &Features) -> f64 {
         self.distance_slices(a.as_slice(), b.as_slice())
     }
 }
 
-/// The two rows of the DTW recurrence, reusable across calls (allocate at
-/// setup, not per frame).
+/// The working memory of the DTW recurrence (one row of `m + 1` values,
+/// m the length of the second signal), reusable across calls: allocate at
+/// setup, not per frame.
 #[derive(Clone, Debug, Default)]
 pub struct DtwScratch {
     rows: Vec<f64>,
@@ -193,11 +198,11 @@ impl DtwScratch {
         DtwScratch { rows: Vec::new() }
     }
 
-    /// Scratch for columns signals of up to `len` samples (the second
-    /// argument of the distance functions), so no call reallocates.
+    /// Scratch for second signals (the `b` argument of the distance
+    /// functions) of up to `len` samples, so no call reallocates.
     pub fn with_capacity(len: usize) -> Self {
         DtwScratch {
-            rows: Vec::with_capacity(2 * (len + 1)),
+            rows: Vec::with_capacity(len + 1),
         }
     }
 }
@@ -206,23 +211,29 @@ impl DtwScratch {
 #[derive(Clone, Copy, Debug)]
 struct Band {
     /// `m − 1`: the row index's weight.
-    row_weight: u128,
+    row_weight: u64,
     /// `n − 1`: the column index's weight (0 when n = 1).
-    col_weight: u128,
+    col_weight: u64,
     /// `r · max(n − 1, m − 1)`.
     width: u128,
     /// `m − 1`, the last column.
-    last_col: usize,
+    last_col: u64,
+    /// Whether `(n − 1)(m − 1) + width` fits in u64 (else use u128).
+    fits_u64: bool,
 }
 
 impl Band {
     fn new(n: usize, m: usize, radius: usize) -> Self {
         debug_assert!(n > 0 && m > 0);
+        let (n1, m1) = ((n - 1) as u128, (m - 1) as u128);
+        let width = radius as u128 * n1.max(m1);
+        let fits_u64 = n1 * m1 + width <= u64::MAX as u128;
         Band {
-            row_weight: (m - 1) as u128,
-            col_weight: (n - 1) as u128,
-            width: radius as u128 * (n.max(m) - 1) as u128,
-            last_col: m - 1,
+            row_weight: m1 as u64,
+            col_weight: n1 as u64,
+            width,
+            last_col: m1 as u64,
+            fits_u64,
         }
     }
 
@@ -231,16 +242,27 @@ impl Band {
     #[inline]
     fn row(&self, i: usize) -> (usize, usize) {
         if self.col_weight == 0 {
-            return (0, self.last_col);
+            return (0, self.last_col as usize);
         }
-        let x = i as u128 * self.row_weight;
-        let lo = if x <= self.width {
-            0
+        if self.fits_u64 {
+            let x = i as u64 * self.row_weight;
+            let w = self.width as u64;
+            let lo = x.saturating_sub(w).div_ceil(self.col_weight);
+            let hi = (x + w) / self.col_weight;
+            (lo as usize, hi.min(self.last_col) as usize)
         } else {
-            (x - self.width).div_ceil(self.col_weight)
-        };
-        let hi = (x + self.width) / self.col_weight;
-        (lo as usize, hi.min(self.last_col as u128) as usize)
+            self.row_wide(i)
+        }
+    }
+
+    #[cold]
+    fn row_wide(&self, i: usize) -> (usize, usize) {
+        // Lengths whose product overflows u64: far beyond memory, but exact.
+        let (w, cw) = (self.width, self.col_weight as u128);
+        let x = i as u128 * self.row_weight as u128;
+        let lo = x.saturating_sub(w).div_ceil(cw);
+        let hi = ((x + w) / cw).min(self.last_col as u128);
+        (lo as usize, hi as usize)
     }
 }
 
@@ -253,6 +275,15 @@ fn min2(x: f64, y: f64) -> f64 {
 
 /// The accumulated cost `D(n−1, m−1)` within the band of `radius`, or
 /// `f64::INFINITY` as soon as a row's minimum exceeds `threshold`.
+///
+/// One buffer `row` of m + 1 values, updated in place: index j + 1 holds
+/// column j of the last finished row, index 0 the boundary column. Between
+/// rows it satisfies: the band cells of the last row hold their values, the
+/// cell just left of the band holds +∞, every index right of the band holds
+/// +∞ (bands only move right, so earlier rows wrote no further). Indices left
+/// of that are stale but never read, because the next row starts no further
+/// left. Rows are processed two at a time ([`row_pair`]) so that two
+/// independent dependency chains (the `left` neighbour) are in flight.
 fn accumulated_cost(
     a: &[f64],
     b: &[f64],
@@ -265,41 +296,103 @@ fn accumulated_cost(
         return if n == m { 0.0 } else { f64::INFINITY };
     }
     let band = Band::new(n, m, radius);
-    let width = m + 1;
     scratch.rows.clear();
-    scratch.rows.resize(2 * width, f64::INFINITY);
-    let (first, second) = scratch.rows.split_at_mut(width);
-    // Row −1: D(−1, −1) = 0 at offset index 0, +∞ elsewhere. Index j + 1
-    // holds column j; index 0 is the boundary column D(i, −1) = +∞.
-    first[0] = 0.0;
-    let (mut prev, mut cur) = (first, second);
+    scratch.rows.resize(m + 1, f64::INFINITY);
+    let row = &mut scratch.rows[..];
+    // Row −1: D(−1, −1) = 0, +∞ elsewhere.
+    row[0] = 0.0;
     let abandon = threshold < f64::INFINITY;
 
-    for (i, &ai) in a.iter().enumerate() {
-        let (lo, hi) = band.row(i);
-        // Left neighbour of the first band cell: outside the band.
-        cur[lo] = f64::INFINITY;
-        let diag = &prev[lo..=hi];
-        let up = &prev[lo + 1..=hi + 1];
-        let out = &mut cur[lo + 1..=hi + 1];
-        let bs = &b[lo..=hi];
-        let mut left = f64::INFINITY;
-        let mut row_min = f64::INFINITY;
-        for (((o, &bj), &d), &u) in out.iter_mut().zip(bs).zip(diag).zip(up) {
-            let diff = ai - bj;
-            left = diff * diff + min2(min2(d, u), left);
-            *o = left;
-            row_min = min2(row_min, left);
+    let mut pairs = a.chunks_exact(2);
+    let mut i = 0;
+    for pair in &mut pairs {
+        let (r0, r1) = (band.row(i), band.row(i + 1));
+        let (min0, min1) = row_pair(pair[0], pair[1], b, row, r0, r1);
+        if abandon && (min0 > threshold || min1 > threshold) {
+            return f64::INFINITY;
         }
-        // Cells of this buffer beyond hi + 1 still hold +∞ (or values of
-        // row i − 2 at columns ≤ hi_{i−2} ≤ hi_i), and the next row reads
-        // only from lo_{i+1} ≥ lo_i, so no further reset is needed.
+        i += 2;
+    }
+    if let [last] = pairs.remainder() {
+        let row_min = row_single(*last, b, row, band.row(i));
         if abandon && row_min > threshold {
             return f64::INFINITY;
         }
-        std::mem::swap(&mut prev, &mut cur);
     }
-    prev[m]
+    row[m]
+}
+
+/// One row `a_i` over the band columns `lo..=hi`, in place; returns the
+/// row's minimum.
+#[inline]
+fn row_single(ai: f64, b: &[f64], row: &mut [f64], (lo, hi): (usize, usize)) -> f64 {
+    let mut diag = row[lo];
+    let mut left = f64::INFINITY;
+    let mut row_min = f64::INFINITY;
+    for (cell, &bj) in row[lo + 1..=hi + 1].iter_mut().zip(&b[lo..=hi]) {
+        let up = *cell;
+        let d = ai - bj;
+        left = d * d + min2(min2(diag, up), left);
+        diag = up;
+        *cell = left;
+        row_min = min2(row_min, left);
+    }
+    row[lo] = f64::INFINITY;
+    row_min
+}
+
+/// Rows `a0` (columns `lo0..=hi0`) and `a1` (columns `lo1..=hi1`) in one
+/// sweep, in place: row i + 1 consumes each value of row i as soon as it is
+/// computed, so row i is never stored. Returns both rows' minima.
+///
+/// Requires (and the band guarantees) `lo0 ≤ lo1 ≤ hi0 + 1` and `hi0 ≤ hi1`.
+#[inline]
+fn row_pair(
+    a0: f64,
+    a1: f64,
+    b: &[f64],
+    row: &mut [f64],
+    (lo0, hi0): (usize, usize),
+    (lo1, hi1): (usize, usize),
+) -> (f64, f64) {
+    debug_assert!(lo0 <= lo1 && lo1 <= hi0 + 1 && hi0 <= hi1);
+    let inf = f64::INFINITY;
+    let (mut min0, mut min1) = (inf, inf);
+    let (mut left0, mut left1) = (inf, inf);
+    let mut diag0 = row[lo0];
+    // Columns lo0..lo1: row i only.
+    for (&up, &bj) in row[lo0 + 1..=lo1].iter().zip(&b[lo0..lo1]) {
+        let d = a0 - bj;
+        left0 = d * d + min2(min2(diag0, up), left0);
+        diag0 = up;
+        min0 = min2(min0, left0);
+    }
+    // D(i + 1, lo1 − 1) is outside the band.
+    row[lo1] = inf;
+    // D(i, lo1 − 1): the last value of row i so far (+∞ if none).
+    let mut diag1 = left0;
+    // Columns lo1..=hi0: both rows.
+    for (cell, &bj) in row[lo1 + 1..=hi0 + 1].iter_mut().zip(&b[lo1..=hi0]) {
+        let up = *cell;
+        let d0 = a0 - bj;
+        left0 = d0 * d0 + min2(min2(diag0, up), left0);
+        diag0 = up;
+        let d1 = a1 - bj;
+        left1 = d1 * d1 + min2(min2(diag1, left0), left1);
+        diag1 = left0;
+        *cell = left1;
+        min0 = min2(min0, left0);
+        min1 = min2(min1, left1);
+    }
+    // Columns hi0 + 1..=hi1: row i + 1 only; row i is +∞ there.
+    for (cell, &bj) in row[hi0 + 2..=hi1 + 1].iter_mut().zip(&b[hi0 + 1..=hi1]) {
+        let d1 = a1 - bj;
+        left1 = d1 * d1 + min2(diag1, left1);
+        diag1 = inf;
+        *cell = left1;
+        min1 = min2(min1, left1);
+    }
+    (min0, min1)
 }
 
 /// LB_Kim (first and last points; Kim, Park & Chu 2001, as simplified in the
