@@ -51,9 +51,19 @@
 //! sweeps two matrix rows at a time so that two dependency chains are in
 //! flight. The arithmetic of every cell is exactly the textbook recurrence
 //! (same additions, same minima), so results are bit-identical to the
-//! full-matrix oracle and symmetric in (a, b) bit for bit. [`Dtw::distance_with_cutoff`] abandons as soon as a whole
-//! row exceeds the best-so-far (every warping path crosses every row, and
-//! costs are ≥ 0), returning `f64::INFINITY`.
+//! full-matrix oracle of `tests/dtw_oracle.rs` and symmetric in (a, b) bit
+//! for bit.
+//!
+//! [`Dtw::distance_with_cutoff`] abandons as soon as a whole row exceeds the
+//! best-so-far (every warping path crosses every row, and costs are ≥ 0),
+//! returning `f64::INFINITY`.
+//!
+//! # Lower bounds
+//!
+//! [`lb_kim`] (O(1), any band and lengths) and [`lb_keogh`] against an
+//! [`envelope`] (O(n), equal lengths) never exceed the banded DTW, so a
+//! search can skip a candidate whose bound already exceeds its best-so-far
+//! and still return exactly the brute-force answer.
 use std::collections::VecDeque;
 
 use super::{Features, Method, RecognitionMethod};
@@ -474,9 +484,10 @@ pub fn envelope(values: &[f64], radius: usize) -> Envelope {
 ///
 /// A lower bound of the banded DTW between `query` and the candidate when both
 /// have the same length and the DTW radius is ≤ `envelope.radius` (for
-/// [`Dtw`]: build the envelope with [`Dtw::envelope`]). It is exact in
-/// floating point too: each term is ≤ the cost of a cell that every warping
-/// path visits in that row.
+/// [`Dtw`]: build the envelope with [`Dtw::envelope`]). It holds in floating
+/// point too: each term is ≤ the cost of whichever cell of row i a warping
+/// path visits (all lie within the window), and rounded sums of non-negative
+/// terms are monotone. Unequal lengths are not supported (use [`lb_kim`]).
 ///
 /// # Panics
 /// If `query` and the envelope have different lengths (a caller bug).
