@@ -10,6 +10,10 @@ REGENERATE (from the repository root):
     .venv/bin/python scripts/golden/dtw_golden.py
     cargo test -p terranav --test golden_dtw
 
+or, once the venv exists, in one step (the test runs this script first):
+
+    REGENERATE=1 cargo test -p terranav --test golden_dtw
+
 The output is deterministic (fixed seed, pinned versions), so regenerating
 with the pinned requirements gives the same file.
 

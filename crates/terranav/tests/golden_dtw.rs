@@ -23,6 +23,7 @@
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
 
 use serde::Deserialize;
 use terranav::method::derivative::derivative_estimate;
@@ -55,14 +56,18 @@ fn golden_path() -> PathBuf {
 }
 
 fn load() -> Golden {
-    if std::env::var_os("REGENERATE").is_some_and(|v| v == "1") {
-        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
-        let status = std::process::Command::new(root.join(".venv/bin/python"))
-            .arg(root.join("scripts/golden/dtw_golden.py"))
-            .status()
-            .expect("REGENERATE=1 needs the venv: see scripts/golden/dtw_golden.py");
-        assert!(status.success(), "scripts/golden/dtw_golden.py failed");
-    }
+    // Regenerate once per test process, however many tests ask.
+    static REGENERATED: OnceLock<()> = OnceLock::new();
+    REGENERATED.get_or_init(|| {
+        if std::env::var_os("REGENERATE").is_some_and(|v| v == "1") {
+            let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+            let status = std::process::Command::new(root.join(".venv/bin/python"))
+                .arg(root.join("scripts/golden/dtw_golden.py"))
+                .status()
+                .expect("REGENERATE=1 needs the venv: see scripts/golden/dtw_golden.py");
+            assert!(status.success(), "scripts/golden/dtw_golden.py failed");
+        }
+    });
     let text = std::fs::read_to_string(golden_path()).expect("read tests/data/dtw_golden.json");
     serde_json::from_str(&text).expect("parse tests/data/dtw_golden.json")
 }
