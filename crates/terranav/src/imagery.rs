@@ -460,42 +460,78 @@ pub fn structural_image(
 
     let mut values = match map.axis_aligned() {
         Some((kx, x0, ky, y0)) => {
-            let axes = [(kx, x0, frame.width), (ky, y0, frame.height)];
-            match config.denoise {
-                // The Gaussian is folded into the area-averaging weights:
-                // exactly "blur the frame (border replicated), then average".
-                Denoise::Gaussian { sigma_px } => {
-                    let kernel = gaussian_kernel(sigma_px);
-                    separable_area_average(&frame.view(), axes, n, &kernel)
-                }
-                Denoise::None => separable_area_average(&frame.view(), axes, n, &[1.0]),
-                Denoise::Median { radius_px } => {
-                    let bbox = map.source_bbox(frame.width, frame.height, n, 1);
-                    let crop = frame.crop_with_margin(bbox, radius_px);
-                    let filtered = median_filter_raw(&crop.view(), radius_px);
-                    let raster = Raster {
-                        data: &filtered,
-                        ..crop.view()
-                    };
-                    separable_area_average(&raster, axes, n, &[1.0])
-                }
-            }
+            let axes = [
+                Axis {
+                    scale: kx,
+                    offset: x0,
+                    len: frame.width,
+                    samples: n,
+                },
+                Axis {
+                    scale: ky,
+                    offset: y0,
+                    len: frame.height,
+                    samples: n,
+                },
+            ];
+            let bbox = map.source_bbox(frame.width, frame.height, n, 1);
+            area_average_denoised(frame, bbox, axes, config.denoise)
         }
         None => {
-            let sub = map.subsamples(n);
+            let footprint = map.footprint_px(n);
+            let decimation = (footprint / DECIMATION_SAMPLES).floor().max(1.0) as usize;
+            let sub = ((footprint / decimation as f64).ceil() as usize).clamp(1, 256);
             let bbox = map.source_bbox(frame.width, frame.height, n, sub);
-            let margin = match config.denoise {
-                Denoise::None => 0,
-                Denoise::Gaussian { sigma_px } => gaussian_radius(sigma_px),
-                Denoise::Median { radius_px } => radius_px,
-            };
-            let crop = frame.crop_with_margin(bbox, margin);
-            let filtered = denoise_raw(&crop.view(), config.denoise);
-            let raster = Raster {
-                data: &filtered,
-                ..crop.view()
-            };
-            map.supersample(&raster, frame.width, frame.height, n, sub)
+            if decimation == 1 {
+                let margin = match config.denoise {
+                    Denoise::None => 0,
+                    Denoise::Gaussian { sigma_px } => gaussian_radius(sigma_px),
+                    Denoise::Median { radius_px } => radius_px,
+                };
+                let crop = frame.crop_with_margin(bbox, margin);
+                let filtered = denoise_raw(&crop.view(), config.denoise);
+                let raster = Raster {
+                    data: &filtered,
+                    ..crop.view()
+                };
+                map.supersample(&raster, frame.width, frame.height, n, sub)
+            } else {
+                // Box-average the denoised frame over q×q blocks first (exact,
+                // separable, the Gaussian folded in), then sample that.
+                let q = decimation;
+                let nx = (bbox.x_max - bbox.x_min) / q + 2;
+                let ny = (bbox.y_max - bbox.y_min) / q + 2;
+                let axes = [
+                    Axis {
+                        scale: q as f64,
+                        offset: bbox.x_min as f64 - 0.5,
+                        len: frame.width,
+                        samples: nx,
+                    },
+                    Axis {
+                        scale: q as f64,
+                        offset: bbox.y_min as f64 - 0.5,
+                        len: frame.height,
+                        samples: ny,
+                    },
+                ];
+                let covered = PixelBox {
+                    x_min: bbox.x_min,
+                    x_max: (bbox.x_min + nx * q - 1).min(frame.width - 1),
+                    y_min: bbox.y_min,
+                    y_max: (bbox.y_min + ny * q - 1).min(frame.height - 1),
+                };
+                let blocks = area_average_denoised(frame, covered, axes, config.denoise);
+                let raster = Raster {
+                    data: &blocks,
+                    width: nx,
+                    height: ny,
+                    x0: 0,
+                    y0: 0,
+                };
+                map.decimated(q, bbox.x_min, bbox.y_min)
+                    .supersample(&raster, nx, ny, n, sub)
+            }
         }
     };
 
@@ -504,6 +540,37 @@ pub fn structural_image(
         quantize(&mut values, &mask, levels);
     }
     GrayImage::new(n, n, values)
+}
+
+/// Target number of samples across a C_s pixel's footprint in the rotated
+/// (or tilted) path: a footprint of k source pixels is first box-averaged over
+/// q = ⌊k / 4⌋ pixel blocks, then sampled ⌈k/q⌉ (4 to 8) times per side.
+const DECIMATION_SAMPLES: f64 = 4.0;
+
+/// Denoises `frame` (on the part `bbox` needs, border replicated) and area
+/// averages it along the axis-aligned `axes`. The Gaussian is folded into
+/// the averaging weights: exactly "blur the frame, then average".
+fn area_average_denoised(
+    frame: &GrayImage,
+    bbox: PixelBox,
+    axes: [Axis; 2],
+    denoise: Denoise,
+) -> Vec<f32> {
+    match denoise {
+        Denoise::Gaussian { sigma_px } => {
+            separable_area_average(&frame.view(), axes, &gaussian_kernel(sigma_px))
+        }
+        Denoise::None => separable_area_average(&frame.view(), axes, &[1.0]),
+        Denoise::Median { radius_px } => {
+            let crop = frame.crop_with_margin(bbox, radius_px);
+            let filtered = median_filter_raw(&crop.view(), radius_px);
+            let raster = Raster {
+                data: &filtered,
+                ..crop.view()
+            };
+            separable_area_average(&raster, axes, &[1.0])
+        }
+    }
 }
 
 /// Noise suppression of a whole frame (paper §3.2, "noise suppression"): the
@@ -548,10 +615,24 @@ pub fn grayscale(image: &image::DynamicImage) -> Result<GrayImage> {
     }
     const U8: f32 = 1.0 / 255.0;
     const U16: f32 = 1.0 / 65535.0;
+    // Integer data (scale ≠ 1) is clamped to 1: the f32 weights sum to
+    // 1 + 1e-7. Float data is kept as is.
     fn rgb<T: Copy>(raw: &[T], channels: usize, scale: f32, to: impl Fn(T) -> f32) -> Vec<f32> {
         let (wr, wg, wb) = (0.299 * scale, 0.587 * scale, 0.114 * scale);
+        let max = if scale == 1.0 { f32::INFINITY } else { 1.0 };
         raw.chunks_exact(channels)
-            .map(|p| wr * to(p[0]) + wg * to(p[1]) + wb * to(p[2]))
+            .map(|p| (wr * to(p[0]) + wg * to(p[1]) + wb * to(p[2])).min(max))
+            .collect()
+    }
+    /// 8-bit RGB through three 256-entry tables of the weighted values (the
+    /// same f32 products as `rgb`, looked up instead of multiplied).
+    fn rgb8(raw: &[u8], channels: usize) -> Vec<f32> {
+        let table = |weight: f32| -> [f32; 256] { std::array::from_fn(|v| weight * U8 * v as f32) };
+        let (tr, tg, tb) = (table(0.299), table(0.587), table(0.114));
+        raw.chunks_exact(channels)
+            .map(|p| {
+                (tr[usize::from(p[0])] + tg[usize::from(p[1])] + tb[usize::from(p[2])]).min(1.0)
+            })
             .collect()
     }
     fn luma<T: Copy>(raw: &[T], channels: usize, scale: f32, to: impl Fn(T) -> f32) -> Vec<f32> {
@@ -562,8 +643,8 @@ pub fn grayscale(image: &image::DynamicImage) -> Result<GrayImage> {
     let data = match image {
         D::ImageLuma8(b) => luma(b.as_raw(), 1, U8, f32::from),
         D::ImageLumaA8(b) => luma(b.as_raw(), 2, U8, f32::from),
-        D::ImageRgb8(b) => rgb(b.as_raw(), 3, U8, f32::from),
-        D::ImageRgba8(b) => rgb(b.as_raw(), 4, U8, f32::from),
+        D::ImageRgb8(b) => rgb8(b.as_raw(), 3),
+        D::ImageRgba8(b) => rgb8(b.as_raw(), 4),
         D::ImageLuma16(b) => luma(b.as_raw(), 1, U16, f32::from),
         D::ImageLumaA16(b) => luma(b.as_raw(), 2, U16, f32::from),
         D::ImageRgb16(b) => rgb(b.as_raw(), 3, U16, f32::from),
@@ -685,7 +766,8 @@ fn denoise_raw(raster: &Raster<'_>, denoise: Denoise) -> Vec<f32> {
 fn gaussian_blur_raw(raster: &Raster<'_>, kernel: &[f32]) -> Vec<f32> {
     let (w, h) = (raster.width, raster.height);
     let r = kernel.len() / 2;
-    // Horizontal pass through a padded row buffer (no index clamping inside).
+    // Horizontal pass through a padded row buffer, one multiply-add sweep
+    // per tap (vectorises; no index clamping inside).
     let mut horizontal = vec![0.0f32; w * h];
     let mut padded = vec![0.0f32; w + 2 * r];
     for y in 0..h {
@@ -694,9 +776,10 @@ fn gaussian_blur_raw(raster: &Raster<'_>, kernel: &[f32]) -> Vec<f32> {
         padded[r..r + w].copy_from_slice(row);
         padded[r + w..].fill(row[w - 1]);
         let out = &mut horizontal[y * w..(y + 1) * w];
-        for (x, o) in out.iter_mut().enumerate() {
-            let window = &padded[x..x + kernel.len()];
-            *o = window.iter().zip(kernel).map(|(a, b)| a * b).sum();
+        for (t, &k) in kernel.iter().enumerate() {
+            for (o, &p) in out.iter_mut().zip(&padded[t..t + w]) {
+                *o += k * p;
+            }
         }
     }
     // Vertical pass: row-wise multiply-add of the clamped source rows.
@@ -879,9 +962,9 @@ impl SourceMap {
         outside as f64 / inside_area.max(1) as f64
     }
 
-    /// Sub-samples per C_s pixel side: ⌈footprint in source pixels⌉, so the
-    /// samples are at most one source pixel apart.
-    fn subsamples(&self, n: usize) -> usize {
+    /// Longest side of a C_s pixel's footprint on the source frame, source
+    /// pixels (at least 1).
+    fn footprint_px(&self, n: usize) -> f64 {
         let nf = n as f64;
         let corners = [(0.0, 0.0), (nf, 0.0), (nf, nf), (0.0, nf)];
         let pts: Vec<Option<(f64, f64)>> = corners.iter().map(|&(u, v)| self.apply(u, v)).collect();
@@ -891,7 +974,29 @@ impl SourceMap {
                 longest = longest.max(((a.0 - b.0).powi(2) + (a.1 - b.1).powi(2)).sqrt());
             }
         }
-        ((longest / nf).ceil() as usize).clamp(1, 256)
+        (longest / nf).max(1.0)
+    }
+
+    /// Sub-samples per C_s pixel side: ⌈footprint in source pixels⌉, so the
+    /// samples are at most one source pixel apart.
+    #[cfg(test)]
+    fn subsamples(&self, n: usize) -> usize {
+        (self.footprint_px(n).ceil() as usize).clamp(1, 256)
+    }
+
+    /// The same map into the image of q×q blocks whose block (0, 0) starts at
+    /// source pixel (x_min, y_min): block i's centre is at source index
+    /// x_min + q·i + (q − 1)/2.
+    fn decimated(&self, q: usize, x_min: usize, y_min: usize) -> SourceMap {
+        let q = q as f64;
+        let t = [
+            [1.0 / q, 0.0, -(x_min as f64 + (q - 1.0) / 2.0) / q],
+            [0.0, 1.0 / q, -(y_min as f64 + (q - 1.0) / 2.0) / q],
+            [0.0, 0.0, 1.0],
+        ];
+        SourceMap {
+            p: mat_mul(&t, &self.p),
+        }
     }
 
     /// Bounding box (clamped to the frame) of the source positions the
@@ -1053,43 +1158,52 @@ fn area_taps(k: f64, x0: f64, n: usize, len: usize, kernel: &[f32]) -> Vec<Taps>
         .collect()
 }
 
+/// One axis of an axis-aligned area averaging: output sample u covers source
+/// index coordinates [scale·u + offset, scale·(u+1) + offset] (pixel centres
+/// at integers, so edges at ±1/2), over a frame axis of `len` pixels.
+#[derive(Clone, Copy, Debug)]
+struct Axis {
+    scale: f64,
+    offset: f64,
+    len: usize,
+    samples: usize,
+}
+
 /// Exact area averaging (box weights with border replication, optionally
 /// convolved with a separable kernel) for an axis-aligned map. `axes` holds
 /// (scale, offset, frame length) for x and y; `raster` must cover the taps.
-fn separable_area_average(
-    raster: &Raster<'_>,
-    axes: [(f64, f64, usize); 2],
-    n: usize,
-    kernel: &[f32],
-) -> Vec<f32> {
-    let [(kx, x0, width), (ky, y0, height)] = axes;
-    let taps_x = area_taps(kx, x0, n, width, kernel);
-    let taps_y = area_taps(ky, y0, n, height, kernel);
-    let row_first = taps_y.iter().map(|t| t.first).min().unwrap_or(0);
-    let row_last = taps_y
+fn separable_area_average(raster: &Raster<'_>, axes: [Axis; 2], kernel: &[f32]) -> Vec<f32> {
+    let [ax, ay] = axes;
+    let (nx, ny) = (ax.samples, ay.samples);
+    let taps_x = area_taps(ax.scale, ax.offset, nx, ax.len, kernel);
+    let taps_y = area_taps(ay.scale, ay.offset, ny, ay.len, kernel);
+    let col_first = taps_x.iter().map(|t| t.first).min().unwrap_or(0);
+    let col_last = taps_x
         .iter()
         .map(|t| t.first + t.weights.len() - 1)
         .max()
         .unwrap_or(0);
-    // Horizontal pass over the rows the vertical taps need.
-    let rows = row_last - row_first + 1;
-    let mut tmp = vec![0.0f32; rows * n];
-    for (ri, row) in (row_first..=row_last).enumerate() {
-        let src = &raster.data[(row - raster.y0) * raster.width..][..raster.width];
-        for (u, t) in taps_x.iter().enumerate() {
-            let seg = &src[t.first - raster.x0..][..t.weights.len()];
-            tmp[ri * n + u] = seg.iter().zip(&t.weights).map(|(a, b)| a * b).sum();
-        }
-    }
-    // Vertical pass.
-    let mut out = vec![0.0f32; n * n];
+    // Vertical pass first, as row-wise multiply-adds over the columns the
+    // horizontal taps need (vectorises); it leaves only `ny` rows.
+    let cols = col_last - col_first + 1;
+    let mut tmp = vec![0.0f32; ny * cols];
     for (v, t) in taps_y.iter().enumerate() {
-        let dst = &mut out[v * n..(v + 1) * n];
+        let dst = &mut tmp[v * cols..(v + 1) * cols];
         for (j, &wgt) in t.weights.iter().enumerate() {
-            let src = &tmp[(t.first + j - row_first) * n..][..n];
+            let row = t.first + j - raster.y0;
+            let src = &raster.data[row * raster.width + col_first - raster.x0..][..cols];
             for (d, s) in dst.iter_mut().zip(src) {
                 *d += wgt * s;
             }
+        }
+    }
+    // Horizontal pass on the `ny` rows.
+    let mut out = Vec::with_capacity(nx * ny);
+    for v in 0..ny {
+        let src = &tmp[v * cols..(v + 1) * cols];
+        for t in &taps_x {
+            let seg = &src[t.first - col_first..][..t.weights.len()];
+            out.push(seg.iter().zip(&t.weights).map(|(a, b)| a * b).sum());
         }
     }
     out
@@ -1436,7 +1550,21 @@ mod tests {
         let config = raw_config(16);
         let map = SourceMap::new(96, 80, &config, None);
         let (kx, x0, ky, y0) = map.axis_aligned().unwrap();
-        let exact = separable_area_average(&frame.view(), [(kx, x0, 96), (ky, y0, 80)], 16, &[1.0]);
+        let axes = [
+            Axis {
+                scale: kx,
+                offset: x0,
+                len: 96,
+                samples: 16,
+            },
+            Axis {
+                scale: ky,
+                offset: y0,
+                len: 80,
+                samples: 16,
+            },
+        ];
+        let exact = separable_area_average(&frame.view(), axes, &[1.0]);
         let sub = map.subsamples(16);
         assert_eq!(sub, 5);
         let sampled = map.supersample(&frame.view(), 96, 80, 16, sub);
