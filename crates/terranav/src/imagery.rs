@@ -2,14 +2,45 @@
 //!
 //! The pipeline, in order: BT.601 grayscale `I(x, y) → C(x, y)`, noise
 //! suppression, geometric correction (north-up by heading, a fixed ground
-//! sampling distance from altitude and field of view), the informative region
-//! ("working area"), scaling to N×N, brightness normalisation and optional
-//! quantisation. The result is the input of the linearisation operator
+//! sampling distance from altitude and field of view, roll/pitch by a
+//! homography), the informative region ("working area"), scaling to N×N,
+//! brightness normalisation and optional quantisation. The result is the
+//! input of the linearisation operator
 //! ([`crate::signal::Signal::linearize`], eq. 1).
 //!
 //! Grayscale comes first: luma is a linear function of the sRGB values, so the
 //! linear steps (Gaussian blur, resampling) give the same result before or
 //! after it, at a third of the cost.
+//!
+//! # How each step is done
+//!
+//! - Grayscale ([`grayscale`]): `Y = 0.299 R + 0.587 G + 0.114 B` on sRGB
+//!   values in [0, 1].
+//! - Noise suppression ([`Denoise`]): Gaussian (default σ = 1 source pixel,
+//!   kernel radius ⌈3σ⌉) or median, border replicated, on the source frame
+//!   before any resampling, and only on the part of the frame the working
+//!   area needs.
+//! - Geometric correction and scaling ([`structural_image`], [`ViewGeometry`]):
+//!   one inverse map from C_s to the source frame (rotation by −heading,
+//!   resampling to `gsd_m`, tilt homography), so the corrected frame is never
+//!   built. Each C_s pixel is the average of the (denoised) frame over its
+//!   footprint: exact box weights when the map is axis-aligned (the Gaussian
+//!   folded into them), otherwise bilinear samples at most one source pixel
+//!   apart, taken on q×q block averages when the footprint is large (see
+//!   [`structural_image`]). Outside the frame, the border is replicated.
+//! - Working area ([`WorkingArea`]): a centred square or disc, `fraction` of
+//!   the corrected frame's shorter side.
+//! - Brightness normalisation ([`Normalization`]): z-score over the working
+//!   area (population σ); histogram equalisation is by rank (the empirical
+//!   CDF) on the N×N values, then z-score. A working area with σ ≤
+//!   [`FLAT_RELATIVE_STD`] × its largest absolute value is
+//!   [`Error::FlatTerrain`], never a NaN.
+//! - Quantisation: K equal-width levels between the working area's minimum
+//!   and maximum, z-scored again.
+//!
+//! Defaults ([`SignalConfig::default`]): Gaussian σ = 1 px, z-score, no
+//! resampling (`gsd_m = None`), the whole square (fraction 1), N = 32, no
+//! quantisation.
 
 use serde::{Deserialize, Serialize};
 
@@ -100,13 +131,18 @@ pub struct SignalConfig {
     pub normalization: Normalization,
     /// Ground sampling distance of the corrected frame, metres per pixel.
     /// `None` keeps the frame's own (only rotation by heading is applied).
+    /// Used only when a [`ViewGeometry`] is given: without one, the frame is
+    /// taken at its own resolution.
     pub gsd_m: Option<f64>,
     /// The informative region: shape and size.
     pub working_area: WorkingArea,
-    /// Side N of the scaled working area C_s (N×N). DESIGN.md §2: larger N is
-    /// not better; at 64 the pointwise methods lose tolerance to small shifts.
+    /// Side N of the scaled working area C_s (N×N), 4..=4096. DESIGN.md §2:
+    /// larger N is not better; at 64 the pointwise methods lose tolerance to
+    /// small shifts.
     pub size: usize,
-    /// Optional quantisation into K grey levels after normalisation.
+    /// Optional quantisation into K ≥ 2 grey levels after normalisation
+    /// (equal-width levels between the working area's minimum and maximum,
+    /// z-scored again).
     pub quantization_levels: Option<u32>,
     /// Linearisation operator per recognition method.
     pub linearization: crate::method::PerMethod<crate::signal::Linearization>,
@@ -544,8 +580,10 @@ pub fn structural_image(
 
 /// Target number of samples across a C_s pixel's footprint in the rotated
 /// (or tilted) path: a footprint of k source pixels is first box-averaged over
-/// q = ⌊k / 4⌋ pixel blocks, then sampled ⌈k/q⌉ (4 to 8) times per side.
-const DECIMATION_SAMPLES: f64 = 4.0;
+/// q = ⌊k / 3⌋ pixel blocks, then sampled ⌈k/q⌉ (3 to 6) times per side.
+/// The blocks and the bilinear sampling add a blur of about q/2 source
+/// pixels (a sixth of a C_s pixel) to the exact area average.
+const DECIMATION_SAMPLES: f64 = 3.0;
 
 /// Denoises `frame` (on the part `bbox` needs, border replicated) and area
 /// averages it along the axis-aligned `axes`. The Gaussian is folded into
