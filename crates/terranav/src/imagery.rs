@@ -2032,4 +2032,109 @@ mod tests {
         );
         assert!((y - 31.5).abs() < 1e-9, "{y}");
     }
+
+    #[test]
+    fn denoising_only_the_needed_region_equals_denoising_the_whole_frame() {
+        // Every sampling path (exact, bilinear, block-decimated) with every
+        // filter must give what filtering the whole frame first gives: the
+        // crop margins are right.
+        let frame = image(120, 90, pattern);
+        let views = [
+            None,
+            Some(ViewGeometry::level(0.0, 50.0, 60.0)),
+            Some(ViewGeometry::level(30.0, 50.0, 60.0)),
+            Some(ViewGeometry {
+                roll_deg: 4.0,
+                pitch_deg: -3.0,
+                ..ViewGeometry::level(-70.0, 50.0, 60.0)
+            }),
+        ];
+        let filters = [
+            Denoise::Gaussian { sigma_px: 1.3 },
+            Denoise::Median { radius_px: 2 },
+        ];
+        for size in [8, 32] {
+            for view in &views {
+                for filter in filters {
+                    let config = SignalConfig {
+                        denoise: filter,
+                        size,
+                        working_area: WorkingArea {
+                            shape: AreaShape::Square,
+                            fraction: 0.6,
+                        },
+                        ..SignalConfig::default()
+                    };
+                    let direct = structural_image(&frame, &config, view.as_ref()).unwrap();
+                    let filtered = denoise(&frame, filter).unwrap();
+                    let plain = SignalConfig {
+                        denoise: Denoise::None,
+                        ..config.clone()
+                    };
+                    let two_step = structural_image(&filtered, &plain, view.as_ref()).unwrap();
+                    for (a, b) in direct.pixels().iter().zip(two_step.pixels()) {
+                        assert!(
+                            (a - b).abs() < 1e-3,
+                            "{size} {view:?} {filter:?}: {a} vs {b}"
+                        );
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn random_frames_configs_and_views_never_panic() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        for _ in 0..400 {
+            let (w, h) = (rng.random_range(1..40), rng.random_range(1..40));
+            let frame = image(w, h, |x, y| {
+                pattern(x * 3, y * 5) * rng.clone().random::<f32>()
+            });
+            let config = SignalConfig {
+                denoise: match rng.random_range(0..3) {
+                    0 => Denoise::None,
+                    1 => Denoise::Gaussian {
+                        sigma_px: rng.random_range(0.1..5.0),
+                    },
+                    _ => Denoise::Median {
+                        radius_px: rng.random_range(1..4),
+                    },
+                },
+                normalization: if rng.random() {
+                    Normalization::ZScore
+                } else {
+                    Normalization::HistogramEqualization
+                },
+                gsd_m: rng.random::<bool>().then(|| rng.random_range(0.01..5.0)),
+                working_area: WorkingArea {
+                    shape: if rng.random() {
+                        AreaShape::Square
+                    } else {
+                        AreaShape::Disc
+                    },
+                    fraction: rng.random_range(0.01..=1.0),
+                },
+                size: rng.random_range(4..48),
+                quantization_levels: rng.random::<bool>().then(|| rng.random_range(2..9)),
+                ..SignalConfig::default()
+            };
+            let view = rng.random::<bool>().then(|| ViewGeometry {
+                heading_deg: rng.random_range(-720.0..720.0),
+                altitude_m: rng.random_range(1.0..500.0),
+                hfov_deg: rng.random_range(1.0..170.0),
+                roll_deg: rng.random_range(-45.0..=45.0),
+                pitch_deg: rng.random_range(-45.0..=45.0),
+            });
+            match structural_image(&frame, &config, view.as_ref()) {
+                Ok(cs) => {
+                    assert_eq!(cs.width(), config.size);
+                    assert!(cs.pixels().iter().all(|v| v.is_finite()));
+                }
+                Err(Error::FlatTerrain { .. } | Error::WorkingAreaOutsideFrame { .. }) => {}
+                Err(other) => panic!("unexpected {other} for {config:?} {view:?}"),
+            }
+        }
+    }
 }
