@@ -457,8 +457,12 @@ impl SignalConfig {
 /// whatever the altitude of the frame. Each pixel of C_s is the average over
 /// its footprint (area averaging, anti-aliased): exact box weights when the
 /// correction is axis-aligned (no view, or heading ≡ 0 with no tilt),
-/// otherwise a grid of ⌈footprint⌉² bilinear samples, one per source pixel
-/// or closer, in a single inverse-mapped pass over the working area only.
+/// otherwise a grid of bilinear samples in a single inverse-mapped pass over
+/// the working area only: one per source pixel or closer for a footprint of
+/// k < 6 source pixels; for a larger one, 3 to 6 per side on the frame
+/// box-averaged over q×q blocks, q = ⌊k/3⌋ (exact and separable, the
+/// Gaussian folded in), which adds a blur of about q/2 source pixels (a
+/// sixth of a C_s pixel). The frame is denoised only where it is read.
 ///
 /// # Borders
 /// Points of the working area outside the frame take the value of the
