@@ -842,6 +842,9 @@ fn gaussian_blur_raw(raster: &Raster<'_>, kernel: &[f32]) -> Vec<f32> {
 /// Median over the (2r+1)² window, border replicated.
 fn median_filter_raw(raster: &Raster<'_>, radius: usize) -> Vec<f32> {
     let (w, h) = (raster.width, raster.height);
+    if radius == 1 {
+        return median3x3_raw(raster);
+    }
     let side = 2 * radius + 1;
     let mut window = Vec::with_capacity(side * side);
     let mut out = Vec::with_capacity(w * h);
@@ -861,6 +864,59 @@ fn median_filter_raw(raster: &Raster<'_>, radius: usize) -> Vec<f32> {
         }
     }
     out
+}
+
+/// The 3×3 median, border replicated, by a 19-exchange selection network
+/// (Devillard's `opt_med9`), branch-free on finite values.
+fn median3x3_raw(raster: &Raster<'_>) -> Vec<f32> {
+    let (w, h) = (raster.width, raster.height);
+    let mut out = Vec::with_capacity(w * h);
+    for y in 0..h {
+        let rows =
+            [y.saturating_sub(1), y, (y + 1).min(h - 1)].map(|r| &raster.data[r * w..(r + 1) * w]);
+        for x in 0..w {
+            let (xl, xr) = (x.saturating_sub(1), (x + 1).min(w - 1));
+            let mut p = [0.0f32; 9];
+            for (k, row) in rows.iter().enumerate() {
+                p[3 * k] = row[xl];
+                p[3 * k + 1] = row[x];
+                p[3 * k + 2] = row[xr];
+            }
+            out.push(median9(p));
+        }
+    }
+    out
+}
+
+/// Median of nine finite values (Devillard's `opt_med9` network).
+fn median9(mut p: [f32; 9]) -> f32 {
+    const PAIRS: [(usize, usize); 19] = [
+        (1, 2),
+        (4, 5),
+        (7, 8),
+        (0, 1),
+        (3, 4),
+        (6, 7),
+        (1, 2),
+        (4, 5),
+        (7, 8),
+        (0, 3),
+        (5, 8),
+        (4, 7),
+        (3, 6),
+        (1, 4),
+        (2, 5),
+        (4, 7),
+        (4, 2),
+        (6, 4),
+        (4, 2),
+    ];
+    for (a, b) in PAIRS {
+        let (lo, hi) = (p[a].min(p[b]), p[a].max(p[b]));
+        p[a] = lo;
+        p[b] = hi;
+    }
+    p[4]
 }
 
 // ---------------------------------------------------------------------------
@@ -2139,6 +2195,18 @@ mod tests {
                 Err(Error::FlatTerrain { .. } | Error::WorkingAreaOutsideFrame { .. }) => {}
                 Err(other) => panic!("unexpected {other} for {config:?} {view:?}"),
             }
+        }
+    }
+
+    #[test]
+    fn median_network_equals_sorting() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        for _ in 0..2000 {
+            let mut p: [f32; 9] = std::array::from_fn(|_| rng.random_range(0..6) as f32);
+            let got = median9(p);
+            p.sort_by(f32::total_cmp);
+            assert_eq!(got, p[4]);
         }
     }
 }
