@@ -19,6 +19,25 @@ use terranav::method::{Features, RecognitionMethod, Wavelet, WaveletConfig, Wave
 
 const REL: f64 = 1e-9;
 
+thread_local! {
+    /// Worst |got − want| / (tolerance / 10⁻⁹) seen by this test's thread.
+    static WORST: std::cell::Cell<f64> = const { std::cell::Cell::new(0.0) };
+}
+
+fn record(err: f64, base: f64) {
+    if base > 0.0 {
+        WORST.with(|w| w.set(w.get().max(err / base)));
+    }
+}
+
+/// Prints the worst relative error of the test (`cargo test -- --nocapture`).
+fn report(test: &str) {
+    eprintln!(
+        "{test}: worst relative error {:.2e}",
+        WORST.with(|w| w.get())
+    );
+}
+
 fn load(name: &str) -> Value {
     let path = format!("{}/tests/data/{name}", env!("CARGO_MANIFEST_DIR"));
     let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}"));
@@ -41,6 +60,7 @@ fn assert_close(got: &[f64], want: &[f64], input_scale: f64, what: &str) {
     let scale = want.iter().fold(input_scale, |m, v| m.max(v.abs()));
     for (i, (g, w)) in got.iter().zip(want).enumerate() {
         let tol = REL * w.abs().max(1e-3 * scale);
+        record((g - w).abs(), tol / REL);
         assert!(
             (g - w).abs() <= tol,
             "{what}[{i}]: got {g:e}, want {w:e} (|Δ| = {:e} > {tol:e})",
@@ -55,6 +75,7 @@ fn max_abs(v: &[f64]) -> f64 {
 
 fn assert_scalar_close(got: f64, want: f64, what: &str) {
     let tol = REL * want.abs().max(1e-3);
+    record((got - want).abs(), tol / REL);
     assert!(
         (got - want).abs() <= tol,
         "{what}: got {got:e}, want {want:e}"
@@ -102,10 +123,12 @@ fn rfft_agrees_with_numpy() {
             let w_abs = w_re.hypot(*w_im);
             let tol = REL * w_abs.max(1e-3 * scale).max(f64::MIN_POSITIVE);
             let err = (g_re - w_re).hypot(g_im - w_im);
+            record(err, tol / REL);
             assert!(err <= tol, "n={n} bin {k}: |Δ| = {err:e} > {tol:e}");
         }
         assert_eq!(re.len(), want_re.len(), "n={n}");
     }
+    report("rfft_agrees_with_numpy");
 }
 
 #[test]
@@ -138,6 +161,7 @@ fn ft_features_and_distances_agree_with_numpy() {
         assert_scalar_close(got, want, &format!("D_FT({a}, {b})"));
         assert_eq!(got, ft.distance(&features[b], &features[a]));
     }
+    report("ft_features_and_distances_agree_with_numpy");
 }
 
 #[test]
@@ -158,6 +182,7 @@ fn wavelet_filters_and_max_levels_agree_with_pywt() {
             "n={n} F={fl}"
         );
     }
+    report("wavelet_filters_and_max_levels_agree_with_pywt");
 }
 
 #[test]
@@ -177,6 +202,7 @@ fn single_level_dwt_agrees_with_pywt_on_short_signals() {
         assert_close(&ca, &floats(&case["ca"]), xs, &format!("cA {what}"));
         assert_close(&cd, &floats(&case["cd"]), xs, &format!("cD {what}"));
     }
+    report("single_level_dwt_agrees_with_pywt_on_short_signals");
 }
 
 #[test]
@@ -213,6 +239,7 @@ fn wavedec_and_subband_stats_agree_with_pywt() {
         let got = wt.prepare(&Signal::new(x).unwrap());
         assert_close(&got.0, &want_stats, xs, &format!("prepare {what}"));
     }
+    report("wavedec_and_subband_stats_agree_with_pywt");
 }
 
 #[test]
@@ -242,4 +269,5 @@ fn wt_distances_agree_with_numpy() {
             assert_scalar_close(got, d[key].as_f64().unwrap(), &what);
         }
     }
+    report("wt_distances_agree_with_numpy");
 }
