@@ -140,14 +140,19 @@ impl Fourier {
         signal: &[f64],
         scratch: &'s mut FourierScratch,
     ) -> &'s [Complex<f64>] {
-        let n = signal.len();
+        scratch.input.clear();
+        scratch.input.extend_from_slice(signal);
+        self.transform_input(scratch)
+    }
+
+    /// The real DFT of `scratch.input` into `scratch.spectrum`.
+    fn transform_input<'s>(&self, scratch: &'s mut FourierScratch) -> &'s [Complex<f64>] {
+        let n = scratch.input.len();
         scratch.spectrum.clear();
         if n == 0 {
             return &scratch.spectrum;
         }
         let plan = self.plan(n);
-        scratch.input.clear();
-        scratch.input.extend_from_slice(signal);
         scratch
             .spectrum
             .resize(plan.complex_len(), Complex::new(0.0, 0.0));
@@ -164,12 +169,78 @@ impl Fourier {
     /// The FT features of `signal` (module docs) using the buffers of
     /// `scratch`: the twin of [`RecognitionMethod::prepare`] for loops that
     /// prepare many signals.
+    ///
+    /// The features do not depend on the signal's gain, so a signal with
+    /// extreme sample magnitudes (outside about 10^±90) is first multiplied
+    /// by an exact power of two: no overflow or underflow, for any finite
+    /// signal, and bit-identical features otherwise.
     pub fn prepare_with_scratch(&self, signal: &Signal, scratch: &mut FourierScratch) -> Features {
         let x = signal.values();
-        let energy_norm = x.iter().map(|v| v * v).sum::<f64>().sqrt();
-        let spectrum = self.rfft_with_scratch(x, scratch);
+        let scale = safe_scale(max_abs(x));
+        scratch.input.clear();
+        scratch.input.extend(x.iter().map(|v| v * scale));
+        let energy_norm = l2_norm(&scratch.input);
+        let spectrum = self.transform_input(scratch);
         Features(normalized_ac_magnitudes(spectrum, x.len(), energy_norm))
     }
+}
+
+/// Largest |v| (0 for an empty slice).
+pub(crate) fn max_abs(v: &[f64]) -> f64 {
+    v.iter().fold(0.0f64, |m, x| m.max(x.abs()))
+}
+
+/// An exact power of two 2^−e that brings `max_abs` to about 1 when it lies
+/// outside [2^−300, 2^300]; 1.0 inside that range, for 0 and for non-finite
+/// values. Multiplying by it is exact, so linear transforms of the scaled
+/// signal are the scaled transforms, bit for bit.
+pub(crate) fn safe_scale(max_abs: f64) -> f64 {
+    const LOW: f64 = f64::from_bits((1023 - 300) << 52); // 2^-300
+    const HIGH: f64 = f64::from_bits((1023 + 300) << 52); // 2^300
+    if !(max_abs.is_finite() && max_abs > 0.0) || (LOW..=HIGH).contains(&max_abs) {
+        return 1.0;
+    }
+    let e = (max_abs.log2().floor() as i64).clamp(-1022, 1022);
+    // Biased exponent 1023 − e ∈ [1, 2045]: a normal number, exactly 2^−e.
+    f64::from_bits(((1023 - e) as u64) << 52)
+}
+
+/// A distance computed from finite sums: keeps it finite-or-infinite, never
+/// NaN, for hand-made feature vectors with infinities or NaNs (identical
+/// vectors are at 0, anything else undefined is infinitely far).
+pub(crate) fn guard_distance(d: f64, a: &[f64], b: &[f64]) -> f64 {
+    if d.is_finite() {
+        d
+    } else if a == b {
+        0.0
+    } else if d.is_nan() {
+        f64::INFINITY
+    } else {
+        d
+    }
+}
+
+/// Σ (a_i − b_i)² over the common prefix, with four accumulators (the
+/// compiler may then vectorise it).
+pub(crate) fn squared_distance(a: &[f64], b: &[f64]) -> f64 {
+    let n = a.len().min(b.len());
+    let (a, b) = (&a[..n], &b[..n]);
+    let mut acc = [0.0f64; 4];
+    let mut ca = a.chunks_exact(4);
+    let mut cb = b.chunks_exact(4);
+    for (x, y) in ca.by_ref().zip(cb.by_ref()) {
+        for k in 0..4 {
+            let d = x[k] - y[k];
+            acc[k] += d * d;
+        }
+    }
+    let tail: f64 = ca
+        .remainder()
+        .iter()
+        .zip(cb.remainder())
+        .map(|(x, y)| (x - y) * (x - y))
+        .sum();
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
 }
 
 impl Default for Fourier {
@@ -217,7 +288,9 @@ fn normalized_ac_magnitudes(spectrum: &[Complex<f64>], n: usize, signal_norm: f6
         .iter()
         .skip(1)
         .take(n / 2)
-        .map(|c| c.norm())
+        // The input was scaled to a safe range, so re² + im² cannot overflow
+        // (and is several times faster than hypot).
+        .map(|c| (c.re * c.re + c.im * c.im).sqrt())
         .collect();
     let norm = l2_norm(&m);
     let floor = ZERO_SPECTRUM_TOLERANCE * (n as f64).sqrt() * signal_norm;
@@ -239,14 +312,15 @@ fn l2_norm(v: &[f64]) -> f64 {
 /// ≥ 0, 0 for identical inputs, in [0, √2] for vectors made by
 /// [`RecognitionMethod::prepare`]; never panics.
 pub fn spectrum_distance(a: &[f64], b: &[f64]) -> f64 {
-    if a.len() == b.len() {
-        return a
-            .iter()
-            .zip(b)
-            .map(|(x, y)| (x - y) * (x - y))
-            .sum::<f64>()
-            .sqrt();
-    }
+    let d = if a.len() == b.len() {
+        squared_distance(a, b).sqrt()
+    } else {
+        resampled_distance(a, b)
+    };
+    guard_distance(d, a, b)
+}
+
+fn resampled_distance(a: &[f64], b: &[f64]) -> f64 {
     let (short, long) = if a.len() < b.len() { (a, b) } else { (b, a) };
     let q = long.len();
     let resampled = |j: usize| resample_bin(short, j, q);
@@ -420,6 +494,33 @@ mod tests {
             ft.distance(&Features(vec![]), &Features(vec![0.6, 0.8])),
             1.0
         );
+    }
+
+    #[test]
+    fn extreme_but_finite_signals_give_the_same_features_and_no_nan() {
+        let ft = Fourier::new();
+        let mut rng = ChaCha8Rng::seed_from_u64(12);
+        let s = random_signal(&mut rng, 100);
+        let f = ft.prepare(&s);
+        for gain in [1e300, 1e-300, f64::MAX / 4.0, 1e-320] {
+            let g = Signal::new(s.values().iter().map(|v| v * gain).collect()).unwrap();
+            let fg = ft.prepare(&g);
+            assert!(fg.0.iter().all(|v| v.is_finite()), "gain {gain}");
+            // Subnormal samples keep only a few digits of the original.
+            let tol = if gain < 1e-310 { 1e-2 } else { 1e-12 };
+            assert!(ft.distance(&f, &fg) < tol, "gain {gain}");
+        }
+        assert_eq!(safe_scale(1.0), 1.0);
+        assert_eq!(safe_scale(0.0), 1.0);
+        assert_eq!(safe_scale(2f64.powi(400)), 2f64.powi(-400));
+        assert_eq!(safe_scale(3.0 * 2f64.powi(-500)), 2f64.powi(499));
+        assert_eq!(safe_scale(f64::MAX), 2f64.powi(-1022));
+        // Hand-made features with non-finite values: never NaN.
+        let inf = Features(vec![f64::INFINITY, 0.0]);
+        let nan = Features(vec![f64::NAN, 0.0]);
+        assert_eq!(ft.distance(&inf, &inf), 0.0);
+        assert_eq!(ft.distance(&inf, &Features(vec![0.0, 1.0])), f64::INFINITY);
+        assert_eq!(ft.distance(&nan, &nan), f64::INFINITY);
     }
 
     #[test]

@@ -67,6 +67,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::fourier::{guard_distance, max_abs, safe_scale, squared_distance};
 use super::{Features, Method, RecognitionMethod};
 use crate::error::{Error, Result};
 use crate::signal::Signal;
@@ -308,38 +309,66 @@ pub fn dwt_into(
     approx: &mut Vec<f64>,
     detail: &mut Vec<f64>,
 ) {
+    match family {
+        WaveletFamily::Haar => dwt_kernel(
+            signal,
+            &HAAR_DEC_LO,
+            &HAAR_DEC_HI,
+            extension,
+            approx,
+            detail,
+        ),
+        WaveletFamily::Db4 => {
+            dwt_kernel(signal, &DB4_DEC_LO, &DB4_DEC_HI, extension, approx, detail)
+        }
+    }
+}
+
+/// The filter bank for a filter length known at compile time (so the tap
+/// loop is unrolled and free of bounds checks).
+fn dwt_kernel<const F: usize>(
+    signal: &[f64],
+    lo: &[f64; F],
+    hi: &[f64; F],
+    extension: WaveletExtension,
+    approx: &mut Vec<f64>,
+    detail: &mut Vec<f64>,
+) {
     approx.clear();
     detail.clear();
     let n = signal.len();
     if n == 0 {
         return;
     }
-    let (lo, hi) = (family.dec_lo(), family.dec_hi());
-    let f = lo.len();
-    let out_len = extension.output_len(n, f);
-    let phase = extension.phase(f);
-    approx.reserve(out_len);
-    detail.reserve(out_len);
-    for o in 0..out_len {
+    let out_len = extension.output_len(n, F);
+    let phase = extension.phase(F);
+    approx.resize(out_len, 0.0);
+    detail.resize(out_len, 0.0);
+    for (o, (a_out, d_out)) in approx.iter_mut().zip(detail.iter_mut()).enumerate() {
         // cA[o] = Σ_j h[j]·x̃[i − j] with i = c + 2o.
         let i = phase + 2 * o;
         let (mut a, mut d) = (0.0, 0.0);
-        if i + 1 >= f && i < n {
-            // Interior: x̃[i − j] = x[i − j] for every tap.
-            let window = &signal[i + 1 - f..=i];
-            for ((h, g), v) in lo.iter().zip(hi).zip(window.iter().rev()) {
-                a += h * v;
-                d += g * v;
+        // Interior (x̃[i − j] = x[i − j] for every tap) when the window
+        // x[i + 1 − F ..= i] lies inside the signal.
+        let window = if i + 1 >= F && i < n {
+            signal[i + 1 - F..].first_chunk::<F>()
+        } else {
+            None
+        };
+        if let Some(w) = window {
+            for j in 0..F {
+                a += lo[j] * w[F - 1 - j];
+                d += hi[j] * w[F - 1 - j];
             }
         } else {
-            for (j, (h, g)) in lo.iter().zip(hi).enumerate() {
+            for j in 0..F {
                 let v = extension.sample(signal, i as isize - j as isize);
-                a += h * v;
-                d += g * v;
+                a += lo[j] * v;
+                d += hi[j] * v;
             }
         }
-        approx.push(a);
-        detail.push(d);
+        *a_out = a;
+        *d_out = d;
     }
 }
 
@@ -400,20 +429,24 @@ pub fn subband_stats(bands: &[Vec<f64>]) -> Vec<f64> {
 /// are compared with each other; the rest (detail bands, coarsest first) are
 /// aligned at their ends (finest level with finest level), and an entry only
 /// one side has is compared with 0. Symmetric, ≥ 0, 0 for identical inputs;
-/// never panics.
+/// never panics, never NaN (a non-finite result between different vectors
+/// is +∞).
 pub fn subband_distance(a: &[f64], b: &[f64]) -> f64 {
+    if a.len() == b.len() {
+        return guard_distance(squared_distance(a, b).sqrt(), a, b);
+    }
     let (a_head, a_tail) = a.split_at(a.len().min(2));
     let (b_head, b_tail) = b.split_at(b.len().min(2));
     let head = padded_squared_distance(a_head, b_head, false);
     let tail = padded_squared_distance(a_tail, b_tail, true);
-    (head + tail).sqrt()
+    guard_distance((head + tail).sqrt(), a, b)
 }
 
 /// D_WT for [`WaveletFeatures::Coefficients`]: the L2 distance between two
 /// concatenated coefficient vectors, entries beyond the shorter one counted
 /// as 0. Symmetric, ≥ 0, 0 for identical inputs; never panics.
 pub fn coefficient_distance(a: &[f64], b: &[f64]) -> f64 {
-    padded_squared_distance(a, b, false).sqrt()
+    guard_distance(padded_squared_distance(a, b, false).sqrt(), a, b)
 }
 
 /// Σ (a_i − b_i)² with the shorter slice padded by zeros, at its start
@@ -427,12 +460,7 @@ fn padded_squared_distance(a: &[f64], b: &[f64], align_end: bool) -> f64 {
         let (m, u) = long.split_at(short.len());
         (u, m)
     };
-    let common: f64 = short
-        .iter()
-        .zip(matched)
-        .map(|(x, y)| (x - y) * (x - y))
-        .sum();
-    common + unmatched.iter().map(|v| v * v).sum::<f64>()
+    squared_distance(short, matched) + unmatched.iter().map(|v| v * v).sum::<f64>()
 }
 
 /// Reusable buffers for [`Wavelet::prepare_with_scratch`].
@@ -482,21 +510,30 @@ impl Wavelet {
     /// The WT features of `signal` using the buffers of `scratch`: the twin
     /// of [`RecognitionMethod::prepare`]. For sub-band statistics no band is
     /// kept: each detail band's statistics are taken as it is produced.
+    /// Features of signals with huge samples (near `f64::MAX`) may be
+    /// infinite, never NaN.
     pub fn prepare_with_scratch(&self, signal: &Signal, scratch: &mut WaveletScratch) -> Features {
         let c = &self.config;
-        match c.features {
-            WaveletFeatures::Coefficients => Features(self.wavedec(signal.values()).concat()),
+        let x = signal.values();
+        // The transform and the statistics are positively homogeneous, so an
+        // extreme signal (|S| outside about 10^±90) is computed at an exact
+        // power-of-two scale and scaled back: no intermediate overflow, and
+        // bit-identical features otherwise.
+        let scale = safe_scale(max_abs(x));
+        let WaveletScratch {
+            approx,
+            next,
+            detail,
+        } = scratch;
+        approx.clear();
+        approx.extend(x.iter().map(|v| v * scale));
+        let mut features = match c.features {
+            WaveletFeatures::Coefficients => {
+                wavedec(approx, c.family, c.extension, c.levels).concat()
+            }
             WaveletFeatures::SubbandStats => {
-                let x = signal.values();
                 let levels = c.levels_for(x.len());
                 let mut features = vec![0.0; 2 * (levels + 1)];
-                let WaveletScratch {
-                    approx,
-                    next,
-                    detail,
-                } = scratch;
-                approx.clear();
-                approx.extend_from_slice(x);
                 for level in 1..=levels {
                     dwt_into(approx, c.family, c.extension, next, detail);
                     std::mem::swap(approx, next);
@@ -509,9 +546,14 @@ impl Wavelet {
                 let (m, s) = mean_std(approx);
                 features[0] = m;
                 features[1] = s;
-                Features(features)
+                features
             }
+        };
+        if scale != 1.0 {
+            let unscale = 1.0 / scale;
+            features.iter_mut().for_each(|v| *v *= unscale);
         }
+        Features(features)
     }
 }
 
@@ -737,6 +779,27 @@ mod tests {
                 assert_eq!(wt.prepare_with_scratch(&s, &mut scratch).0, want);
                 assert_eq!(wt.prepare(&s).0, want);
             }
+        }
+    }
+
+    #[test]
+    fn extreme_but_finite_signals_scale_exactly_and_never_give_nan() {
+        let mut rng = ChaCha8Rng::seed_from_u64(4);
+        let x = random(&mut rng, 100);
+        for config in all_configs() {
+            let wt = Wavelet::new(config.clone()).unwrap();
+            let f = wt.prepare(&Signal::new(x.clone()).unwrap());
+            for gain in [2f64.powi(400), 2f64.powi(-400)] {
+                let g = Signal::new(x.iter().map(|v| v * gain).collect()).unwrap();
+                let fg = wt.prepare(&g);
+                let back: Vec<f64> = fg.0.iter().map(|v| v / gain).collect();
+                assert_eq!(back, f.0, "{config:?} gain {gain:e}");
+            }
+            let huge = Signal::new(x.iter().map(|v| v * 1e307).collect()).unwrap();
+            let fh = wt.prepare(&huge);
+            assert!(fh.0.iter().all(|v| !v.is_nan()), "{config:?}");
+            assert_eq!(wt.distance(&fh, &fh), 0.0);
+            assert!(!wt.distance(&fh, &f).is_nan());
         }
     }
 
