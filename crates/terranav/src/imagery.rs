@@ -912,7 +912,10 @@ fn median9(mut p: [f32; 9]) -> f32 {
         (4, 2),
     ];
     for (a, b) in PAIRS {
-        let (lo, hi) = (p[a].min(p[b]), p[a].max(p[b]));
+        // Plain comparisons (not f32::min/max, which handle NaN): one
+        // instruction each on finite values.
+        let (x, y) = (p[a], p[b]);
+        let (lo, hi) = if x < y { (x, y) } else { (y, x) };
         p[a] = lo;
         p[b] = hi;
     }
