@@ -32,6 +32,9 @@ fn fourier(c: &mut Criterion) {
         group.bench_with_input(BenchmarkId::new("prepare", n), &a, |bench, s| {
             bench.iter(|| ft.prepare_with_scratch(black_box(s), &mut scratch))
         });
+        group.bench_with_input(BenchmarkId::new("rfft", n), &a, |bench, s| {
+            bench.iter(|| ft.rfft_with_scratch(black_box(s.values()), &mut scratch)[1])
+        });
         let (fa, fb) = (ft.prepare(&a), ft.prepare(&b));
         group.bench_with_input(
             BenchmarkId::new("distance", n),

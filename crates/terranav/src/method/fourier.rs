@@ -310,7 +310,8 @@ fn l2_norm(v: &[f64]) -> f64 {
 /// lengths; for unequal lengths the shorter vector is interpolated onto the
 /// longer one's relative frequency axis and renormalised first. Symmetric,
 /// ≥ 0, 0 for identical inputs, in [0, √2] for vectors made by
-/// [`RecognitionMethod::prepare`]; never panics.
+/// [`RecognitionMethod::prepare`]; never panics, never NaN (for hand-made
+/// vectors with non-finite entries: 0 if identical, +∞ if undefined).
 pub fn spectrum_distance(a: &[f64], b: &[f64]) -> f64 {
     let d = if a.len() == b.len() {
         squared_distance(a, b).sqrt()

@@ -52,8 +52,9 @@
 //!   counting as 0 ([`coefficient_distance`]).
 //!
 //! Both distances are metrics on their feature vectors: ≥ 0, 0 for identical
-//! signals, symmetric, never NaN for features made by
-//! [`RecognitionMethod::prepare`].
+//! signals, symmetric, and never NaN (features of finite signals are never
+//! NaN; for hand-made vectors with non-finite entries the distance is 0 if
+//! they are identical and +∞ if it is undefined).
 //!
 //! ## Relation to the paper
 //!
@@ -444,7 +445,7 @@ pub fn subband_distance(a: &[f64], b: &[f64]) -> f64 {
 
 /// D_WT for [`WaveletFeatures::Coefficients`]: the L2 distance between two
 /// concatenated coefficient vectors, entries beyond the shorter one counted
-/// as 0. Symmetric, ≥ 0, 0 for identical inputs; never panics.
+/// as 0. Symmetric, ≥ 0, 0 for identical inputs; never panics, never NaN.
 pub fn coefficient_distance(a: &[f64], b: &[f64]) -> f64 {
     guard_distance(padded_squared_distance(a, b, false).sqrt(), a, b)
 }
