@@ -136,7 +136,7 @@ impl WaveletFamily {
     }
 
     /// The decomposition high-pass filter g (PyWavelets `dec_hi`),
-    /// g[k] = (−1)^{k+1} h[F − 1 − k].
+    /// `g[k] = (−1)^(k+1) · h[F − 1 − k]`.
     pub fn dec_hi(self) -> &'static [f64] {
         match self {
             WaveletFamily::Haar => &HAAR_DEC_HI,
