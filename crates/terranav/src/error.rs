@@ -128,6 +128,25 @@ pub enum Error {
         /// What the plotting backend said.
         message: String,
     },
+    /// A circular-shift family was asked for. A circular (wrap-around) shift
+    /// leaves the Fourier magnitude spectrum of a raster signal unchanged, so
+    /// FT would look perfectly stable; real camera motion brings new terrain
+    /// in at one edge instead.
+    #[error(
+        "circular-shift families are refused: a circular shift leaves the Fourier magnitude spectrum unchanged, so FT would look perfectly stable; use crop (equal-size windows of the base, non-circular)"
+    )]
+    CircularShiftFamily,
+    /// Every distance of a family is zero: the method does not see the
+    /// transformation at all, so no adequacy criterion is defined.
+    #[error(
+        "degenerate family{context}: all {n}+{n} distances D(S_0, S_j) are zero, so the method cannot see the transformation and no adequacy criterion is defined"
+    )]
+    DegenerateFamily {
+        /// Which method and step, e.g. ` (FT, step 4)`; empty when unknown.
+        context: String,
+        /// Members on each side.
+        n: usize,
+    },
 }
 
 impl Error {

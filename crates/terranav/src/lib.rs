@@ -10,7 +10,8 @@
 //!    each, selected by [`method::Method`] (§3.4).
 //! 4. [`family`]: artificial families Ω_h of a base image (eq. 2).
 //! 5. [`adequacy`]: criteria C1–C5, Φ_k, M*, w_k (eq. 3–6).
-//! 6. [`io`]: image files, plots.
+//! 6. [`recognition`]: the integral distance D_A (eq. 5).
+//! 7. [`io`]: image files, plots.
 
 pub mod adequacy;
 pub mod error;
@@ -18,6 +19,7 @@ pub mod family;
 pub mod imagery;
 pub mod io;
 pub mod method;
+pub mod recognition;
 pub mod signal;
 
 pub use error::{Error, Result};

@@ -1,2 +1,738 @@
 //! Adequacy of recognition methods: criteria C1–C5, integral score Φ_k,
 //! selection M* and weights w_k (paper §3.4–3.5, eq. 3–6).
+//!
+//! Before recognising, measure how each method behaves on artificial families
+//! Ω_h of the observed landscape ([`crate::family`]), then select or weight
+//! the methods by that adequacy:
+//!
+//! 1. For each step h (the paper: d1 = 2, d2 = 4 pixels) a family of 2n + 1
+//!    members gives each method k a distance sequence
+//!    D_k(S_0, S_j), j = −n..n ([`DistanceSequence`]).
+//! 2. From it, C1 uniformity, C2 symmetry, C3 convergence rate
+//!    ([`ShiftCriteria`]; the paper's Tables 1–2); from two steps d1 < d2 the
+//!    sensitivity coefficients u_1..u_3, u_k ([`Sensitivity`], Table 3) and
+//!    C4 = 1/u_k; the per-criterion shares of u ([`sensitivity_weights`],
+//!    Table 4).
+//! 3. The project's C5 discrimination ([`discrimination`]): the fraction of
+//!    perturbed members of the base that the method does **not** identify
+//!    as their own base among several candidate places.
+//! 4. Normalisation across the compared methods ([`CriterionNormalization`]),
+//!    Φ_k = Σ α_i Ĉ_ik (eq. 3, [`Alpha`]), M* = argmin Φ_k (eq. 4), and
+//!    w_k = (Φ_k + ε)^-1 / Σ_r (Φ_r + ε)^-1 (eq. 6).
+//!
+//! Every criterion here is **lower is better**, as eq. (4) requires of Φ.
+//! The paper's Table 4 reads its u coefficients the other way (a larger u,
+//! a larger weight); [`paper`] reproduces that arithmetic exactly, and shows
+//! that read lower-is-better its Tables 1–2 favour FT, while its text prefers
+//! WT from Table 4. The code does not tune anything to hide the difference.
+//!
+//! What gets computed is kept in an [`AdequacyProfile`] (serde), which gives
+//! the ensemble of eq. (5) ([`AdequacyProfile::ensemble`]).
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+use crate::family::{self, FamilyKind, Perturbation, Windows};
+use crate::imagery::{GrayImage, SignalConfig};
+use crate::method::{Features, Method, Methods, PerMethod};
+use crate::recognition::{DistanceScales, Ensemble, prepare_image};
+
+pub mod criteria;
+pub mod paper;
+pub mod score;
+
+pub use criteria::{
+    DistanceSequence, EPSILON_0, Sensitivity, ShiftCriteria, convergence_rate,
+    sensitivity_weights, symmetry, uniformity,
+};
+pub use score::{Alpha, CRITERIA, CriterionNormalization, integral_scores, normalize, select, weights};
+
+/// Default ε of eq. (6).
+pub const DEFAULT_EPSILON: f64 = 1e-9;
+
+/// Everything an assessment needs besides the image and the pipeline.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct AdequacyConfig {
+    /// Steps h of the families, strictly increasing (the paper: 2 and 4
+    /// pixels). With two or more, C4 comes from the first and the last.
+    pub steps: Vec<f64>,
+    /// Members on each side, n ≥ 1.
+    pub n: usize,
+    /// The transformation of the families (default: shift along x, crop).
+    pub kind: FamilyKind,
+    /// The methods compared, each once.
+    pub methods: Vec<Method>,
+    /// α of eq. (3).
+    pub alpha: Alpha,
+    /// How criteria are normalised across methods.
+    pub normalization: CriterionNormalization,
+    /// ε of eq. (6), > 0.
+    pub epsilon: f64,
+    /// Whether to measure C5 discrimination (needs decoy places: windows of
+    /// the base at ± the margin).
+    pub discrimination: bool,
+    /// Margin of the windows for non-shift families, pixels (shift families
+    /// use n·h_max). `None`: an eighth of the base's shorter side.
+    pub margin_px: Option<usize>,
+    /// Seed of every random perturbation.
+    pub seed: u64,
+}
+
+impl Default for AdequacyConfig {
+    fn default() -> Self {
+        AdequacyConfig {
+            steps: vec![2.0, 4.0],
+            n: 5,
+            kind: FamilyKind::default(),
+            methods: Method::ALL.to_vec(),
+            alpha: Alpha::default(),
+            normalization: CriterionNormalization::Sum,
+            epsilon: DEFAULT_EPSILON,
+            discrimination: true,
+            margin_px: None,
+            seed: 1,
+        }
+    }
+}
+
+impl AdequacyConfig {
+    /// Checks every field.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] naming the field: steps empty, not
+    /// positive, or not strictly increasing; n = 0; no methods; ε ≤ 0;
+    /// [`Error::DuplicateMethod`] for a method listed twice.
+    pub fn validate(&self) -> Result<()> {
+        let steps_text = || {
+            self.steps
+                .iter()
+                .map(|s| s.to_string())
+                .collect::<Vec<_>>()
+                .join(",")
+        };
+        if self.steps.is_empty() {
+            return Err(Error::invalid("steps", "", "give at least one step"));
+        }
+        if self.steps.iter().any(|s| !(s.is_finite() && *s > 0.0)) {
+            return Err(Error::invalid("steps", steps_text(), "every step must be > 0"));
+        }
+        if self.steps.windows(2).any(|w| w[1] <= w[0]) {
+            return Err(Error::invalid(
+                "steps",
+                steps_text(),
+                "steps must be strictly increasing (d1 < d2 < …)",
+            ));
+        }
+        if self.n == 0 {
+            return Err(Error::invalid(
+                "n",
+                0,
+                "a family needs at least one member on each side (n ≥ 1)",
+            ));
+        }
+        if self.methods.is_empty() {
+            return Err(Error::invalid("methods", "", "name at least one method"));
+        }
+        for (i, m) in self.methods.iter().enumerate() {
+            if self.methods[..i].contains(m) {
+                return Err(Error::DuplicateMethod {
+                    name: m.code().to_string(),
+                });
+            }
+        }
+        if !(self.epsilon.is_finite() && self.epsilon > 0.0) {
+            return Err(Error::invalid("epsilon", self.epsilon, "must be finite and > 0"));
+        }
+        Ok(())
+    }
+
+    fn windows(&self, base: &GrayImage) -> Result<Windows> {
+        match self.kind {
+            FamilyKind::Shift { .. } => {
+                let max = self.steps.last().copied().unwrap_or(1.0);
+                if max.fract() != 0.0 || self.steps.iter().any(|s| s.fract() != 0.0) {
+                    return Err(Error::invalid(
+                        "steps",
+                        max,
+                        "shift steps must be whole numbers of pixels",
+                    ));
+                }
+                Windows::for_base(base, self.n, max as usize)
+            }
+            _ => {
+                let m = self
+                    .margin_px
+                    .unwrap_or(base.width().min(base.height()) / 8)
+                    .max(1);
+                Windows::for_base(base, 1, m)
+            }
+        }
+    }
+}
+
+/// One method on one family.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StepResult {
+    /// The step h.
+    pub step: f64,
+    /// D(S_0, S_j), j = −n..n.
+    pub distances: DistanceSequence,
+    /// C1–C3 of that sequence.
+    pub criteria: ShiftCriteria,
+}
+
+/// Everything measured and scored for one method.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct MethodAdequacy {
+    /// Which method.
+    pub method: Method,
+    /// One result per step, in step order.
+    pub steps: Vec<StepResult>,
+    /// u_1..u_3, u_k between the first and the last step (≥ 2 steps).
+    pub sensitivity: Option<Sensitivity>,
+    /// The paper's Table 4 column for this method: u_i / Σ_r u_i (C1..C4).
+    pub sensitivity_weights: Option<[f64; 4]>,
+    /// C5 discrimination, [0, 1], lower is better (when measured).
+    pub discrimination: Option<f64>,
+    /// The criteria entering eq. (3): C1–C3 averaged over the steps, C4 =
+    /// 1/u_k, C5. `None` where not measured.
+    pub criteria: [Option<f64>; CRITERIA],
+    /// The criteria normalised across the methods.
+    pub normalized: [f64; CRITERIA],
+    /// Φ_k (eq. 3), lower is better.
+    pub phi: f64,
+    /// w_k (eq. 6).
+    pub weight: f64,
+    /// s_k: the median of the method's family distances, the scale of D̃_k
+    /// in eq. (5).
+    pub scale: f64,
+}
+
+/// The adequacy of the compared methods for one base image (one landscape):
+/// every number computed, the selection M* and the weights.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct AdequacyProfile {
+    /// The family transformation.
+    pub kind: FamilyKind,
+    /// Members on each side.
+    pub n: usize,
+    /// The window geometry of the members (absent for profiles made from
+    /// numbers alone).
+    pub windows: Option<Windows>,
+    /// α of eq. (3).
+    pub alpha: Alpha,
+    /// Criterion normalisation.
+    pub normalization: CriterionNormalization,
+    /// ε of eq. (6).
+    pub epsilon: f64,
+    /// Per method, in the order compared.
+    pub rows: Vec<MethodAdequacy>,
+    /// M* = argmin Φ_k (eq. 4).
+    pub selected: Method,
+}
+
+/// The distances of one method's family, as measured: one sequence per step.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Measurements {
+    /// The method.
+    pub method: Method,
+    /// (step, sequence) in increasing step order.
+    pub sequences: Vec<(f64, DistanceSequence)>,
+    /// C5, if measured.
+    pub discrimination: Option<f64>,
+}
+
+impl AdequacyProfile {
+    /// Scores measured distance sequences: C1–C3 per step, u and C4 between
+    /// the first and last step, then eq. (3), (4), (6).
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] for no methods or steps that differ
+    /// between methods, [`Error::DuplicateMethod`], the errors of
+    /// [`ShiftCriteria::of`] (e.g. [`Error::DegenerateFamily`], naming the
+    /// method and step), of [`integral_scores`] and of [`weights`].
+    pub fn from_measurements(
+        measurements: Vec<Measurements>,
+        kind: FamilyKind,
+        alpha: Alpha,
+        normalization: CriterionNormalization,
+        epsilon: f64,
+    ) -> Result<Self> {
+        let Some(first) = measurements.first() else {
+            return Err(Error::invalid("methods", "", "name at least one method"));
+        };
+        let steps: Vec<f64> = first.sequences.iter().map(|(s, _)| *s).collect();
+        if steps.is_empty() {
+            return Err(Error::invalid("steps", "", "give at least one step"));
+        }
+        let n = first.sequences[0].1.n();
+        let mut rows = Vec::with_capacity(measurements.len());
+        for (i, m) in measurements.iter().enumerate() {
+            if measurements[..i].iter().any(|p| p.method == m.method) {
+                return Err(Error::DuplicateMethod {
+                    name: m.method.code().to_string(),
+                });
+            }
+            let these: Vec<f64> = m.sequences.iter().map(|(s, _)| *s).collect();
+            if these != steps {
+                return Err(Error::invalid(
+                    "steps",
+                    format!("{these:?}"),
+                    format!("every method must be measured at the same steps {steps:?}"),
+                ));
+            }
+            let mut results = Vec::with_capacity(steps.len());
+            for (step, seq) in &m.sequences {
+                let criteria = ShiftCriteria::of(seq).map_err(|e| match e {
+                    Error::DegenerateFamily { n, .. } => Error::DegenerateFamily {
+                        context: format!(" ({}, step {step})", m.method.label()),
+                        n,
+                    },
+                    other => other,
+                })?;
+                results.push(StepResult {
+                    step: *step,
+                    distances: seq.clone(),
+                    criteria,
+                });
+            }
+            let sensitivity = (results.len() >= 2).then(|| {
+                Sensitivity::between(&results[0].criteria, &results[results.len() - 1].criteria)
+            });
+            let mean = |f: fn(&ShiftCriteria) -> f64| {
+                results.iter().map(|r| f(&r.criteria)).sum::<f64>() / results.len() as f64
+            };
+            let criteria = [
+                Some(mean(|c| c.c1)),
+                Some(mean(|c| c.c2)),
+                Some(mean(|c| c.c3)),
+                sensitivity.map(|s| s.c4()),
+                m.discrimination,
+            ];
+            let all: Vec<f64> = results
+                .iter()
+                .flat_map(|r| r.distances.right.iter().chain(&r.distances.left))
+                .copied()
+                .collect();
+            let scale = crate::recognition::median(&all);
+            rows.push(MethodAdequacy {
+                method: m.method,
+                steps: results,
+                sensitivity,
+                sensitivity_weights: None,
+                discrimination: m.discrimination,
+                criteria,
+                normalized: [0.0; CRITERIA],
+                phi: 0.0,
+                weight: 0.0,
+                scale: if scale > 0.0 { scale } else { 1.0 },
+            });
+        }
+        if let Some(sens) = rows.iter().map(|r| r.sensitivity).collect::<Option<Vec<_>>>() {
+            if let Ok(w) = sensitivity_weights(&sens) {
+                for (row, w) in rows.iter_mut().zip(w) {
+                    row.sensitivity_weights = Some(w);
+                }
+            }
+        }
+        let mut profile = AdequacyProfile {
+            kind,
+            n,
+            windows: None,
+            alpha,
+            normalization,
+            epsilon,
+            selected: rows[0].method,
+            rows,
+        };
+        profile.rescore(alpha, normalization, epsilon)?;
+        Ok(profile)
+    }
+
+    /// Recomputes normalisation, Φ_k, M* and w_k with other α,
+    /// normalisation or ε (the criteria stay).
+    ///
+    /// # Errors
+    /// Those of [`integral_scores`] and [`weights`].
+    pub fn rescore(
+        &mut self,
+        alpha: Alpha,
+        normalization: CriterionNormalization,
+        epsilon: f64,
+    ) -> Result<()> {
+        let table: Vec<[Option<f64>; CRITERIA]> = self.rows.iter().map(|r| r.criteria).collect();
+        let phi = integral_scores(&table, &alpha, normalization)?;
+        let w = weights(&phi, epsilon)?;
+        let normalized = normalize(&table, normalization);
+        for (((row, p), w), c) in self.rows.iter_mut().zip(&phi).zip(&w).zip(normalized) {
+            row.phi = *p;
+            row.weight = *w;
+            row.normalized = c;
+        }
+        self.selected = self.rows[select(&phi).unwrap_or(0)].method;
+        self.alpha = alpha;
+        self.normalization = normalization;
+        self.epsilon = epsilon;
+        Ok(())
+    }
+
+    /// The methods from best (lowest Φ) to worst.
+    pub fn ranking(&self) -> Vec<Method> {
+        let mut r: Vec<&MethodAdequacy> = self.rows.iter().collect();
+        r.sort_by(|a, b| a.phi.total_cmp(&b.phi));
+        r.into_iter().map(|m| m.method).collect()
+    }
+
+    /// The row of `method`, if compared.
+    pub fn row(&self, method: Method) -> Option<&MethodAdequacy> {
+        self.rows.iter().find(|r| r.method == method)
+    }
+
+    /// The per-method scales s_k (median family distance; 1 for methods not
+    /// compared).
+    pub fn scales(&self) -> DistanceScales {
+        let mut s = DistanceScales::unit();
+        for r in &self.rows {
+            *s.0.get_mut(r.method) = r.scale;
+        }
+        s
+    }
+
+    /// The ensemble of eq. (5): weights w_k and scales s_k.
+    pub fn ensemble(&self) -> Ensemble {
+        Ensemble {
+            weights: self.rows.iter().map(|r| (r.method, r.weight)).collect(),
+            scales: self.scales(),
+        }
+    }
+}
+
+/// A base image prepared for every compared method: the features of its
+/// centre window and of its decoy places.
+struct Prepared {
+    features: Vec<Features>,
+}
+
+/// Measures and scores the adequacy of `config.methods` for `base` (one
+/// landscape): families at every step through the full pipeline `signal`,
+/// the criteria, C5 against decoy windows of the same base, and eq. (3)–(6).
+///
+/// # Errors
+/// An invalid configuration ([`AdequacyConfig::validate`],
+/// [`SignalConfig::validate`]), a base too small for n·h
+/// ([`Windows::for_base`]), [`Error::CircularShiftFamily`],
+/// [`Error::FlatTerrain`] for a featureless base, and the errors of
+/// [`AdequacyProfile::from_measurements`].
+pub fn assess(
+    base: &GrayImage,
+    signal: &SignalConfig,
+    methods: &Methods,
+    config: &AdequacyConfig,
+) -> Result<AdequacyProfile> {
+    config.validate()?;
+    let windows = config.windows(base)?;
+    let which = &config.methods;
+    let prep = |img: &GrayImage| prepare_image(img, signal, methods, which);
+    let centre = Prepared {
+        features: prep(&windows.centre(base)?)?,
+    };
+    let mut per_method: Vec<Measurements> = which
+        .iter()
+        .map(|&m| Measurements {
+            method: m,
+            sequences: Vec::new(),
+            discrimination: None,
+        })
+        .collect();
+    for &step in &config.steps {
+        let fam = family::build(base, &windows, config.kind, step, config.n)?;
+        let right = fam.right.iter().map(prep).collect::<Result<Vec<_>>>()?;
+        let left = fam.left.iter().map(prep).collect::<Result<Vec<_>>>()?;
+        for (k, meas) in per_method.iter_mut().enumerate() {
+            let d = methods.get(meas.method);
+            let side = |members: &[Vec<Features>]| -> Vec<f64> {
+                members
+                    .iter()
+                    .map(|f| d.distance(&centre.features[k], &f[k]))
+                    .collect()
+            };
+            meas.sequences.push((
+                step,
+                DistanceSequence {
+                    zero: 0.0,
+                    right: side(&right),
+                    left: side(&left),
+                },
+            ));
+        }
+    }
+    if config.discrimination {
+        let c5 = discrimination_of_base(base, &windows, signal, methods, config, &centre)?;
+        for (meas, c) in per_method.iter_mut().zip(c5) {
+            meas.discrimination = Some(c);
+        }
+    }
+    let mut profile = AdequacyProfile::from_measurements(
+        per_method,
+        config.kind,
+        config.alpha,
+        config.normalization,
+        config.epsilon,
+    )?;
+    profile.windows = Some(windows);
+    Ok(profile)
+}
+
+/// The 8 decoy offsets of C5 for one base: the windows at (±m, ±m), (±m, 0)
+/// and (0, ±m), m the margin: the corners and edge midpoints of the base.
+pub fn decoy_offsets(windows: &Windows) -> Vec<(i64, i64)> {
+    let m = windows.margin_px as i64;
+    let mut out = Vec::with_capacity(8);
+    for dy in [-m, 0, m] {
+        for dx in [-m, 0, m] {
+            if (dx, dy) != (0, 0) {
+                out.push((dx, dy));
+            }
+        }
+    }
+    out
+}
+
+/// The queries of C5 for one base: [`Perturbation::standard_set`] applied to
+/// the base (centre window cut after), and the members j = ±1 of the
+/// smallest-step shift family along x and y.
+pub fn discrimination_queries(
+    base: &GrayImage,
+    windows: &Windows,
+    smallest_step_px: usize,
+    seed: u64,
+) -> Result<Vec<GrayImage>> {
+    let mut out = Vec::new();
+    for p in Perturbation::standard_set(seed) {
+        out.push(windows.centre(&p.apply(base)?)?);
+    }
+    let s = smallest_step_px.clamp(1, windows.margin_px.max(1)) as i64;
+    for (dx, dy) in [(s, 0), (-s, 0), (0, s), (0, -s)] {
+        if let Ok(w) = windows.cut(base, dx, dy) {
+            out.push(w);
+        }
+    }
+    Ok(out)
+}
+
+/// C5 **discrimination** of each method: the fraction of `queries` (each a
+/// perturbed member of candidate `truth`) that the method does *not*
+/// identify as its own candidate, i.e. whose distance to its own candidate
+/// is not strictly smaller than to every other candidate.
+///
+/// `candidates[c][k]` and `queries[q].1[k]` are the prepared features of
+/// method `which[k]`. Range [0, 1]; **lower is better**; 0 when every query
+/// finds its own candidate (DESIGN.md §6). α_5 = 0 reproduces the paper.
+///
+/// # Errors
+/// [`Error::InvalidParameter`] (field `queries`) for no queries, fewer than
+/// two candidates, or a `truth` index out of range.
+pub fn discrimination(
+    which: &[Method],
+    methods: &Methods,
+    candidates: &[Vec<Features>],
+    queries: &[(usize, Vec<Features>)],
+) -> Result<Vec<f64>> {
+    if queries.is_empty() || candidates.len() < 2 {
+        return Err(Error::invalid(
+            "queries",
+            format!("{} queries, {} candidates", queries.len(), candidates.len()),
+            "discrimination needs at least one query and two candidates",
+        ));
+    }
+    if let Some((t, _)) = queries.iter().find(|(t, _)| *t >= candidates.len()) {
+        return Err(Error::invalid(
+            "queries",
+            t,
+            "a query's own candidate index is out of range",
+        ));
+    }
+    Ok(which
+        .iter()
+        .enumerate()
+        .map(|(k, &m)| {
+            let d = methods.get(m);
+            let wrong = queries
+                .iter()
+                .filter(|(truth, q)| {
+                    let own = d.distance(&candidates[*truth][k], &q[k]);
+                    candidates
+                        .iter()
+                        .enumerate()
+                        .any(|(c, f)| c != *truth && d.distance(&f[k], &q[k]) <= own)
+                })
+                .count();
+            wrong as f64 / queries.len() as f64
+        })
+        .collect())
+}
+
+fn discrimination_of_base(
+    base: &GrayImage,
+    windows: &Windows,
+    signal: &SignalConfig,
+    methods: &Methods,
+    config: &AdequacyConfig,
+    centre: &Prepared,
+) -> Result<Vec<f64>> {
+    let which = &config.methods;
+    let mut candidates = vec![centre.features.clone()];
+    for (dx, dy) in decoy_offsets(windows) {
+        let img = windows.cut(base, dx, dy)?;
+        // A featureless decoy (water, a uniform field) cannot be confused
+        // with anything: skip it.
+        match prepare_image(&img, signal, methods, which) {
+            Ok(f) => candidates.push(f),
+            Err(Error::FlatTerrain { .. }) => continue,
+            Err(e) => return Err(e),
+        }
+    }
+    let smallest = match config.kind {
+        FamilyKind::Shift { .. } => config.steps[0] as usize,
+        _ => 1,
+    };
+    let mut queries = Vec::new();
+    for img in discrimination_queries(base, windows, smallest, config.seed)? {
+        queries.push((0, prepare_image(&img, signal, methods, which)?));
+    }
+    if candidates.len() < 2 {
+        // No decoy with contrast: nothing to confuse the base with.
+        return Ok(vec![0.0; which.len()]);
+    }
+    discrimination(which, methods, &candidates, &queries)
+}
+
+/// Global scales from several profiles: per method, the median of the
+/// profiles' scales.
+pub fn pooled_scales(profiles: &[AdequacyProfile]) -> DistanceScales {
+    let samples = PerMethod::from_fn(|m| {
+        profiles
+            .iter()
+            .filter_map(|p| p.row(m).map(|r| r.scale))
+            .collect::<Vec<f64>>()
+    });
+    DistanceScales::from_samples(&samples)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn meas(method: Method, seqs: &[(&[f64], &[f64])], c5: Option<f64>) -> Measurements {
+        Measurements {
+            method,
+            sequences: seqs
+                .iter()
+                .enumerate()
+                .map(|(i, (r, l))| {
+                    (
+                        2.0 * (i + 1) as f64,
+                        DistanceSequence::new(r.to_vec(), l.to_vec()).unwrap(),
+                    )
+                })
+                .collect(),
+            discrimination: c5,
+        }
+    }
+
+    #[test]
+    fn a_profile_selects_the_lowest_phi_and_gives_it_the_largest_weight() {
+        let lin: &[f64] = &[1.0, 2.0, 3.0];
+        let lin2: &[f64] = &[2.0, 4.0, 6.0];
+        let bad: &[f64] = &[2.0, 2.1, 3.0];
+        let bad_l: &[f64] = &[0.5, 2.9, 3.0];
+        let m = vec![
+            meas(Method::Wavelet, &[(bad, bad_l), (bad_l, bad)], Some(0.5)),
+            meas(Method::Fourier, &[(lin, lin), (lin2, lin2)], Some(0.1)),
+        ];
+        let p = AdequacyProfile::from_measurements(
+            m,
+            FamilyKind::default(),
+            Alpha::PAPER,
+            CriterionNormalization::Sum,
+            DEFAULT_EPSILON,
+        )
+        .unwrap();
+        assert_eq!(p.selected, Method::Fourier);
+        assert_eq!(p.ranking(), vec![Method::Fourier, Method::Wavelet]);
+        let w: f64 = p.rows.iter().map(|r| r.weight).sum();
+        assert!((w - 1.0).abs() < 1e-12);
+        assert!(p.rows.iter().all(|r| r.weight > 0.0));
+        assert!(p.row(Method::Fourier).unwrap().weight > p.row(Method::Wavelet).unwrap().weight);
+        let sw = p.rows.iter().map(|r| r.sensitivity_weights.unwrap()[0]).sum::<f64>();
+        assert!((sw - 1.0).abs() < 1e-12);
+        assert_eq!(p.row(Method::Fourier).unwrap().scale, 2.5);
+        let json = serde_json::to_string(&p).unwrap();
+        let back: AdequacyProfile = serde_json::from_str(&json).unwrap();
+        assert_eq!(back.selected, p.selected);
+        assert_eq!(back.rows.len(), 2);
+    }
+
+    #[test]
+    fn an_all_zero_family_names_the_method_and_step() {
+        let zero = DistanceSequence {
+            zero: 0.0,
+            right: vec![0.0; 2],
+            left: vec![0.0; 2],
+        };
+        let m = vec![Measurements {
+            method: Method::Fourier,
+            sequences: vec![(4.0, zero)],
+            discrimination: None,
+        }];
+        let err = AdequacyProfile::from_measurements(
+            m,
+            FamilyKind::default(),
+            Alpha::new(&[0.5, 0.25, 0.25, 0.0]).unwrap(),
+            CriterionNormalization::Sum,
+            DEFAULT_EPSILON,
+        )
+        .unwrap_err();
+        let text = err.to_string();
+        assert!(text.contains("FT") && text.contains("step 4"), "{text}");
+    }
+
+    #[test]
+    fn configs_refuse_unordered_steps_zero_n_duplicates_and_bad_epsilon() {
+        let ok = AdequacyConfig::default();
+        assert!(ok.validate().is_ok());
+        let bad = [
+            AdequacyConfig {
+                steps: vec![4.0, 2.0],
+                ..ok.clone()
+            },
+            AdequacyConfig {
+                steps: vec![2.0, 2.0],
+                ..ok.clone()
+            },
+            AdequacyConfig {
+                n: 0,
+                ..ok.clone()
+            },
+            AdequacyConfig {
+                methods: vec![Method::Fourier, Method::Fourier],
+                ..ok.clone()
+            },
+            AdequacyConfig {
+                epsilon: 0.0,
+                ..ok.clone()
+            },
+        ];
+        for c in bad {
+            assert!(c.validate().is_err(), "{c:?}");
+        }
+        let e = AdequacyConfig {
+            steps: vec![4.0, 2.0],
+            ..ok
+        }
+        .validate()
+        .unwrap_err();
+        assert!(e.to_string().contains("increasing"), "{e}");
+    }
+}
