@@ -24,6 +24,9 @@ struct Cli {
 enum Command {
     Signal(cmd::signal::Args),
     Compare(cmd::compare::Args),
+    Adequacy(cmd::adequacy::Args),
+    Paper(cmd::paper::Args),
+    Identify(cmd::identify::Args),
 }
 
 fn main() -> ExitCode {
@@ -31,6 +34,9 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Signal(args) => cmd::signal::run(args),
         Command::Compare(args) => cmd::compare::run(args),
+        Command::Adequacy(args) => cmd::adequacy::run(args),
+        Command::Paper(args) => cmd::paper::run(args),
+        Command::Identify(args) => cmd::identify::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

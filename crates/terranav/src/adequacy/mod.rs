@@ -38,6 +38,7 @@ use crate::method::{Features, Method, Methods, PerMethod};
 use crate::recognition::{DistanceScales, Ensemble, prepare_image};
 
 pub mod criteria;
+pub mod evaluation;
 pub mod paper;
 pub mod score;
 
