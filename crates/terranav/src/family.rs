@@ -189,7 +189,11 @@ impl Perturbation {
             }
             Perturbation::Blur { sigma_px } => {
                 let blurred = gaussian_blur(
-                    &image.pixels().iter().map(|&v| f64::from(v)).collect::<Vec<_>>(),
+                    &image
+                        .pixels()
+                        .iter()
+                        .map(|&v| f64::from(v))
+                        .collect::<Vec<_>>(),
                     w,
                     h,
                     sigma_px,
@@ -202,7 +206,7 @@ impl Perturbation {
                 seed,
             } => {
                 let mut rng = ChaCha8Rng::seed_from_u64(seed);
-                let mut field = |rng: &mut ChaCha8Rng| {
+                let field = |rng: &mut ChaCha8Rng| {
                     let noise: Vec<f64> = (0..w * h).map(|_| gaussian(rng)).collect();
                     gaussian_blur(&noise, w, h, smoothness_px)
                 };
@@ -249,7 +253,12 @@ impl Perturbation {
                 smoothness_px,
                 ..
             } => {
-                check("amplitude_px", amplitude_px, amplitude_px >= 0.0, "must be ≥ 0")?;
+                check(
+                    "amplitude_px",
+                    amplitude_px,
+                    amplitude_px >= 0.0,
+                    "must be ≥ 0",
+                )?;
                 check(
                     "smoothness_px",
                     smoothness_px,
@@ -527,7 +536,11 @@ pub fn crop(image: &GrayImage, x0: usize, y0: usize, w: usize, h: usize) -> Resu
         return Err(Error::invalid(
             "crop",
             format!("{w}×{h} at ({x0}, {y0})"),
-            format!("must lie inside the {}×{} image", image.width(), image.height()),
+            format!(
+                "must lie inside the {}×{} image",
+                image.width(),
+                image.height()
+            ),
         ));
     }
     let src = image.pixels();
@@ -623,8 +636,16 @@ fn warp(image: &GrayImage, source: impl Fn(f64, f64) -> (f64, f64)) -> GrayImage
 
 fn bilinear(image: &GrayImage, x: f64, y: f64) -> f32 {
     let (w, h) = (image.width(), image.height());
-    let x = if x.is_finite() { x.clamp(0.0, (w - 1) as f64) } else { 0.0 };
-    let y = if y.is_finite() { y.clamp(0.0, (h - 1) as f64) } else { 0.0 };
+    let x = if x.is_finite() {
+        x.clamp(0.0, (w - 1) as f64)
+    } else {
+        0.0
+    };
+    let y = if y.is_finite() {
+        y.clamp(0.0, (h - 1) as f64)
+    } else {
+        0.0
+    };
     let (x0, y0) = (x.floor() as usize, y.floor() as usize);
     let (x1, y1) = ((x0 + 1).min(w - 1), (y0 + 1).min(h - 1));
     let (fx, fy) = (x - x0 as f64, y - y0 as f64);
@@ -742,7 +763,10 @@ mod tests {
             Perturbation::Rotation { angle_deg: 0.0 },
             Perturbation::Scale { factor: 1.0 },
             Perturbation::Blur { sigma_px: 0.0 },
-            Perturbation::Noise { sigma: 0.0, seed: 3 },
+            Perturbation::Noise {
+                sigma: 0.0,
+                seed: 3,
+            },
             Perturbation::Elastic {
                 amplitude_px: 0.0,
                 smoothness_px: 3.0,
@@ -759,7 +783,9 @@ mod tests {
     #[test]
     fn a_quarter_turn_moves_pixels_where_expected_and_blur_keeps_the_mean() {
         let img = ramp(21, 21);
-        let rot = Perturbation::Rotation { angle_deg: 90.0 }.apply(&img).unwrap();
+        let rot = Perturbation::Rotation { angle_deg: 90.0 }
+            .apply(&img)
+            .unwrap();
         // Output (x, y) samples input (cx − (y − cy), cy + (x − cx)).
         assert!((rot.get(0, 0) - img.get(20, 0)).abs() < 1e-5);
         assert!((rot.get(5, 3) - img.get(17, 5)).abs() < 1e-5);

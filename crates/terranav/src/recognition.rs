@@ -66,7 +66,11 @@ impl DistanceScales {
     pub fn from_samples(samples: &PerMethod<Vec<f64>>) -> Self {
         DistanceScales(PerMethod::from_fn(|m| {
             let med = median(samples.get(m));
-            if med.is_finite() && med > 0.0 { med } else { 1.0 }
+            if med.is_finite() && med > 0.0 {
+                med
+            } else {
+                1.0
+            }
         }))
     }
 
@@ -111,7 +115,11 @@ impl Ensemble {
     /// to 1 (±1e-6); (field `scales`) for a scale ≤ 0 or non-finite.
     pub fn new(weights: Vec<(Method, f64)>, scales: DistanceScales) -> Result<Self> {
         if weights.is_empty() {
-            return Err(Error::invalid("weights", "none", "name at least one method"));
+            return Err(Error::invalid(
+                "weights",
+                "none",
+                "name at least one method",
+            ));
         }
         for (i, (m, w)) in weights.iter().enumerate() {
             if weights[..i].iter().any(|(p, _)| p == m) {
@@ -228,7 +236,11 @@ mod tests {
         assert!(Ensemble::new(vec![], s.clone()).is_err());
         assert!(Ensemble::new(vec![(Method::Fourier, 0.7)], s.clone()).is_err());
         assert!(
-            Ensemble::new(vec![(Method::Fourier, 0.5), (Method::Fourier, 0.5)], s.clone()).is_err()
+            Ensemble::new(
+                vec![(Method::Fourier, 0.5), (Method::Fourier, 0.5)],
+                s.clone()
+            )
+            .is_err()
         );
         assert!(Ensemble::new(vec![(Method::Fourier, -1.0), (Method::Dtw, 2.0)], s).is_err());
     }

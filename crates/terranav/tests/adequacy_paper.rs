@@ -65,7 +65,10 @@ fn table_5_convolution_row_is_the_wt_ft_mix_with_the_explicit_weight() {
         );
     }
     let fitted = paper::fitted_convolution_weight();
-    assert!((fitted - paper::CONVOLUTION_WT_WEIGHT).abs() < 1e-3, "{fitted}");
+    assert!(
+        (fitted - paper::CONVOLUTION_WT_WEIGHT).abs() < 1e-3,
+        "{fitted}"
+    );
     // None of Table 4's WT weights, nor their mean, is that constant.
     let wt: Vec<f64> = paper::TABLE_4.iter().map(|r| r[0]).collect();
     let mean = wt.iter().sum::<f64>() / 4.0;

@@ -7,7 +7,7 @@ use anyhow::Context;
 use terranav::adequacy::{self, AdequacyConfig, AdequacyProfile, Alpha, CriterionNormalization};
 use terranav::family::{FamilyKind, ShiftAxis, ShiftMode};
 use terranav::method::parse_methods;
-use terranav::{GrayImage, MethodConfig, Methods, SignalConfig};
+use terranav::{GrayImage, Methods, SignalConfig};
 
 /// Measure how well each recognition method behaves on artificial families
 /// of one image, and select and weight the methods by that adequacy.
@@ -53,9 +53,12 @@ pub struct Args {
     /// area-resampled to it (0 keeps the image as it is).
     #[arg(long, default_value_t = 96)]
     pub base_px: usize,
-    /// Side N of the structural image C_s.
-    #[arg(long, default_value_t = 32)]
-    pub size: usize,
+    /// Side N of the structural image C_s (default: the configuration's, 32).
+    #[arg(long)]
+    pub size: Option<usize>,
+    /// Pipeline configuration file (TOML, see `terranav config`).
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
     /// Skip C5 discrimination (then α_5 must be 0).
     #[arg(long)]
     pub no_c5: bool,
@@ -135,11 +138,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         seed: args.seed,
     };
     config.validate()?;
+    let pipeline = crate::config::PipelineConfig::load(args.config.as_deref())?;
     let signal = SignalConfig {
-        size: args.size,
-        ..SignalConfig::default()
+        size: args.size.unwrap_or(pipeline.signal.size),
+        ..pipeline.signal.clone()
     };
-    let methods = Methods::new(&MethodConfig::default())?;
+    signal.validate()?;
+    let methods = Methods::new(&pipeline.methods)?;
     let (base, original) = load_base(&args.image, args.base_px)
         .with_context(|| format!("cannot load {}", args.image.display()))?;
     let profile = adequacy::assess(&base, &signal, &methods, &config)
@@ -225,7 +230,9 @@ pub fn print_profile(p: &AdequacyProfile) {
                 );
             }
         }
-        println!("\nper-criterion weights u_i(m)/Σ_r u_i(r) (the paper's Table 4 rule; higher u, higher weight)");
+        println!(
+            "\nper-criterion weights u_i(m)/Σ_r u_i(r) (the paper's Table 4 rule; higher u, higher weight)"
+        );
         print!("{:<10}", "criterion");
         for r in &p.rows {
             print!("{:>9}", r.method.label());
@@ -265,8 +272,13 @@ pub fn print_profile(p: &AdequacyProfile) {
             r.scale
         );
     }
-    println!("(C1–C3 are the mean over the steps; C5 the fraction of perturbed members not identified among decoy places)");
-    println!("\nselected method M* = argmin Φ_k (eq. 4): {}", p.selected.label());
+    println!(
+        "(C1–C3 are the mean over the steps; C5 the fraction of perturbed members not identified among decoy places)"
+    );
+    println!(
+        "\nselected method M* = argmin Φ_k (eq. 4): {}",
+        p.selected.label()
+    );
 }
 
 fn plot(dir: &Path, p: &AdequacyProfile) -> anyhow::Result<()> {

@@ -7,7 +7,7 @@ use anyhow::Context;
 use terranav::adequacy::evaluation::{Evaluation, evaluate};
 use terranav::adequacy::{AdequacyConfig, Alpha, CriterionNormalization};
 use terranav::method::parse_methods;
-use terranav::{MethodConfig, Methods, SignalConfig};
+use terranav::{Methods, SignalConfig};
 
 use super::adequacy::{family_kind, square_base};
 
@@ -51,9 +51,12 @@ pub struct Args {
     /// Side of each tile after resampling, pixels.
     #[arg(long, default_value_t = 96)]
     pub base_px: usize,
-    /// Side N of C_s.
-    #[arg(long, default_value_t = 32)]
-    pub size: usize,
+    /// Side N of C_s (default: the configuration's, 32).
+    #[arg(long)]
+    pub size: Option<usize>,
+    /// Pipeline configuration file (TOML, see `terranav config`).
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
     /// Seed.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
@@ -82,11 +85,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         seed: args.seed,
         ..AdequacyConfig::default()
     };
+    let pipeline = crate::config::PipelineConfig::load(args.config.as_deref())?;
     let signal = SignalConfig {
-        size: args.size,
-        ..SignalConfig::default()
+        size: args.size.unwrap_or(pipeline.signal.size),
+        ..pipeline.signal.clone()
     };
-    let methods = Methods::new(&MethodConfig::default())?;
+    signal.validate()?;
+    let methods = Methods::new(&pipeline.methods)?;
     let mut bases = Vec::new();
     for path in &args.images {
         let image = terranav::io::frame::read_gray(path)
@@ -104,7 +109,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             for tx in 0..args.tiles {
                 let tile =
                     terranav::family::crop(&image, x0 + tx * side, y0 + ty * side, side, side)?;
-                bases.push((format!("{stem}[{tx},{ty}]"), square_base(&tile, args.base_px)?));
+                bases.push((
+                    format!("{stem}[{tx},{ty}]"),
+                    square_base(&tile, args.base_px)?,
+                ));
             }
         }
     }
@@ -153,17 +161,29 @@ fn print_evaluation(e: &Evaluation) {
     }
     println!("\nranking of the methods (best first)");
     let rate: Vec<&str> = e.rate_ranking.iter().map(|m| m.label()).collect();
-    println!("{:<40}{}", "by measured identification rate", rate.join(" > "));
+    println!(
+        "{:<40}{}",
+        "by measured identification rate",
+        rate.join(" > ")
+    );
     for r in &e.phi_rankings {
         let by: Vec<String> = r
             .ranking
             .iter()
             .map(|m| {
-                let phi = r.mean_phi.iter().find(|p| p.0 == *m).map_or(f64::NAN, |p| p.1);
+                let phi = r
+                    .mean_phi
+                    .iter()
+                    .find(|p| p.0 == *m)
+                    .map_or(f64::NAN, |p| p.1);
                 format!("{} ({phi:.3})", m.label())
             })
             .collect();
-        println!("{:<40}{}", format!("by mean Φ, α = {}", r.alpha), by.join(" < "));
+        println!(
+            "{:<40}{}",
+            format!("by mean Φ, α = {}", r.alpha),
+            by.join(" < ")
+        );
         let sel: Vec<String> = r
             .selected_count
             .iter()

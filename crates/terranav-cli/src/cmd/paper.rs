@@ -51,7 +51,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }
     }
 
-    println!("\nTable 4 = u_i(m)/Σ_r u_i(r) from the printed Table 3 (C4 row with u_k): computed | printed | residual");
+    println!(
+        "\nTable 4 = u_i(m)/Σ_r u_i(r) from the printed Table 3 (C4 row with u_k): computed | printed | residual"
+    );
     for (i, row) in paper::table_4().iter().enumerate() {
         for (name, c) in ["WT", "FT"].iter().zip(row) {
             let ok = c.residual().abs() <= 1e-5;
@@ -86,7 +88,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
 
     let r = paper::project_reading();
-    println!("\nThe project's pipeline (eq. 3–6, lower is better, criteria normalised by sum) on Tables 1–2:");
+    println!(
+        "\nThe project's pipeline (eq. 3–6, lower is better, criteria normalised by sum) on Tables 1–2:"
+    );
     println!("{:<44}{:>10}{:>10}", "", "WT", "FT");
     println!(
         "{:<44}{:>10.5}{:>10.5}",
@@ -104,7 +108,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         "{:<44}{:>10.5}{:>10.5}",
         "w_k (eq. 6)", r.weights[0], r.weights[1]
     );
-    let selected = if r.phi_all[0] < r.phi_all[1] { "WT" } else { "FT" };
+    let selected = if r.phi_all[0] < r.phi_all[1] {
+        "WT"
+    } else {
+        "FT"
+    };
     println!("selected M* = {selected}");
     println!(
         "Why it differs from the paper's WT: read lower-is-better (as eq. 4 says of Φ), Tables 1–2 favour FT, whose C1 and C2 are smaller at both steps, whereas the paper's Table 4 gives the larger weight to the larger sensitivity coefficient u, which favours WT."

@@ -138,7 +138,12 @@ pub fn uniformity(seq: &DistanceSequence) -> f64 {
 ///
 /// Range [0, 1]; **lower is better**; 0 for a symmetric profile. Scale-free.
 pub fn symmetry(seq: &DistanceSequence) -> f64 {
-    let num: f64 = seq.right.iter().zip(&seq.left).map(|(r, l)| (r - l).abs()).sum();
+    let num: f64 = seq
+        .right
+        .iter()
+        .zip(&seq.left)
+        .map(|(r, l)| (r - l).abs())
+        .sum();
     let den: f64 = seq.pairs().sum();
     num / (den + EPSILON_0)
 }
@@ -263,7 +268,10 @@ pub fn sensitivity_weights(sensitivities: &[Sensitivity]) -> Result<Vec<[f64; 4]
             return Err(Error::invalid(
                 "sensitivity",
                 total,
-                format!("the u_{} coefficients must have a positive finite sum", i + 1),
+                format!(
+                    "the u_{} coefficients must have a positive finite sum",
+                    i + 1
+                ),
             ));
         }
         for (row, s) in out.iter_mut().zip(sensitivities) {
@@ -288,7 +296,11 @@ mod tests {
             let c = ShiftCriteria::of(&seq(&d, &d)).unwrap();
             assert!(c.c1.abs() < 1e-9, "n = {n}: C1 = {}", c.c1);
             assert!(c.c2.abs() < 1e-12, "n = {n}: C2 = {}", c.c2);
-            assert!((c.c3 - 1.0 / n as f64).abs() < 1e-9, "n = {n}: C3 = {}", c.c3);
+            assert!(
+                (c.c3 - 1.0 / n as f64).abs() < 1e-9,
+                "n = {n}: C3 = {}",
+                c.c3
+            );
         }
     }
 
@@ -303,7 +315,10 @@ mod tests {
             );
             let got = ShiftCriteria::of(&scaled).unwrap();
             for (a, b) in base.as_array().iter().zip(got.as_array()) {
-                assert!((a - b).abs() <= 1e-8 * a.abs().max(1.0), "c = {c}: {a} vs {b}");
+                assert!(
+                    (a - b).abs() <= 1e-8 * a.abs().max(1.0),
+                    "c = {c}: {a} vs {b}"
+                );
             }
         }
     }

@@ -12,10 +12,19 @@
 //! count against it). There is no offset search here (that belongs to the
 //! reference base, DESIGN.md §6): the shifts are what the methods must
 //! tolerate by themselves.
+//!
+//! C5 here is measured as in a reference base: each landscape's own
+//! discrimination members ([`super::discrimination_queries`], the
+//! assessment's seed) identified among **all** the landscapes, instead of
+//! among decoy windows of the same image. Nothing of the test queries enters
+//! the weights.
 
 use serde::{Deserialize, Serialize};
 
-use super::{AdequacyConfig, AdequacyProfile, Alpha, pooled_scales, select, weights};
+use super::{
+    AdequacyConfig, AdequacyProfile, Alpha, discrimination, discrimination_queries, pooled_scales,
+    select, weights,
+};
 use crate::error::{Error, Result};
 use crate::family::{Perturbation, Windows};
 use crate::imagery::{GrayImage, SignalConfig};
@@ -35,7 +44,16 @@ pub fn evaluation_queries(
     let m = windows.margin_px as i64;
     let c = |v: i64| v.clamp(-m, m);
     let mut out = Vec::new();
-    for (dx, dy) in [(3, 0), (-3, 0), (0, 3), (0, -3), (5, 5), (-5, 5), (8, 0), (0, -8)] {
+    for (dx, dy) in [
+        (3, 0),
+        (-3, 0),
+        (0, 3),
+        (0, -3),
+        (5, 5),
+        (-5, 5),
+        (8, 0),
+        (0, -8),
+    ] {
         out.push((
             format!("shift ({}, {})", c(dx), c(dy)),
             windows.cut(base, c(dx), c(dy))?,
@@ -204,9 +222,12 @@ pub fn evaluate(
     let mut candidates = Vec::new();
     let mut queries: Vec<(usize, Vec<crate::method::Features>)> = Vec::new();
     let mut query_sets = Vec::new();
+    let mut c5_sets = Vec::new();
     for (name, base) in bases {
+        // C5 comes from the other landscapes below, not from decoys.
         let cfg = AdequacyConfig {
-            alpha: alphas[0],
+            alpha: Alpha::PAPER,
+            discrimination: false,
             ..config.clone()
         };
         let profile = match super::assess(base, signal, methods, &cfg) {
@@ -225,6 +246,12 @@ pub fn evaluate(
         for (_, img) in evaluation_queries(base, &windows, config.seed)? {
             qs.push(prepare_image(&img, signal, methods, which)?);
         }
+        let smallest = config.steps[0].max(1.0) as usize;
+        let mut c5q = Vec::new();
+        for img in discrimination_queries(base, &windows, smallest, config.seed)? {
+            c5q.push(prepare_image(&img, signal, methods, which)?);
+        }
+        c5_sets.push(c5q);
         names.push(name.clone());
         profiles.push(profile);
         candidates.push(centre);
@@ -236,6 +263,11 @@ pub fn evaluate(
             candidates.len(),
             "identification needs at least two landscapes with contrast",
         ));
+    }
+    for (c, c5q) in c5_sets.into_iter().enumerate() {
+        let own: Vec<_> = c5q.into_iter().map(|q| (c, q)).collect();
+        let c5 = discrimination(which, methods, &candidates, &own)?;
+        profiles[c].set_discrimination(&c5)?;
     }
     let per = query_sets[0].len();
     for (c, qs) in query_sets.into_iter().enumerate() {
@@ -345,7 +377,11 @@ pub fn evaluate(
         ranking.sort_by(|a, b| mean_phi[*a].total_cmp(&mean_phi[*b]));
         phi_rankings.push(PhiRanking {
             alpha: *alpha,
-            mean_phi: which.iter().copied().zip(mean_phi.iter().copied()).collect(),
+            mean_phi: which
+                .iter()
+                .copied()
+                .zip(mean_phi.iter().copied())
+                .collect(),
             ranking: ranking.iter().map(|&k| which[k]).collect(),
             selected_count: which
                 .iter()
@@ -362,6 +398,9 @@ pub fn evaluate(
         correct,
         weights: equal,
     });
+    for p in &mut profiles {
+        p.rescore(alphas[0], config.normalization, config.epsilon)?;
+    }
     let mut rate_ranking: Vec<(Method, usize)> = single.clone();
     rate_ranking.sort_by(|a, b| b.1.cmp(&a.1));
     Ok(Evaluation {

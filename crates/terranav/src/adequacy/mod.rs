@@ -43,10 +43,12 @@ pub mod paper;
 pub mod score;
 
 pub use criteria::{
-    DistanceSequence, EPSILON_0, Sensitivity, ShiftCriteria, convergence_rate,
-    sensitivity_weights, symmetry, uniformity,
+    DistanceSequence, EPSILON_0, Sensitivity, ShiftCriteria, convergence_rate, sensitivity_weights,
+    symmetry, uniformity,
 };
-pub use score::{Alpha, CRITERIA, CriterionNormalization, integral_scores, normalize, select, weights};
+pub use score::{
+    Alpha, CRITERIA, CriterionNormalization, integral_scores, normalize, select, weights,
+};
 
 /// Default ε of eq. (6).
 pub const DEFAULT_EPSILON: f64 = 1e-9;
@@ -116,7 +118,11 @@ impl AdequacyConfig {
             return Err(Error::invalid("steps", "", "give at least one step"));
         }
         if self.steps.iter().any(|s| !(s.is_finite() && *s > 0.0)) {
-            return Err(Error::invalid("steps", steps_text(), "every step must be > 0"));
+            return Err(Error::invalid(
+                "steps",
+                steps_text(),
+                "every step must be > 0",
+            ));
         }
         if self.steps.windows(2).any(|w| w[1] <= w[0]) {
             return Err(Error::invalid(
@@ -143,7 +149,11 @@ impl AdequacyConfig {
             }
         }
         if !(self.epsilon.is_finite() && self.epsilon > 0.0) {
-            return Err(Error::invalid("epsilon", self.epsilon, "must be finite and > 0"));
+            return Err(Error::invalid(
+                "epsilon",
+                self.epsilon,
+                "must be finite and > 0",
+            ));
         }
         Ok(())
     }
@@ -330,7 +340,11 @@ impl AdequacyProfile {
                 scale: if scale > 0.0 { scale } else { 1.0 },
             });
         }
-        if let Some(sens) = rows.iter().map(|r| r.sensitivity).collect::<Option<Vec<_>>>() {
+        if let Some(sens) = rows
+            .iter()
+            .map(|r| r.sensitivity)
+            .collect::<Option<Vec<_>>>()
+        {
             if let Ok(w) = sensitivity_weights(&sens) {
                 for (row, w) in rows.iter_mut().zip(w) {
                     row.sensitivity_weights = Some(w);
@@ -376,6 +390,28 @@ impl AdequacyProfile {
         self.normalization = normalization;
         self.epsilon = epsilon;
         Ok(())
+    }
+
+    /// Replaces C5 by `c5` (one value per row, in row order) and rescores
+    /// with the profile's α, normalisation and ε. Used when the candidates
+    /// of C5 are the other checkpoints of a reference base rather than decoy
+    /// windows of the same image.
+    ///
+    /// # Errors
+    /// [`Error::LengthMismatch`] when `c5` has not one value per method, and
+    /// those of [`AdequacyProfile::rescore`].
+    pub fn set_discrimination(&mut self, c5: &[f64]) -> Result<()> {
+        if c5.len() != self.rows.len() {
+            return Err(Error::LengthMismatch {
+                reference: self.rows.len(),
+                observed: c5.len(),
+            });
+        }
+        for (row, &c) in self.rows.iter_mut().zip(c5) {
+            row.discrimination = Some(c);
+            row.criteria[4] = Some(c);
+        }
+        self.rescore(self.alpha, self.normalization, self.epsilon)
     }
 
     /// The methods from best (lowest Φ) to worst.
@@ -666,7 +702,11 @@ mod tests {
         assert!((w - 1.0).abs() < 1e-12);
         assert!(p.rows.iter().all(|r| r.weight > 0.0));
         assert!(p.row(Method::Fourier).unwrap().weight > p.row(Method::Wavelet).unwrap().weight);
-        let sw = p.rows.iter().map(|r| r.sensitivity_weights.unwrap()[0]).sum::<f64>();
+        let sw = p
+            .rows
+            .iter()
+            .map(|r| r.sensitivity_weights.unwrap()[0])
+            .sum::<f64>();
         assert!((sw - 1.0).abs() < 1e-12);
         assert_eq!(p.row(Method::Fourier).unwrap().scale, 2.5);
         let json = serde_json::to_string(&p).unwrap();
@@ -712,10 +752,7 @@ mod tests {
                 steps: vec![2.0, 2.0],
                 ..ok.clone()
             },
-            AdequacyConfig {
-                n: 0,
-                ..ok.clone()
-            },
+            AdequacyConfig { n: 0, ..ok.clone() },
             AdequacyConfig {
                 methods: vec![Method::Fourier, Method::Fourier],
                 ..ok.clone()

@@ -230,7 +230,12 @@ pub fn project_reading() -> ProjectReading {
             .map(|(_, c)| [Some(c.c1), Some(c.c2), Some(c.c3), None, None])
             .collect()
     };
-    let two = |v: Vec<f64>| [v.first().copied().unwrap_or(f64::NAN), v.get(1).copied().unwrap_or(f64::NAN)];
+    let two = |v: Vec<f64>| {
+        [
+            v.first().copied().unwrap_or(f64::NAN),
+            v.get(1).copied().unwrap_or(f64::NAN),
+        ]
+    };
     let sum = CriterionNormalization::Sum;
     let phi_d1 = two(integral_scores(&rows(&TABLE_1), &third, sum).unwrap_or_default());
     let phi_d2 = two(integral_scores(&rows(&TABLE_2), &third, sum).unwrap_or_default());

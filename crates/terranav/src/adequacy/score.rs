@@ -83,9 +83,9 @@ impl Alpha {
         let values = text
             .split(',')
             .map(|v| {
-                v.trim().parse::<f64>().map_err(|_| {
-                    Error::invalid("alpha", text, format!("{v:?} is not a number"))
-                })
+                v.trim()
+                    .parse::<f64>()
+                    .map_err(|_| Error::invalid("alpha", text, format!("{v:?} is not a number")))
             })
             .collect::<Result<Vec<_>>>()?;
         Alpha::new(&values)
@@ -246,11 +246,25 @@ mod tests {
     fn alpha_refuses_negative_values_wrong_sums_and_wrong_counts() {
         assert!(Alpha::parse("0.25,0.25,0.25,0.25").is_ok());
         assert_eq!(Alpha::parse("paper").unwrap(), Alpha::PAPER);
-        for bad in ["0.5,0.5,0.5,0.5", "-0.5,0.5,0.5,0.5", "1", "0.2,x,0.3,0.5", "0.2,0.2,0.2,0.2,0.1,0.1"] {
+        for bad in [
+            "0.5,0.5,0.5,0.5",
+            "-0.5,0.5,0.5,0.5",
+            "1",
+            "0.2,x,0.3,0.5",
+            "0.2,0.2,0.2,0.2,0.1,0.1",
+        ] {
             let err = Alpha::parse(bad).unwrap_err();
-            assert!(matches!(&err, Error::InvalidParameter { field, .. } if field == "alpha"), "{bad}: {err}");
+            assert!(
+                matches!(&err, Error::InvalidParameter { field, .. } if field == "alpha"),
+                "{bad}: {err}"
+            );
         }
-        assert!(Alpha::parse("0.5,0.5,0.5,0.5").unwrap_err().to_string().contains("sum to 1"));
+        assert!(
+            Alpha::parse("0.5,0.5,0.5,0.5")
+                .unwrap_err()
+                .to_string()
+                .contains("sum to 1")
+        );
     }
 
     #[test]
