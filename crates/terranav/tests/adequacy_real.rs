@@ -1,0 +1,139 @@
+//! Adequacy on real aerial images (data/aerial): finite criteria, valid
+//! weights, landscape-dependent results, and non-circular families.
+
+use terranav::adequacy::{self, AdequacyConfig, Alpha, CriterionNormalization};
+use terranav::family::{self, FamilyKind, ShiftAxis, ShiftMode, Windows};
+use terranav::io::frame::read_gray;
+use terranav::recognition::prepare_image;
+use terranav::{Error, GrayImage, Method, MethodConfig, Methods, SignalConfig};
+
+fn base(name: &str, side: usize) -> GrayImage {
+    let path = format!("{}/../../data/aerial/{name}", env!("CARGO_MANIFEST_DIR"));
+    let img = read_gray(std::path::Path::new(&path)).unwrap();
+    let s = img.width().min(img.height());
+    let sq = family::crop(&img, (img.width() - s) / 2, (img.height() - s) / 2, s, s).unwrap();
+    family::resize_area(&sq, side, side).unwrap()
+}
+
+const LANDSCAPES: [&str; 4] = [
+    "spacenet_atlanta_pan_0.5m.tif",
+    "spacenet_vegas_pan_0.3m.tif",
+    "spacenet_rotterdam_pan_0.5m.tif",
+    "landsat7_sfbay_30m.tif",
+];
+
+#[test]
+fn adequacy_of_real_landscapes_is_finite_and_weights_are_a_distribution() {
+    let methods = Methods::new(&MethodConfig::default()).unwrap();
+    let signal = SignalConfig::default();
+    let mut selections = Vec::new();
+    let mut weight_vectors = Vec::new();
+    for name in LANDSCAPES {
+        let p = adequacy::assess(&base(name, 96), &signal, &methods, &AdequacyConfig::default())
+            .unwrap();
+        assert_eq!(p.rows.len(), 6);
+        for r in &p.rows {
+            for c in r.criteria {
+                let c = c.expect("every criterion measured");
+                assert!(c.is_finite() && c >= 0.0, "{name} {}: {c}", r.method);
+            }
+            assert!(r.phi.is_finite() && r.weight > 0.0 && r.scale > 0.0);
+            for s in &r.steps {
+                assert!(s.criteria.c2 <= 1.0 && s.criteria.c3 <= 1.0 + 1e-12);
+            }
+        }
+        let total: f64 = p.rows.iter().map(|r| r.weight).sum();
+        assert!((total - 1.0).abs() < 1e-9);
+        let heaviest = p
+            .rows
+            .iter()
+            .max_by(|a, b| a.weight.total_cmp(&b.weight))
+            .unwrap()
+            .method;
+        assert_eq!(heaviest, p.selected, "{name}");
+        selections.push(p.selected);
+        weight_vectors.push(p.rows.iter().map(|r| r.weight).collect::<Vec<_>>());
+        let mut paper = p.clone();
+        paper
+            .rescore(Alpha::PAPER, CriterionNormalization::Max, 1e-9)
+            .unwrap();
+        assert!(paper.rows.iter().all(|r| r.phi.is_finite()));
+    }
+    // The landscapes differ: the weights are not the same everywhere.
+    let spread = (0..6)
+        .map(|k| {
+            let v: Vec<f64> = weight_vectors.iter().map(|w| w[k]).collect();
+            v.iter().cloned().fold(f64::MIN, f64::max) - v.iter().cloned().fold(f64::MAX, f64::min)
+        })
+        .fold(0.0, f64::max);
+    assert!(spread > 0.02, "weights identical across landscapes: {weight_vectors:?}");
+}
+
+#[test]
+fn shift_family_distances_grow_from_zero_on_a_real_image() {
+    let methods = Methods::new(&MethodConfig::default()).unwrap();
+    let signal = SignalConfig::default();
+    let b = base("spacenet_rotterdam_pan_0.5m.tif", 96);
+    let win = Windows::for_base(&b, 5, 4).unwrap();
+    let fam = family::build(&b, &win, FamilyKind::default(), 4.0, 5).unwrap();
+    let all = Method::ALL;
+    let f0 = prepare_image(&fam.base, &signal, &methods, &all).unwrap();
+    let f1 = prepare_image(&fam.right[0], &signal, &methods, &all).unwrap();
+    let f5 = prepare_image(&fam.right[4], &signal, &methods, &all).unwrap();
+    for (k, m) in all.iter().enumerate() {
+        let d = methods.get(*m);
+        assert_eq!(d.distance(&f0[k], &f0[k]), 0.0, "{m}");
+        let (near, far) = (d.distance(&f0[k], &f1[k]), d.distance(&f0[k], &f5[k]));
+        assert!(near > 0.0, "{m}: a non-circular shift must change the signal");
+        assert!(far > near, "{m}: 20 px ({far}) should be farther than 4 px ({near})");
+    }
+}
+
+#[test]
+fn circular_and_oversized_families_are_refused_on_real_images() {
+    let methods = Methods::new(&MethodConfig::default()).unwrap();
+    let signal = SignalConfig::default();
+    let b = base("opencv_aero1.jpg", 64);
+    let circular = AdequacyConfig {
+        kind: FamilyKind::Shift {
+            axis: ShiftAxis::Xy,
+            mode: ShiftMode::Circular,
+        },
+        ..AdequacyConfig::default()
+    };
+    assert!(matches!(
+        adequacy::assess(&b, &signal, &methods, &circular),
+        Err(Error::CircularShiftFamily)
+    ));
+    let big = AdequacyConfig {
+        steps: vec![4.0, 8.0],
+        ..AdequacyConfig::default()
+    };
+    let err = adequacy::assess(&b, &signal, &methods, &big).unwrap_err();
+    assert!(err.to_string().contains("margin"), "{err}");
+}
+
+#[test]
+fn other_transformation_families_assess_without_error() {
+    let methods = Methods::new(&MethodConfig::default()).unwrap();
+    let signal = SignalConfig::default();
+    let b = base("spacenet_vegas_pan_0.3m.tif", 96);
+    for (kind, steps) in [
+        (FamilyKind::Rotation, vec![1.0, 2.0]),
+        (FamilyKind::Scale, vec![0.01, 0.02]),
+        (FamilyKind::Brightness, vec![0.05, 0.1]),
+        (FamilyKind::Noise { seed: 3 }, vec![0.01, 0.02]),
+        (FamilyKind::Elastic { seed: 3 }, vec![0.5, 1.0]),
+    ] {
+        let cfg = AdequacyConfig {
+            kind,
+            steps,
+            n: 3,
+            alpha: Alpha::PAPER,
+            ..AdequacyConfig::default()
+        };
+        let p = adequacy::assess(&b, &signal, &methods, &cfg)
+            .unwrap_or_else(|e| panic!("{kind:?}: {e}"));
+        assert!(p.rows.iter().all(|r| r.phi.is_finite()), "{kind:?}");
+    }
+}
