@@ -1,11 +1,14 @@
-//! Files: image frames, plots.
+//! Files: image frames, maps (GeoTIFF, PNG/JPEG), routes, plots.
 
 use std::io::Write;
 use std::path::Path;
 
 use crate::error::{Error, Result};
 
+pub mod footprint;
 pub mod frame;
+pub mod geotiff;
+pub mod map;
 pub mod plot;
 
 /// Writes `bytes` to `path` atomically: into a temporary file in the same
@@ -38,3 +41,4 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     }
     result.map_err(io_err)
 }
+pub mod route;
