@@ -27,7 +27,10 @@ fn fails_with(args: &[&str], needle: &str) {
     let o = terranav(args);
     assert!(!o.status.success(), "{args:?} succeeded: {}", stdout(&o));
     let err = stderr(&o);
-    assert!(err.contains(needle), "{args:?}: expected {needle:?} in {err}");
+    assert!(
+        err.contains(needle),
+        "{args:?}: expected {needle:?} in {err}"
+    );
 }
 
 #[test]
@@ -36,7 +39,9 @@ fn paper_reproduces_tables_3_to_5_and_passes_its_own_check() {
     assert!(o.status.success(), "{}", stderr(&o));
     let out = stdout(&o);
     assert!(!out.contains("MISMATCH"), "{out}");
-    for printed in ["1.6554", "0.08697", "0.78358", "0.43797", "170.81", "0.72393"] {
+    for printed in [
+        "1.6554", "0.08697", "0.78358", "0.43797", "170.81", "0.72393",
+    ] {
         assert!(out.contains(printed), "{printed} missing from {out}");
     }
     assert!(out.contains("selected M* = FT"), "{out}");
@@ -52,10 +57,23 @@ fn adequacy_on_three_landscapes_prints_finite_tables_and_a_selection() {
         let o = terranav(&["adequacy", &aerial(image)]);
         assert!(o.status.success(), "{image}: {}", stderr(&o));
         let out = stdout(&o);
-        for heading in ["step h = 2", "step h = 4", "u_k", "C4 (u_k)", "Φ_k", "selected method M*"] {
-            assert!(out.contains(heading), "{image}: {heading} missing from {out}");
+        for heading in [
+            "step h = 2",
+            "step h = 4",
+            "u_k",
+            "C4 (u_k)",
+            "Φ_k",
+            "selected method M*",
+        ] {
+            assert!(
+                out.contains(heading),
+                "{image}: {heading} missing from {out}"
+            );
         }
-        assert!(!out.contains("NaN") && !out.contains("inf"), "{image}: {out}");
+        assert!(
+            !out.contains("NaN") && !out.contains("inf"),
+            "{image}: {out}"
+        );
         for m in ["AM", "DM", "DTW", "DDTW", "FT", "WT"] {
             assert!(out.contains(&format!("\n{m} ")), "{image}: {m} row missing");
         }
@@ -80,7 +98,12 @@ fn adequacy_json_is_a_profile_whose_weights_sum_to_one() {
     let selected = v["selected"].as_str().unwrap();
     let heaviest = rows
         .iter()
-        .max_by(|a, b| a["weight"].as_f64().unwrap().total_cmp(&b["weight"].as_f64().unwrap()))
+        .max_by(|a, b| {
+            a["weight"]
+                .as_f64()
+                .unwrap()
+                .total_cmp(&b["weight"].as_f64().unwrap())
+        })
         .unwrap();
     assert_eq!(heaviest["method"].as_str().unwrap(), selected);
 }
@@ -98,7 +121,11 @@ fn adequacy_plot_writes_distance_and_phi_charts() {
     for f in ["distances_step2.png", "distances_step4.png", "phi.png"] {
         let p: PathBuf = dir.join(f);
         let bytes = std::fs::read(&p).unwrap_or_default();
-        assert!(bytes.starts_with(b"\x89PNG"), "{} is not a PNG", p.display());
+        assert!(
+            bytes.starts_with(b"\x89PNG"),
+            "{} is not a PNG",
+            p.display()
+        );
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -109,10 +136,16 @@ fn bad_adequacy_input_gives_clear_errors() {
     fails_with(&["adequacy", &img, "--steps", "4,2"], "strictly increasing");
     fails_with(&["adequacy", &img, "--steps", "2,2"], "strictly increasing");
     fails_with(&["adequacy", &img, "--n", "0"], "n ≥ 1");
-    fails_with(&["adequacy", &img, "--alpha", "0.5,0.5,0.5,0.5"], "sum to 1");
+    fails_with(
+        &["adequacy", &img, "--alpha", "0.5,0.5,0.5,0.5"],
+        "sum to 1",
+    );
     fails_with(&["adequacy", &img, "--alpha", "-0.5,0.5,0.5,0.5"], "≥ 0");
     fails_with(&["adequacy", &img, "--methods", "ft,wt,ft"], "listed twice");
-    fails_with(&["adequacy", &img, "--transform", "circular"], "Fourier magnitude");
+    fails_with(
+        &["adequacy", &img, "--transform", "circular"],
+        "Fourier magnitude",
+    );
     fails_with(&["adequacy", &img, "--steps", "10,20"], "margin");
     fails_with(&["adequacy", &img, "--no-c5"], "C5");
 }
@@ -126,7 +159,13 @@ fn a_family_whose_distances_are_all_zero_is_refused() {
     let img = image::GrayImage::from_fn(96, 96, |_, y| image::Luma([((y * 37) % 251) as u8]));
     img.save(&path).unwrap();
     fails_with(
-        &["adequacy", path.to_str().unwrap(), "--alpha", "paper", "--no-c5"],
+        &[
+            "adequacy",
+            path.to_str().unwrap(),
+            "--alpha",
+            "paper",
+            "--no-c5",
+        ],
         "all 5+5 distances",
     );
     let _ = std::fs::remove_dir_all(&dir);

@@ -6,7 +6,7 @@
 //! cargo bench -p terranav --bench adequacy
 //! ```
 
-use criterion::{Criterion, black_box, criterion_group, criterion_main};
+use criterion::{Criterion, black_box, criterion_main};
 use terranav::adequacy::{self, AdequacyConfig};
 use terranav::family;
 use terranav::io::frame::read_gray;
@@ -18,25 +18,20 @@ fn bench(c: &mut Criterion) {
         "/../../data/aerial/spacenet_atlanta_pan_0.5m.tif"
     );
     let img = read_gray(std::path::Path::new(path)).expect("bundled image");
-    let base = family::resize_area(
-        &family::crop(&img, 0, 0, 900, 900).expect("crop"),
-        64,
-        64,
-    )
-    .expect("resize");
+    let base = family::resize_area(&family::crop(&img, 0, 0, 900, 900).expect("crop"), 64, 64)
+        .expect("resize");
     let signal = SignalConfig::default();
     let methods = Methods::new(&MethodConfig::default()).expect("methods");
     let config = AdequacyConfig::default();
     c.bench_function("assess_64x64_six_methods_steps_2_4_n5", |b| {
-        b.iter(|| {
-            adequacy::assess(black_box(&base), &signal, &methods, &config).expect("assess")
-        })
+        b.iter(|| adequacy::assess(black_box(&base), &signal, &methods, &config).expect("assess"))
     });
 }
 
-criterion_group! {
-    name = benches;
-    config = Criterion::default().sample_size(30);
-    targets = bench
+/// The benchmark group: 30 samples (one assessment is ~0.1 s).
+fn benches() {
+    let mut c = Criterion::default().sample_size(30).configure_from_args();
+    bench(&mut c);
 }
+
 criterion_main!(benches);

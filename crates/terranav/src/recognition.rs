@@ -250,8 +250,10 @@ mod tests {
         assert_eq!(median(&[3.0, 1.0, 2.0]), 2.0);
         assert_eq!(median(&[4.0, 1.0, 2.0, 3.0]), 2.5);
         assert!(median(&[]).is_nan());
-        let mut samples = PerMethod::<Vec<f64>>::default();
-        samples.am = vec![2.0, 4.0, 6.0];
+        let samples = PerMethod::<Vec<f64>> {
+            am: vec![2.0, 4.0, 6.0],
+            ..Default::default()
+        };
         let s = DistanceScales::from_samples(&samples);
         assert_eq!(s.get(Method::Amplitude), 4.0);
         assert_eq!(s.get(Method::Dtw), 1.0);

@@ -29,8 +29,13 @@ fn adequacy_of_real_landscapes_is_finite_and_weights_are_a_distribution() {
     let mut selections = Vec::new();
     let mut weight_vectors = Vec::new();
     for name in LANDSCAPES {
-        let p = adequacy::assess(&base(name, 96), &signal, &methods, &AdequacyConfig::default())
-            .unwrap();
+        let p = adequacy::assess(
+            &base(name, 96),
+            &signal,
+            &methods,
+            &AdequacyConfig::default(),
+        )
+        .unwrap();
         assert_eq!(p.rows.len(), 6);
         for r in &p.rows {
             for c in r.criteria {
@@ -66,7 +71,10 @@ fn adequacy_of_real_landscapes_is_finite_and_weights_are_a_distribution() {
             v.iter().cloned().fold(f64::MIN, f64::max) - v.iter().cloned().fold(f64::MAX, f64::min)
         })
         .fold(0.0, f64::max);
-    assert!(spread > 0.02, "weights identical across landscapes: {weight_vectors:?}");
+    assert!(
+        spread > 0.02,
+        "weights identical across landscapes: {weight_vectors:?}"
+    );
 }
 
 #[test]
@@ -84,8 +92,14 @@ fn shift_family_distances_grow_from_zero_on_a_real_image() {
         let d = methods.get(*m);
         assert_eq!(d.distance(&f0[k], &f0[k]), 0.0, "{m}");
         let (near, far) = (d.distance(&f0[k], &f1[k]), d.distance(&f0[k], &f5[k]));
-        assert!(near > 0.0, "{m}: a non-circular shift must change the signal");
-        assert!(far > near, "{m}: 20 px ({far}) should be farther than 4 px ({near})");
+        assert!(
+            near > 0.0,
+            "{m}: a non-circular shift must change the signal"
+        );
+        assert!(
+            far > near,
+            "{m}: 20 px ({far}) should be farther than 4 px ({near})"
+        );
     }
 }
 

@@ -402,7 +402,7 @@ pub fn evaluate(
         p.rescore(alphas[0], config.normalization, config.epsilon)?;
     }
     let mut rate_ranking: Vec<(Method, usize)> = single.clone();
-    rate_ranking.sort_by(|a, b| b.1.cmp(&a.1));
+    rate_ranking.sort_by_key(|r| std::cmp::Reverse(r.1));
     Ok(Evaluation {
         landscapes: names,
         skipped,

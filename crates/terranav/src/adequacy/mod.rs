@@ -340,15 +340,10 @@ impl AdequacyProfile {
                 scale: if scale > 0.0 { scale } else { 1.0 },
             });
         }
-        if let Some(sens) = rows
-            .iter()
-            .map(|r| r.sensitivity)
-            .collect::<Option<Vec<_>>>()
-        {
-            if let Ok(w) = sensitivity_weights(&sens) {
-                for (row, w) in rows.iter_mut().zip(w) {
-                    row.sensitivity_weights = Some(w);
-                }
+        let sens: Option<Vec<Sensitivity>> = rows.iter().map(|r| r.sensitivity).collect();
+        if let Some(Ok(w)) = sens.map(|s| sensitivity_weights(&s)) {
+            for (row, w) in rows.iter_mut().zip(w) {
+                row.sensitivity_weights = Some(w);
             }
         }
         let mut profile = AdequacyProfile {

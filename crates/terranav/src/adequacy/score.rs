@@ -271,8 +271,8 @@ mod tests {
     fn sum_normalised_columns_sum_to_one_and_max_normalised_peak_at_one() {
         let c = full(&[[1.0, 0.2, 0.5, 4.0, 0.0], [3.0, 0.6, 0.5, 1.0, 0.0]]);
         let s = normalize(&c, CriterionNormalization::Sum);
-        for i in 0..4 {
-            assert!((s[0][i] + s[1][i] - 1.0).abs() < 1e-12);
+        for (a, b) in s[0].iter().zip(&s[1]).take(4) {
+            assert!((a + b - 1.0).abs() < 1e-12);
         }
         assert_eq!(s[0][4] + s[1][4], 0.0, "an all-zero column stays zero");
         let m = normalize(&c, CriterionNormalization::Max);
