@@ -41,7 +41,7 @@ pub struct Args {
     pub methods: String,
     /// Criterion weights α of eq. (3): a1,a2,a3,a4[,a5], or `paper`
     /// (0.25 ×4, 0) or `project` (the measured default).
-    #[arg(long, default_value = "project")]
+    #[arg(long, default_value = "project", allow_hyphen_values = true)]
     pub alpha: String,
     /// Normalisation of each criterion across methods: sum or max.
     #[arg(long, default_value = "sum")]

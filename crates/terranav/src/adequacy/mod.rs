@@ -104,7 +104,9 @@ impl AdequacyConfig {
     ///
     /// # Errors
     /// [`Error::InvalidParameter`] naming the field: steps empty, not
-    /// positive, or not strictly increasing; n = 0; no methods; ε ≤ 0;
+    /// positive, or not strictly increasing; n = 0; no methods; ε ≤ 0; α
+    /// weighting C4 with one step or C5 when it is switched off;
+    /// [`Error::CircularShiftFamily`] for a circular shift;
     /// [`Error::DuplicateMethod`] for a method listed twice.
     pub fn validate(&self) -> Result<()> {
         let steps_text = || {
@@ -153,6 +155,28 @@ impl AdequacyConfig {
                 "epsilon",
                 self.epsilon,
                 "must be finite and > 0",
+            ));
+        }
+        if let FamilyKind::Shift {
+            mode: family::ShiftMode::Circular,
+            ..
+        } = self.kind
+        {
+            return Err(Error::CircularShiftFamily);
+        }
+        let a = self.alpha.values();
+        if a[3] > 0.0 && self.steps.len() < 2 {
+            return Err(Error::invalid(
+                "alpha",
+                self.alpha,
+                "α_4 > 0 but C4 sensitivity needs two steps d1 < d2",
+            ));
+        }
+        if a[4] > 0.0 && !self.discrimination {
+            return Err(Error::invalid(
+                "alpha",
+                self.alpha,
+                "α_5 > 0 but C5 discrimination is switched off",
             ));
         }
         Ok(())
