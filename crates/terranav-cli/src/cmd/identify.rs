@@ -191,6 +191,10 @@ fn print_evaluation(e: &Evaluation) {
             .map(|(m, c)| format!("{}×{c}", m.label()))
             .collect();
         println!("{:<40}{}", "  M* per landscape", sel.join(", "));
+        println!(
+            "{:<40}{:.2}",
+            "  Spearman ρ(−Φ, rate)", r.spearman_with_rate
+        );
     }
     println!("\nper landscape: queries identified by each method, and M* (first α)");
     print!("{:<36}", "landscape");

@@ -22,8 +22,8 @@
 use serde::{Deserialize, Serialize};
 
 use super::{
-    AdequacyConfig, AdequacyProfile, Alpha, discrimination, discrimination_queries, pooled_scales,
-    select, weights,
+    AdequacyConfig, AdequacyProfile, Alpha, discrimination, discrimination_queries,
+    discrimination_steps, pooled_scales, select, weights,
 };
 use crate::error::{Error, Result};
 use crate::family::{Perturbation, Windows};
@@ -144,6 +144,45 @@ pub struct PhiRanking {
     pub ranking: Vec<Method>,
     /// How often each method was M* of a landscape.
     pub selected_count: Vec<(Method, usize)>,
+    /// Spearman's rank correlation between −Φ and the identification rate
+    /// over the methods, in [−1, 1]: 1 when Φ orders the methods exactly as
+    /// their rates do (ties get their mean rank).
+    pub spearman_with_rate: f64,
+}
+
+/// Ranks (1 = first) of `v` sorted descending; ties get their mean rank.
+fn ranks_desc(v: &[f64]) -> Vec<f64> {
+    let mut idx: Vec<usize> = (0..v.len()).collect();
+    idx.sort_by(|a, b| v[*b].total_cmp(&v[*a]));
+    let mut r = vec![0.0; v.len()];
+    let mut i = 0;
+    while i < idx.len() {
+        let mut j = i;
+        while j + 1 < idx.len() && v[idx[j + 1]] == v[idx[i]] {
+            j += 1;
+        }
+        let mean = (i + j) as f64 / 2.0 + 1.0;
+        for &k in &idx[i..=j] {
+            r[k] = mean;
+        }
+        i = j + 1;
+    }
+    r
+}
+
+/// Spearman's ρ of two samples (Pearson correlation of their ranks).
+fn spearman(a: &[f64], b: &[f64]) -> f64 {
+    let (ra, rb) = (ranks_desc(a), ranks_desc(b));
+    let n = ra.len() as f64;
+    let (ma, mb) = (ra.iter().sum::<f64>() / n, rb.iter().sum::<f64>() / n);
+    let cov: f64 = ra.iter().zip(&rb).map(|(x, y)| (x - ma) * (y - mb)).sum();
+    let va: f64 = ra.iter().map(|x| (x - ma).powi(2)).sum();
+    let vb: f64 = rb.iter().map(|y| (y - mb).powi(2)).sum();
+    if va == 0.0 || vb == 0.0 {
+        0.0
+    } else {
+        cov / (va * vb).sqrt()
+    }
 }
 
 /// The identification experiment's results.
@@ -246,9 +285,9 @@ pub fn evaluate(
         for (_, img) in evaluation_queries(base, &windows, config.seed)? {
             qs.push(prepare_image(&img, signal, methods, which)?);
         }
-        let smallest = config.steps[0].max(1.0) as usize;
+        let steps = discrimination_steps(config);
         let mut c5q = Vec::new();
-        for img in discrimination_queries(base, &windows, smallest, config.seed)? {
+        for img in discrimination_queries(base, &windows, &steps, config.seed)? {
             c5q.push(prepare_image(&img, signal, methods, which)?);
         }
         c5_sets.push(c5q);
@@ -387,6 +426,10 @@ pub fn evaluate(
                 .iter()
                 .map(|&m| (m, rescored.iter().filter(|p| p.selected == m).count()))
                 .collect(),
+            spearman_with_rate: spearman(
+                &mean_phi.iter().map(|p| -p).collect::<Vec<_>>(),
+                &single.iter().map(|s| s.1 as f64).collect::<Vec<_>>(),
+            ),
         });
     }
     let eq = 1.0 / which.len() as f64;
@@ -426,5 +469,12 @@ mod tests {
         assert_eq!(argmin([3.0, 1.0, 2.0].into_iter()), Some(1));
         assert_eq!(argmin([1.0, 1.0, 2.0].into_iter()), None);
         assert_eq!(argmin([2.0, 1.0, 1.0, 0.5].into_iter()), Some(3));
+    }
+
+    #[test]
+    fn spearman_is_one_for_the_same_order_and_minus_one_for_the_reverse() {
+        assert!((spearman(&[3.0, 2.0, 1.0], &[30.0, 20.0, 10.0]) - 1.0).abs() < 1e-12);
+        assert!((spearman(&[3.0, 2.0, 1.0], &[10.0, 20.0, 30.0]) + 1.0).abs() < 1e-12);
+        assert_eq!(ranks_desc(&[1.0, 2.0, 2.0]), vec![3.0, 1.5, 1.5]);
     }
 }

@@ -556,25 +556,39 @@ pub fn decoy_offsets(windows: &Windows) -> Vec<(i64, i64)> {
 }
 
 /// The queries of C5 for one base: [`Perturbation::standard_set`] applied to
-/// the base (centre window cut after), and the members j = ±1 of the
-/// smallest-step shift family along x and y.
+/// the base (centre window cut after), and the members j = ±1 of the shift
+/// families of every step in `shift_steps_px`, along x and along y.
+///
+/// # Errors
+/// Those of [`Perturbation::apply`].
 pub fn discrimination_queries(
     base: &GrayImage,
     windows: &Windows,
-    smallest_step_px: usize,
+    shift_steps_px: &[usize],
     seed: u64,
 ) -> Result<Vec<GrayImage>> {
     let mut out = Vec::new();
     for p in Perturbation::standard_set(seed) {
         out.push(windows.centre(&p.apply(base)?)?);
     }
-    let s = smallest_step_px.clamp(1, windows.margin_px.max(1)) as i64;
-    for (dx, dy) in [(s, 0), (-s, 0), (0, s), (0, -s)] {
-        if let Ok(w) = windows.cut(base, dx, dy) {
-            out.push(w);
+    for &step in shift_steps_px {
+        let s = step.clamp(1, windows.margin_px.max(1)) as i64;
+        for (dx, dy) in [(s, 0), (-s, 0), (0, s), (0, -s)] {
+            if let Ok(w) = windows.cut(base, dx, dy) {
+                out.push(w);
+            }
         }
     }
     Ok(out)
+}
+
+/// The shift steps whose ±1 members enter C5: the family steps for a shift
+/// family, 1 pixel otherwise.
+pub fn discrimination_steps(config: &AdequacyConfig) -> Vec<usize> {
+    match config.kind {
+        FamilyKind::Shift { .. } => config.steps.iter().map(|s| s.max(1.0) as usize).collect(),
+        _ => vec![1],
+    }
 }
 
 /// C5 **discrimination** of each method: the fraction of `queries` (each a
@@ -649,12 +663,9 @@ fn discrimination_of_base(
             Err(e) => return Err(e),
         }
     }
-    let smallest = match config.kind {
-        FamilyKind::Shift { .. } => config.steps[0] as usize,
-        _ => 1,
-    };
     let mut queries = Vec::new();
-    for img in discrimination_queries(base, windows, smallest, config.seed)? {
+    let steps = discrimination_steps(config);
+    for img in discrimination_queries(base, windows, &steps, config.seed)? {
         queries.push((0, prepare_image(&img, signal, methods, which)?));
     }
     if candidates.len() < 2 {

@@ -23,12 +23,15 @@ impl Alpha {
     /// The project's default, chosen by measurement (README, "Adequacy"):
     /// α = (0, 0, 0, 0, 1), i.e. Φ is the normalised C5 discrimination.
     ///
-    /// On 20 landscape tiles of the bundled aerial images (`terranav
-    /// identify`), the ranking of the methods by Φ under the paper's α did not
-    /// follow their measured identification rates (C1–C4 describe the *shape*
-    /// of a distance profile, not whether the method tells places apart),
-    /// while C5 measured on each reference's own families did; mixing C1–C4
-    /// into it only moved weight towards methods that identify worse.
+    /// `terranav identify` on 20 tiles of the five bundled aerial images
+    /// (360 perturbed queries): the global adaptive ensemble reached 95.0 %
+    /// top-1 with this α against 92.2 % for the best single method (FT),
+    /// 91.9 % for equal weights and 91.7 % with the paper's α; on 45 tiles
+    /// 94.3 % against 92.1 %. Each of C1–C4 alone, and mixes such as
+    /// (0.1, 0.1, 0.1, 0.1, 0.6), did worse (90.0–93.1 %): C1–C4 describe
+    /// the *shape* of a distance profile, not whether the method tells places
+    /// apart. The measurement chose among the α tried on the same images, so
+    /// it is a choice, not an out-of-sample result.
     pub const PROJECT: Alpha = Alpha([0.0, 0.0, 0.0, 0.0, 1.0]);
 
     /// Validates α: 4 or 5 finite values ≥ 0 that sum to 1 (±1e-6); a missing
