@@ -96,16 +96,19 @@ fn adequacy_json_is_a_profile_whose_weights_sum_to_one() {
     let sum: f64 = rows.iter().map(|r| r["weight"].as_f64().unwrap()).sum();
     assert!((sum - 1.0).abs() < 1e-9, "{sum}");
     let selected = v["selected"].as_str().unwrap();
-    let heaviest = rows
+    let max_w = rows
         .iter()
-        .max_by(|a, b| {
-            a["weight"]
-                .as_f64()
-                .unwrap()
-                .total_cmp(&b["weight"].as_f64().unwrap())
-        })
+        .map(|r| r["weight"].as_f64().unwrap())
+        .fold(0.0, f64::max);
+    let w_sel = rows
+        .iter()
+        .find(|r| r["method"].as_str() == Some(selected))
+        .map(|r| r["weight"].as_f64().unwrap())
         .unwrap();
-    assert_eq!(heaviest["method"].as_str().unwrap(), selected);
+    assert!(
+        w_sel >= max_w - 1e-12,
+        "M* {selected} has {w_sel} < {max_w}"
+    );
 }
 
 #[test]
