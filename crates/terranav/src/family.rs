@@ -552,6 +552,28 @@ pub fn crop(image: &GrayImage, x0: usize, y0: usize, w: usize, h: usize) -> Resu
     GrayImage::new(w, h, data)
 }
 
+/// The square base of an assessment: the centre square of `image`,
+/// area-resampled to `side`×`side` ([`resize_area`]); `side = 0` returns the
+/// image unchanged. Shift steps are then in pixels of this base (at the
+/// default 96, a step of 4 is about 4 % of a 56-px member window).
+///
+/// # Errors
+/// Those of [`crop`] and [`resize_area`] (never, for a valid image).
+pub fn square_base(image: &GrayImage, side: usize) -> Result<GrayImage> {
+    if side == 0 {
+        return Ok(image.clone());
+    }
+    let s = image.width().min(image.height());
+    let sq = crop(
+        image,
+        (image.width() - s) / 2,
+        (image.height() - s) / 2,
+        s,
+        s,
+    )?;
+    resize_area(&sq, side, side)
+}
+
 /// Area-averaging resize of `image` to `w`×`h` (box filter over the source
 /// pixels each target pixel covers, fractional edges weighted). Used to bring
 /// a large aerial image to the base size of an assessment.

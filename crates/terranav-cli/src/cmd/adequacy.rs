@@ -106,20 +106,9 @@ pub fn load_base(path: &Path, base_px: usize) -> anyhow::Result<(GrayImage, Gray
 }
 
 /// The centre square of `image`, area-resampled to `base_px` (0: the image
-/// unchanged).
+/// unchanged): [`terranav::family::square_base`].
 pub fn square_base(image: &GrayImage, base_px: usize) -> anyhow::Result<GrayImage> {
-    if base_px == 0 {
-        return Ok(image.clone());
-    }
-    let side = image.width().min(image.height());
-    let sq = terranav::family::crop(
-        image,
-        (image.width() - side) / 2,
-        (image.height() - side) / 2,
-        side,
-        side,
-    )?;
-    Ok(terranav::family::resize_area(&sq, base_px, base_px)?)
+    Ok(terranav::family::square_base(image, base_px)?)
 }
 
 /// Runs `terranav adequacy`.
