@@ -26,6 +26,9 @@ enum Command {
     Signal(cmd::signal::Args),
     Compare(cmd::compare::Args),
     Config(cmd::config::Args),
+    Adequacy(cmd::adequacy::Args),
+    Paper(cmd::paper::Args),
+    Identify(cmd::identify::Args),
 }
 
 fn main() -> ExitCode {
@@ -34,6 +37,9 @@ fn main() -> ExitCode {
         Command::Signal(args) => cmd::signal::run(args),
         Command::Compare(args) => cmd::compare::run(args),
         Command::Config(args) => cmd::config::run(args),
+        Command::Adequacy(args) => cmd::adequacy::run(args),
+        Command::Paper(args) => cmd::paper::run(args),
+        Command::Identify(args) => cmd::identify::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

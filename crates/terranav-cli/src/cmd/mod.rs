@@ -7,9 +7,12 @@ use terranav::{GrayImage, Linearization, Signal, ViewGeometry};
 
 use crate::config::PipelineConfig;
 
+pub mod adequacy;
 pub mod compare;
 pub mod config;
 pub mod geometry;
+pub mod identify;
+pub mod paper;
 pub mod signal;
 
 /// Reads a frame and runs §3.2 on it: the scaled working area C_s.
