@@ -172,11 +172,13 @@ fn describe_windows(p: &AdequacyProfile) -> String {
     }
 }
 
+/// A table cell: 9 characters, always starting with a space so that
+/// neighbouring cells never run together.
 fn f(v: f64) -> String {
     if v.abs() >= 1e4 || (v != 0.0 && v.abs() < 1e-3) {
-        format!("{v:>9.3e}")
+        format!(" {v:>8.2e}")
     } else {
-        format!("{v:>9.5}")
+        format!(" {v:>8.5}")
     }
 }
 
