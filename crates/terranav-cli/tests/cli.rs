@@ -102,7 +102,9 @@ fn compare_prints_a_table_and_json_with_zero_for_the_reference_itself() {
     let out = terranav(&["compare", AERO1, AERO1, AERO3]);
     assert!(out.status.success(), "{}", stderr(&out));
     let text = String::from_utf8_lossy(&out.stdout);
-    for label in ["AM", "DM", "DTW", "DDTW", "FT", "WT", "L_1", "L_2"] {
+    for label in [
+        "AM", "DM", "DTW", "DDTW", "FT", "WT", "adaptive", "L_1", "L_2",
+    ] {
         assert!(text.contains(label), "table lacks {label}: {text}");
     }
     let out = terranav(&[
@@ -117,7 +119,13 @@ fn compare_prints_a_table_and_json_with_zero_for_the_reference_itself() {
     assert!(out.status.success(), "{}", stderr(&out));
     let json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let rows = json["rows"].as_array().unwrap();
-    assert_eq!(rows.len(), 2);
+    assert_eq!(rows.len(), 3, "AM, FT and the adaptive row");
+    assert_eq!(rows[2]["method"], "adaptive");
+    let w: f64 = rows[..2]
+        .iter()
+        .map(|r| r["weight"].as_f64().unwrap())
+        .sum();
+    assert!((w - 1.0).abs() < 1e-9, "weights sum to {w}");
     for row in rows {
         let d = row["distances"].as_array().unwrap();
         assert_eq!(d[0].as_f64(), Some(0.0));

@@ -17,6 +17,10 @@ use terranav::{GrayImage, Methods, SignalConfig};
 /// u_2, u_3, u_k (Table 3), the per-criterion weights (Table 4), the
 /// project's C5 discrimination, Φ_k (eq. 3), M* (eq. 4) and w_k (eq. 6).
 /// Every criterion is lower-is-better.
+/// Side of the square base an assessment resamples the image's centre to,
+/// pixels (shift steps are in these pixels).
+pub const DEFAULT_BASE_PX: usize = 96;
+
 #[derive(clap::Args)]
 pub struct Args {
     /// The base image (PNG, JPEG or TIFF).
@@ -51,7 +55,7 @@ pub struct Args {
     pub epsilon: f64,
     /// Side of the square base, pixels: the image's centre square is
     /// area-resampled to it (0 keeps the image as it is).
-    #[arg(long, default_value_t = 96)]
+    #[arg(long, default_value_t = DEFAULT_BASE_PX)]
     pub base_px: usize,
     /// Side N of the structural image C_s (default: the configuration's, 32).
     #[arg(long)]

@@ -5,6 +5,8 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use serde::Serialize;
+use terranav::adequacy::AdequacyConfig;
+use terranav::method::PerMethod;
 use terranav::{Features, Method, Methods};
 
 use super::geometry::GeometryArgs;
@@ -19,6 +21,12 @@ use crate::config::PipelineConfig;
 /// method, one column L_1, L_2, … per image, as the paper's Table 5. Smaller
 /// is more similar; 0 means identical signals. Distances of different
 /// methods are in different units: compare along a row, not down a column.
+///
+/// With two or more methods, a last row "adaptive" gives the integral
+/// recognition metric D_A = Σ w_k D_k / s_k (eq. 5): the weights w_k (eq. 6)
+/// and the scales s_k come from the adequacy of the methods for the
+/// reference's own landscape, measured on its artificial families (as
+/// `terranav adequacy REFERENCE` prints them).
 #[derive(clap::Args)]
 pub struct Args {
     /// The reference image (a checkpoint's reference R).
@@ -41,6 +49,9 @@ pub struct Args {
     /// Print JSON instead of a table.
     #[arg(long)]
     pub json: bool,
+    /// Leave out the adaptive row (skips the adequacy assessment).
+    #[arg(long)]
+    pub no_adaptive: bool,
 }
 
 #[derive(Serialize)]
@@ -54,6 +65,9 @@ struct Report {
 struct Row {
     method: &'static str,
     distances: Vec<f64>,
+    /// Weight w_k in the adaptive row (eq. 6), when there is one.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    weight: Option<f64>,
 }
 
 /// Runs `terranav compare`.
@@ -80,7 +94,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .map(prepare)
         .collect::<anyhow::Result<Vec<_>>>()?;
 
-    let rows: Vec<Row> = methods_used
+    let mut rows: Vec<Row> = methods_used
         .iter()
         .enumerate()
         .map(|(i, &m)| Row {
@@ -89,8 +103,17 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 .iter()
                 .map(|f| methods.get(m).distance(&reference[i], &f[i]))
                 .collect(),
+            weight: None,
         })
         .collect();
+    if methods_used.len() > 1 && !args.no_adaptive {
+        let (adaptive, weights) =
+            adaptive_row(&args.reference, &config, &methods, &methods_used, &rows)?;
+        for (row, (_, w)) in rows.iter_mut().zip(&weights) {
+            row.weight = Some(*w);
+        }
+        rows.push(adaptive);
+    }
     let report = Report {
         reference: args.reference.clone(),
         images: args.images.clone(),
@@ -99,12 +122,49 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {
-        print_table(&report, &methods_used);
+        print_table(&report);
     }
     Ok(())
 }
 
-fn print_table(report: &Report, methods: &[Method]) {
+/// The "adaptive" row: D_A of eq. (5) with the adequacy of the reference's
+/// landscape (global weights and scales of its artificial families).
+fn adaptive_row(
+    reference: &std::path::Path,
+    config: &PipelineConfig,
+    methods: &Methods,
+    methods_used: &[Method],
+    rows: &[Row],
+) -> anyhow::Result<(Row, Vec<(Method, f64)>)> {
+    let frame = terranav::io::frame::read_gray(reference)?;
+    let base = terranav::family::square_base(&frame, super::adequacy::DEFAULT_BASE_PX)?;
+    let adequacy = AdequacyConfig {
+        methods: methods_used.to_vec(),
+        ..AdequacyConfig::default()
+    };
+    let profile = terranav::adequacy::assess(&base, &config.signal, methods, &adequacy)
+        .with_context(|| format!("adequacy of the methods for {}", reference.display()))?;
+    let ensemble = profile.ensemble();
+    let distances = (0..rows[0].distances.len())
+        .map(|j| {
+            let mut per_method = PerMethod::<Option<f64>>::default();
+            for (row, &m) in rows.iter().zip(methods_used) {
+                *per_method.get_mut(m) = Some(row.distances[j]);
+            }
+            ensemble.distance(&per_method)
+        })
+        .collect::<terranav::Result<Vec<f64>>>()?;
+    Ok((
+        Row {
+            method: "adaptive",
+            distances,
+            weight: None,
+        },
+        ensemble.weights,
+    ))
+}
+
+fn print_table(report: &Report) {
     println!("Reference: {}", report.reference.display());
     for (i, image) in report.images.iter().enumerate() {
         println!("L_{}: {}", i + 1, image.display());
@@ -115,10 +175,13 @@ fn print_table(report: &Report, methods: &[Method]) {
         print!(" {:>12}", format!("L_{}", i + 1));
     }
     println!();
-    for (row, method) in report.rows.iter().zip(methods) {
-        print!("{:<8}", method.label());
+    for row in &report.rows {
+        print!("{:<8}", row.method);
         for d in &row.distances {
             print!(" {:>12}", format_distance(*d));
+        }
+        if let Some(w) = row.weight {
+            print!("   w = {w:.3}");
         }
         println!();
     }
