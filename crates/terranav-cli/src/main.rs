@@ -29,6 +29,7 @@ enum Command {
     Adequacy(cmd::adequacy::Args),
     Paper(cmd::paper::Args),
     Identify(cmd::identify::Args),
+    Demo(cmd::demo::Args),
 }
 
 fn main() -> ExitCode {
@@ -40,6 +41,7 @@ fn main() -> ExitCode {
         Command::Adequacy(args) => cmd::adequacy::run(args),
         Command::Paper(args) => cmd::paper::run(args),
         Command::Identify(args) => cmd::identify::run(args),
+        Command::Demo(args) => cmd::demo::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

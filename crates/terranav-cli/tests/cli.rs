@@ -288,3 +288,43 @@ fn partial_geometry_options_are_refused() {
         &["--altitude-m"],
     );
 }
+
+#[test]
+fn demo_writes_its_report_and_recognises_the_shifted_frame() {
+    let dir = temp_dir("demo");
+    let out = terranav(&["demo", "--out", dir.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    for file in [
+        "summary.txt",
+        "signal.csv",
+        "signal.png",
+        "shifts.csv",
+        "shifts.png",
+        "adequacy.json",
+    ] {
+        assert!(dir.join(file).is_file(), "{file} missing");
+    }
+    let summary = std::fs::read_to_string(dir.join("summary.txt")).unwrap();
+    assert!(
+        summary.contains("adaptive  → Atlanta frame (true place) (right)"),
+        "{summary}"
+    );
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("adequacy.json")).unwrap()).unwrap();
+    assert_eq!(json.as_array().unwrap().len(), 3);
+}
+
+#[test]
+fn demo_with_a_missing_data_folder_names_it() {
+    let dir = temp_dir("demo-missing");
+    fails_with(
+        &[
+            "demo",
+            "--out",
+            dir.to_str().unwrap(),
+            "--data",
+            "/nonexistent/aerial",
+        ],
+        &["/nonexistent/aerial", "--data"],
+    );
+}

@@ -9,6 +9,10 @@ use terranav::family::{FamilyKind, ShiftAxis, ShiftMode};
 use terranav::method::parse_methods;
 use terranav::{GrayImage, Methods, SignalConfig};
 
+/// Side of the square base an assessment resamples the image's centre to,
+/// pixels (shift steps are in these pixels).
+pub const DEFAULT_BASE_PX: usize = 96;
+
 /// Measure how well each recognition method behaves on artificial families
 /// of one image, and select and weight the methods by that adequacy.
 ///
@@ -17,10 +21,6 @@ use terranav::{GrayImage, Methods, SignalConfig};
 /// u_2, u_3, u_k (Table 3), the per-criterion weights (Table 4), the
 /// project's C5 discrimination, Φ_k (eq. 3), M* (eq. 4) and w_k (eq. 6).
 /// Every criterion is lower-is-better.
-/// Side of the square base an assessment resamples the image's centre to,
-/// pixels (shift steps are in these pixels).
-pub const DEFAULT_BASE_PX: usize = 96;
-
 #[derive(clap::Args)]
 pub struct Args {
     /// The base image (PNG, JPEG or TIFF).

@@ -10,6 +10,7 @@ use crate::config::PipelineConfig;
 pub mod adequacy;
 pub mod compare;
 pub mod config;
+pub mod demo;
 pub mod geometry;
 pub mod identify;
 pub mod paper;
