@@ -73,29 +73,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let frame = window(&atlanta, x0, y0, WINDOW_PX)?;
     let cs = terranav::imagery::structural_image(&frame, &config.signal, None)?;
     let signal = Signal::linearize(&cs, terranav::Linearization::Snake);
-    let mut csv = String::from("t,s\n");
-    for (t, s) in signal.values().iter().enumerate() {
-        writeln!(csv, "{t},{s}")?;
-    }
-    terranav::io::write_atomic(&args.out.join("signal.csv"), csv.as_bytes())?;
-    terranav::io::plot::line_chart(
-        &args.out.join("signal.png"),
-        &LineChart {
-            title: format!(
-                "Structural signal S(t), {WINDOW_PX}×{WINDOW_PX} px of {ATLANTA}, N = 32, snake"
-            ),
-            x_label: "t (sample)".into(),
-            y_label: "S(t) (normalised brightness)".into(),
-            series: vec![Series {
-                name: String::new(),
-                points: signal
-                    .values()
-                    .iter()
-                    .enumerate()
-                    .map(|(t, &s)| (t as f64, s))
-                    .collect(),
-            }],
-        },
+    super::signal::write_signal(
+        &signal,
+        &args.out.join("signal.csv"),
+        Some(&args.out.join("signal.png")),
+        &format!("Structural signal S(t), {WINDOW_PX}×{WINDOW_PX} px of {ATLANTA}, N = 32, snake"),
     )?;
     writeln!(
         summary,

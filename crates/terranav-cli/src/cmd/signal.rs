@@ -1,7 +1,7 @@
 //! `terranav signal`: one frame → its structural signal S(t) (paper eq. 1).
 
 use std::fmt::Write as _;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use terranav::io::plot::{LineChart, Series};
@@ -58,14 +58,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let view = args.geometry.view()?;
     let signal = super::frame_signal(&args.image, &config, view.as_ref(), args.linearize)?;
 
-    let mut csv = String::from("t,s\n");
-    for (t, s) in signal.values().iter().enumerate() {
-        writeln!(csv, "{t},{s}").expect("writing to a String cannot fail");
-    }
-    terranav::io::write_atomic(&args.out, csv.as_bytes())?;
-    if let Some(plot) = &args.plot {
-        draw(plot, &args, &signal).with_context(|| format!("cannot plot {}", plot.display()))?;
-    }
+    let name = args
+        .image
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let title = format!("Structural signal S(t) of {name} ({})", args.linearize);
+    write_signal(&signal, &args.out, args.plot.as_deref(), &title)?;
     println!(
         "{}: {} samples ({}, N = {}) written to {}",
         args.image.display(),
@@ -77,26 +76,36 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn draw(path: &std::path::Path, args: &Args, signal: &Signal) -> anyhow::Result<()> {
-    let name = args
-        .image
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let chart = LineChart {
-        title: format!("Structural signal S(t) of {name} ({})", args.linearize),
-        x_label: "t (sample)".into(),
-        y_label: "S(t) (normalised brightness)".into(),
-        series: vec![Series {
-            name: String::new(),
-            points: signal
-                .values()
-                .iter()
-                .enumerate()
-                .map(|(t, &s)| (t as f64, s))
-                .collect(),
-        }],
-    };
-    terranav::io::plot::line_chart(path, &chart)?;
+/// Writes `signal` as `t,s` CSV to `csv` and, with `plot`, as a PNG line
+/// chart titled `title` (both atomically).
+pub fn write_signal(
+    signal: &Signal,
+    csv: &Path,
+    plot: Option<&Path>,
+    title: &str,
+) -> anyhow::Result<()> {
+    let mut text = String::from("t,s\n");
+    for (t, s) in signal.values().iter().enumerate() {
+        writeln!(text, "{t},{s}").expect("writing to a String cannot fail");
+    }
+    terranav::io::write_atomic(csv, text.as_bytes())?;
+    if let Some(plot) = plot {
+        let chart = LineChart {
+            title: title.to_string(),
+            x_label: "t (sample)".into(),
+            y_label: "S(t) (normalised brightness)".into(),
+            series: vec![Series {
+                name: String::new(),
+                points: signal
+                    .values()
+                    .iter()
+                    .enumerate()
+                    .map(|(t, &s)| (t as f64, s))
+                    .collect(),
+            }],
+        };
+        terranav::io::plot::line_chart(plot, &chart)
+            .with_context(|| format!("cannot plot {}", plot.display()))?;
+    }
     Ok(())
 }
