@@ -1,1 +1,2 @@
+//! Frame-to-signal benchmark (placeholder until the imagery bench lands).
 fn main() {}

@@ -211,6 +211,61 @@ pub enum Error {
         /// What is not supported.
         message: String,
     },
+    /// A reference base file is damaged or is not a reference base: not an
+    /// SQLite database, truncated, failing SQLite's integrity check, or a
+    /// blob whose checksum does not match.
+    #[error("reference base {} is damaged or not a terranav base: {message}", path.display())]
+    BaseCorrupt {
+        /// The base file.
+        path: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
+    /// A reference base lacks one of its tables.
+    #[error("reference base {} has no table {table:?}: not a terranav base, or damaged", path.display())]
+    BaseMissingTable {
+        /// The base file.
+        path: PathBuf,
+        /// The missing table.
+        table: String,
+    },
+    /// A reference base was written with another schema version.
+    #[error(
+        "reference base {} has schema version {found}, this terranav reads version {expected}: rebuild it with `terranav base build`",
+        path.display()
+    )]
+    BaseSchemaVersion {
+        /// The base file.
+        path: PathBuf,
+        /// Version in the file.
+        found: String,
+        /// Version this library reads.
+        expected: i64,
+    },
+    /// A reference base was built with another configuration than the one
+    /// asked for.
+    #[error(
+        "reference base {} was built with {field} = {base}, but the current configuration has {current}: rebuild the base or use its configuration",
+        path.display()
+    )]
+    BaseConfigMismatch {
+        /// The base file.
+        path: PathBuf,
+        /// The first differing field (dotted path, e.g. `signal.size`).
+        field: String,
+        /// Its value in the base.
+        base: String,
+        /// Its value in the current configuration.
+        current: String,
+    },
+    /// An SQLite operation on a reference base failed.
+    #[error("reference base {}: {message}", path.display())]
+    Database {
+        /// The base file.
+        path: PathBuf,
+        /// What SQLite said.
+        message: String,
+    },
 }
 
 impl Error {

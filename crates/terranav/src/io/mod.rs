@@ -5,6 +5,7 @@ use std::path::Path;
 
 use crate::error::{Error, Result};
 
+pub mod base;
 pub mod footprint;
 pub mod frame;
 pub mod geotiff;

@@ -1,0 +1,182 @@
+//! The reference base file: round trip, corruption, config mismatch,
+//! atomic build.
+
+mod common;
+
+use common::{small_base, small_params, temp_dir};
+use terranav::Error;
+use terranav::io::base::{ReferenceBase, SCHEMA_VERSION};
+
+#[test]
+fn a_written_base_opens_to_an_equal_base() {
+    let (_, base) = small_base(1);
+    assert!(base.checkpoints.len() >= 10);
+    let dir = temp_dir("roundtrip");
+    let path = dir.join("route.tnav");
+    base.write(&path).unwrap();
+    let back = ReferenceBase::open(&path, Some(&small_params())).unwrap();
+    assert_eq!(back, base);
+    // Nothing but the base is left in the folder.
+    let names: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert_eq!(names.len(), 1, "{names:?}");
+}
+
+#[test]
+fn a_base_built_with_another_config_is_refused_naming_the_field() {
+    let (_, base) = small_base(2);
+    let path = temp_dir("config").join("b.tnav");
+    base.write(&path).unwrap();
+    let mut other = small_params();
+    other.signal.size = 24;
+    let err = ReferenceBase::open(&path, Some(&other)).unwrap_err();
+    match &err {
+        Error::BaseConfigMismatch {
+            field,
+            base,
+            current,
+            ..
+        } => {
+            assert_eq!(field, "signal.size");
+            assert_eq!(base, "16");
+            assert_eq!(current, "24");
+        }
+        e => panic!("unexpected {e}"),
+    }
+    assert!(err.to_string().contains("rebuild"), "{err}");
+}
+
+fn sql(path: &std::path::Path, statement: &str) {
+    let conn = rusqlite::Connection::open(path).unwrap();
+    conn.execute_batch(statement).unwrap();
+}
+
+#[test]
+fn a_flipped_byte_inside_a_blob_is_caught_by_its_checksum() {
+    let (_, base) = small_base(3);
+    let path = temp_dir("flip").join("b.tnav");
+    base.write(&path).unwrap();
+    // Find one byte of a reference image in the file and flip it.
+    let mut bytes = std::fs::read(&path).unwrap();
+    let needle: Vec<u8> = base.checkpoints[3].structural.pixels()[100..108]
+        .iter()
+        .flat_map(|v| v.to_le_bytes())
+        .collect();
+    let at = bytes
+        .windows(needle.len())
+        .position(|w| w == needle)
+        .unwrap();
+    bytes[at + 2] ^= 0x10;
+    std::fs::write(&path, &bytes).unwrap();
+    let err = ReferenceBase::open(&path, None).unwrap_err();
+    assert!(
+        matches!(&err, Error::BaseCorrupt { message, .. } if message.contains("checksum")),
+        "{err}"
+    );
+}
+
+#[test]
+fn a_truncated_file_is_reported_as_damaged() {
+    let (_, base) = small_base(4);
+    let path = temp_dir("trunc").join("b.tnav");
+    base.write(&path).unwrap();
+    let bytes = std::fs::read(&path).unwrap();
+    std::fs::write(&path, &bytes[..bytes.len() / 2]).unwrap();
+    let err = ReferenceBase::open(&path, None).unwrap_err();
+    assert!(
+        matches!(&err, Error::BaseCorrupt { message, .. } if message.contains("truncated")),
+        "{err}"
+    );
+}
+
+#[test]
+fn a_file_that_is_not_sqlite_is_reported_as_damaged() {
+    let path = temp_dir("notsql").join("b.tnav");
+    std::fs::write(&path, b"hello, this is not a database at all").unwrap();
+    let err = ReferenceBase::open(&path, None).unwrap_err();
+    assert!(matches!(err, Error::BaseCorrupt { .. }), "{err}");
+}
+
+#[test]
+fn a_missing_table_is_named() {
+    let (_, base) = small_base(5);
+    let path = temp_dir("table").join("b.tnav");
+    base.write(&path).unwrap();
+    sql(&path, "DROP TABLE scales;");
+    let err = ReferenceBase::open(&path, None).unwrap_err();
+    assert!(
+        matches!(&err, Error::BaseMissingTable { table, .. } if table == "scales"),
+        "{err}"
+    );
+}
+
+#[test]
+fn another_schema_version_is_refused() {
+    let (_, base) = small_base(6);
+    let path = temp_dir("schema").join("b.tnav");
+    base.write(&path).unwrap();
+    sql(
+        &path,
+        "UPDATE meta SET value = '99' WHERE key = 'schema_version';",
+    );
+    let err = ReferenceBase::open(&path, None).unwrap_err();
+    assert!(
+        matches!(&err, Error::BaseSchemaVersion { found, expected, .. } if found == "99" && *expected == SCHEMA_VERSION),
+        "{err}"
+    );
+}
+
+#[test]
+fn a_missing_base_is_an_io_error_naming_the_file() {
+    let err = ReferenceBase::open(std::path::Path::new("/nonexistent/x.tnav"), None).unwrap_err();
+    assert!(matches!(err, Error::Io { .. }));
+    assert!(err.to_string().contains("/nonexistent/x.tnav"));
+}
+
+#[test]
+fn an_interrupted_build_leaves_the_previous_base_and_no_temporary_file() {
+    let (_, base) = small_base(7);
+    let dir = temp_dir("atomic");
+    let path = dir.join("b.tnav");
+    base.write(&path).unwrap();
+    let before = std::fs::read(&path).unwrap();
+    let mut other = base.clone();
+    other.checkpoints.truncate(5);
+    let err = other
+        .write_with_hook(&path, |i| {
+            if i == 2 {
+                Err(Error::invalid("build", "interrupted", "test"))
+            } else {
+                Ok(())
+            }
+        })
+        .unwrap_err();
+    assert!(err.to_string().contains("interrupted"));
+    assert_eq!(std::fs::read(&path).unwrap(), before);
+    assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 1);
+    // And with no previous base there is none afterwards.
+    let fresh = dir.join("new.tnav");
+    let _ = other.write_with_hook(&fresh, |_| Err(Error::invalid("build", "x", "test")));
+    assert!(!fresh.exists());
+    assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 1);
+}
+
+#[test]
+fn an_empty_route_and_a_reference_outside_the_map_are_errors() {
+    let map = common::synthetic_map(120, 1);
+    let err = ReferenceBase::build(&map, &[], &small_params(), |_, _| {}).unwrap_err();
+    assert!(err.to_string().contains("no checkpoints"), "{err}");
+    let [x0, y0, ..] = map.bounds_m();
+    let cp = terranav::io::route::Checkpoint {
+        seq: 0,
+        x_m: x0 + 1.0,
+        y_m: y0 + 1.0,
+        z_m: 30.0,
+        heading_deg: 0.0,
+        distance_m: 0.0,
+    };
+    let err = ReferenceBase::build(&map, &[cp], &small_params(), |_, _| {}).unwrap_err();
+    assert!(matches!(err, Error::OutsideMap { .. }), "{err}");
+}
