@@ -17,6 +17,7 @@ pub mod error;
 pub mod family;
 pub mod imagery;
 pub mod io;
+pub mod localization;
 pub mod method;
 pub mod signal;
 

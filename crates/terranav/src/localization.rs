@@ -1,0 +1,959 @@
+//! Checkpoint localisation against a [`ReferenceBase`] (paper §3.5–3.6,
+//! DESIGN.md §6): offset search, per-method distances, the integral metric
+//! D_A (eq. 5), P* = argmin D_A (eq. 7), reliability κ, top-k, the metric
+//! offset inside the recognised footprint, and the NCC baseline.
+//!
+//! # The search (a fixed, documented estimator)
+//! The query's central working area (N×N) is compared with N×N windows of
+//! each checkpoint's M×M structural image at integer offsets within ±R
+//! structural pixels ([`BaseParams::search_radius_px`]):
+//!
+//! 1. **Guide** (cheap, AM on the z-scored 2-D windows, i.e. ZNCC): a coarse
+//!    `coarse_steps × coarse_steps` grid over ±R, then a hill climb with the
+//!    step halved down to one pixel.
+//! 2. **All methods** on the 3×3 neighbourhood (step 1) of the guide's best
+//!    offset: a method's distance D_k to the checkpoint is its minimum over
+//!    these nine windows. Choosing the offsets with a cheap method is a
+//!    different estimator from every method's own minimum over all offsets;
+//!    within this fixed search the pruned answer equals brute force.
+//! 3. D̃_k = D_k / scale_k, D_A = Σ_k w_k D̃_k (eq. 5, weights global or per
+//!    checkpoint, normalised to sum 1), P* = argmin_i D_A (eq. 7),
+//!    κ = (D_(2) − D_(1)) / D_(2).
+//! 4. **Metric offset**: ZNCC of the query's working area at the base GSD
+//!    against the recognised checkpoint's reference image around the
+//!    guide's offset, with a parabola through the peak for sub-pixel.
+//!
+//! # Pruning (exact)
+//! With [`SearchOptions::pruning`], checkpoints are visited by increasing
+//! guide distance; DTW and DDTW are bounded below by max(LB_Kim, LB_Keogh)
+//! (the query's envelope against each window) and evaluated with early
+//! abandoning against the k-th best D_A so far. A checkpoint whose lower
+//! bound exceeds it cannot enter the top-k, so the top-k equals brute force.
+
+use std::sync::OnceLock;
+
+use rayon::prelude::*;
+use rustfft::FftPlanner;
+use rustfft::num_complex::Complex;
+
+use crate::error::{Error, Result};
+use crate::imagery::{GrayImage, SignalConfig, ViewGeometry, structural_image};
+use crate::io::base::{Profile, ReferenceBase, window};
+use crate::method::dtw::{DtwScratch, Envelope, envelope, lb_keogh, lb_kim};
+use crate::method::{Features, Method, Methods, PerMethod};
+use crate::signal::Signal;
+
+/// Where the weights w_k of eq. (5) come from.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Weighting {
+    /// The base's global adequacy profile.
+    #[default]
+    Global,
+    /// Each checkpoint's own profile (adaptation to the local landscape).
+    PerCheckpoint,
+}
+
+/// Options of one search.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SearchOptions {
+    /// Side of the coarse offset grid of the guide (≥ 2).
+    pub coarse_steps: usize,
+    /// How many candidates to report (≥ 2, so κ is defined).
+    pub top_k: usize,
+    /// Fixes with κ below this are reported as rejected.
+    pub min_reliability: f64,
+    /// Lower bounds and early abandoning (exact); `false` is brute force.
+    pub pruning: bool,
+    /// Global or per-checkpoint weights.
+    pub weighting: Weighting,
+    /// Run the guide search over checkpoints in parallel (rayon).
+    pub parallel: bool,
+    /// Weights overriding the base's profiles (e.g. one method alone).
+    pub weights: Option<PerMethod<f64>>,
+}
+
+impl Default for SearchOptions {
+    fn default() -> Self {
+        SearchOptions {
+            coarse_steps: 5,
+            top_k: 5,
+            min_reliability: 0.1,
+            pruning: true,
+            weighting: Weighting::Global,
+            parallel: false,
+            weights: None,
+        }
+    }
+}
+
+/// A prepared query: its N×N working area, the features of every base
+/// method, and its working area at the base GSD for the metric offset.
+#[derive(Clone, Debug)]
+pub struct Query {
+    /// C_s of the query (N×N, z-scored).
+    pub structural: GrayImage,
+    /// Features per base method (base order).
+    pub features: Vec<Features>,
+    /// Envelopes for DTW-type methods (base order; `None` for others).
+    envelopes: Vec<Option<Envelope>>,
+    /// Working area at the base GSD (z-scored), if made from a frame.
+    pub fine: Option<GrayImage>,
+    /// The frame's size when it had to be resampled to the base's.
+    pub resampled_from: Option<(usize, usize)>,
+}
+
+/// A checkpoint's distances to a query.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CheckpointDistances {
+    /// Index in the base.
+    pub index: usize,
+    /// D_k per method (NaN for methods not in the base; ∞ when pruned).
+    pub distances: PerMethod<f64>,
+    /// Guide's best offset, structural pixels (x right, y down).
+    pub offset_px: (i32, i32),
+}
+
+/// One candidate of the top-k.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Candidate {
+    /// Index in the base.
+    pub index: usize,
+    /// Sequence number of the checkpoint.
+    pub seq: usize,
+    /// D_A (eq. 5).
+    pub d_a: f64,
+    /// Guide offset, structural pixels.
+    pub offset_px: (i32, i32),
+}
+
+/// Counters of a search.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct SearchStats {
+    /// Checkpoints considered.
+    pub checkpoints: usize,
+    /// Checkpoints pruned by a lower bound before any DTW.
+    pub pruned: usize,
+    /// DTW/DDTW window evaluations abandoned early.
+    pub abandoned: usize,
+    /// DTW/DDTW window evaluations run.
+    pub dtw_evaluations: usize,
+}
+
+/// The result of recognising one query.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Recognition {
+    /// Best candidates, by increasing D_A (ties by index).
+    pub candidates: Vec<Candidate>,
+    /// κ = (D_(2) − D_(1)) / D_(2) in [0, 1] (0 with one candidate).
+    pub reliability: f64,
+    /// Search counters.
+    pub stats: SearchStats,
+}
+
+/// A position fix.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct Fix {
+    /// Index of P* in the base.
+    pub index: usize,
+    /// Sequence number of P*.
+    pub seq: usize,
+    /// Fix, local metres east.
+    pub x_m: f64,
+    /// Fix, local metres north.
+    pub y_m: f64,
+    /// Offset of the frame centre from P*, metres (east, north).
+    pub offset_m: (f64, f64),
+    /// κ.
+    pub reliability: f64,
+    /// κ ≥ the threshold.
+    pub accepted: bool,
+    /// D_A of P* (or 1 − ρ for NCC).
+    pub score: f64,
+}
+
+/// Recognises frames against a base.
+pub struct Recognizer {
+    base: ReferenceBase,
+    methods: Methods,
+    /// Normalised weights, per checkpoint (global copies when global).
+    weights: Vec<PerMethod<f64>>,
+    options: SearchOptions,
+    ncc_spectra: OnceLock<Vec<Vec<Complex<f64>>>>,
+}
+
+impl Recognizer {
+    /// A recognizer over `base`.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] for options out of range or weights that
+    /// are all zero on the base's methods.
+    pub fn new(base: ReferenceBase, options: SearchOptions) -> Result<Self> {
+        if options.coarse_steps < 2 {
+            return Err(Error::invalid(
+                "coarse_steps",
+                options.coarse_steps,
+                "must be ≥ 2",
+            ));
+        }
+        if options.top_k < 2 {
+            return Err(Error::invalid("top_k", options.top_k, "must be ≥ 2"));
+        }
+        let methods = Methods::new(&base.params.method_config)?;
+        let global = match &options.weights {
+            Some(w) => w.clone(),
+            None => base.global()?.weights,
+        };
+        let norm = |w: &PerMethod<f64>| -> Result<PerMethod<f64>> {
+            let sum: f64 = base.params.methods.iter().map(|&m| w.get(m).max(0.0)).sum();
+            if !(sum > 0.0 && sum.is_finite()) {
+                return Err(Error::invalid(
+                    "weights",
+                    format!("{w:?}"),
+                    "must be positive on the base's methods",
+                ));
+            }
+            Ok(PerMethod::from_fn(|m| {
+                if base.params.methods.contains(&m) {
+                    w.get(m).max(0.0) / sum
+                } else {
+                    0.0
+                }
+            }))
+        };
+        let weights = match (options.weighting, options.weights.is_some()) {
+            (Weighting::PerCheckpoint, false) => base
+                .checkpoints
+                .iter()
+                .map(|c| norm(&Profile::from_json(&c.profile)?.weights))
+                .collect::<Result<Vec<_>>>()?,
+            _ => vec![norm(&global)?; base.checkpoints.len()],
+        };
+        Ok(Recognizer {
+            base,
+            methods,
+            weights,
+            options,
+            ncc_spectra: OnceLock::new(),
+        })
+    }
+
+    /// The base.
+    pub fn base(&self) -> &ReferenceBase {
+        &self.base
+    }
+
+    /// The options.
+    pub fn options(&self) -> &SearchOptions {
+        &self.options
+    }
+
+    /// Replaces the weights of eq. (5) (normalised over the base's methods).
+    ///
+    /// # Errors
+    /// As [`Recognizer::new`].
+    pub fn with_weights(self, weights: PerMethod<f64>) -> Result<Self> {
+        let options = SearchOptions {
+            weights: Some(weights),
+            ..self.options.clone()
+        };
+        Recognizer::new(self.base, options)
+    }
+
+    /// Prepares a query from a camera frame and its view: the frame is
+    /// resampled to the base's frame size when it differs (noted in
+    /// [`Query::resampled_from`]), then corrected as the references were.
+    ///
+    /// # Errors
+    /// Those of [`structural_image`] ([`Error::FlatTerrain`] for a
+    /// featureless frame, [`Error::WorkingAreaOutsideFrame`], …).
+    pub fn query(&self, frame: &GrayImage, view: &ViewGeometry) -> Result<Query> {
+        let p = &self.base.params;
+        let (w, h) = (p.frame_width_px, p.frame_height_px);
+        let (frame, resampled_from) = if frame.width() != w || frame.height() != h {
+            (
+                resize_bilinear(frame, w, h)?,
+                Some((frame.width(), frame.height())),
+            )
+        } else {
+            (frame.clone(), None)
+        };
+        let view = ViewGeometry {
+            hfov_deg: p.hfov_deg,
+            ..*view
+        };
+        let structural = structural_image(&frame, &p.signal, Some(&view))?;
+        let fine_config = SignalConfig {
+            size: p.working_px(),
+            ..p.signal.clone()
+        };
+        let fine = structural_image(&frame, &fine_config, Some(&view))?;
+        let mut q = self.query_from_structural(structural)?;
+        q.fine = Some(fine);
+        q.resampled_from = resampled_from;
+        Ok(q)
+    }
+
+    /// A query from an N×N structural image (signals already made).
+    ///
+    /// # Errors
+    /// [`Error::LengthMismatch`] for another size than N×N.
+    pub fn query_from_structural(&self, structural: GrayImage) -> Result<Query> {
+        let n = self.base.params.window_px();
+        if structural.width() != n || structural.height() != n {
+            return Err(Error::LengthMismatch {
+                reference: n * n,
+                observed: structural.width() * structural.height(),
+            });
+        }
+        let features = self.features(&structural);
+        let envelopes = self
+            .base
+            .params
+            .methods
+            .iter()
+            .zip(&features)
+            .map(|(&m, f)| self.envelope(m, f))
+            .collect();
+        Ok(Query {
+            structural,
+            features,
+            envelopes,
+            fine: None,
+            resampled_from: None,
+        })
+    }
+
+    fn envelope(&self, m: Method, f: &Features) -> Option<Envelope> {
+        let band = self.base.params.method_config.dtw_band_fraction;
+        match m {
+            Method::Dtw | Method::Ddtw => {
+                let dtw = crate::method::Dtw::new(band);
+                let n = f.as_slice().len();
+                Some(envelope(f.as_slice(), dtw.radius(n, n)))
+            }
+            _ => None,
+        }
+    }
+
+    fn features(&self, image: &GrayImage) -> Vec<Features> {
+        let p = &self.base.params;
+        p.methods
+            .iter()
+            .map(|&m| {
+                let op = *p.signal.linearization.get(m);
+                self.methods.get(m).prepare(&Signal::linearize(image, op))
+            })
+            .collect()
+    }
+
+    /// The guide's search for checkpoint `index`: best offset and its AM (2-D
+    /// RMS of z-scored windows).
+    fn guide(&self, q: &Query, index: usize) -> ((i32, i32), f64) {
+        let p = &self.base.params;
+        let r = p.search_radius_px() as i32;
+        let n = p.window_px();
+        let img = &self.base.checkpoints[index].structural;
+        let side = (2 * r + 1) as usize;
+        let mut memo = vec![f64::NAN; side * side];
+        let qpx = q.structural.pixels();
+        let mut eval = |ox: i32, oy: i32| -> f64 {
+            let k = (oy + r) as usize * side + (ox + r) as usize;
+            if memo[k].is_nan() {
+                memo[k] = match window(img, (ox + r) as usize, (oy + r) as usize, n) {
+                    Some(w) => rms(qpx, w.pixels()),
+                    None => f64::INFINITY,
+                };
+            }
+            memo[k]
+        };
+        let steps = self.options.coarse_steps;
+        let mut best = ((0, 0), eval(0, 0));
+        let grid: Vec<i32> = (0..steps)
+            .map(|i| (-r as f64 + 2.0 * r as f64 * i as f64 / (steps - 1) as f64).round() as i32)
+            .collect();
+        for &oy in &grid {
+            for &ox in &grid {
+                let d = eval(ox, oy);
+                if d < best.1 {
+                    best = ((ox, oy), d);
+                }
+            }
+        }
+        let mut step = ((2 * r) as usize / (steps - 1)).div_ceil(2).max(1) as i32;
+        loop {
+            let mut moved = true;
+            while moved {
+                moved = false;
+                let (bx, by) = best.0;
+                for dy in [-step, 0, step] {
+                    for dx in [-step, 0, step] {
+                        let (x, y) = (bx + dx, by + dy);
+                        if (dx, dy) == (0, 0) || x.abs() > r || y.abs() > r {
+                            continue;
+                        }
+                        let d = eval(x, y);
+                        if d < best.1 {
+                            best = ((x, y), d);
+                            moved = true;
+                        }
+                    }
+                }
+            }
+            if step == 1 {
+                break;
+            }
+            step = (step / 2).max(1);
+        }
+        best
+    }
+
+    /// The nine windows' features around `offset` (clamped), per base method.
+    fn neighbourhood(&self, index: usize, offset: (i32, i32)) -> Vec<Vec<Features>> {
+        let p = &self.base.params;
+        let r = p.search_radius_px() as i32;
+        let n = p.window_px();
+        let img = &self.base.checkpoints[index].structural;
+        let mut out = Vec::with_capacity(9);
+        for dy in -1..=1 {
+            for dx in -1..=1 {
+                let (x, y) = (offset.0 + dx, offset.1 + dy);
+                if x.abs() > r || y.abs() > r {
+                    continue;
+                }
+                if let Some(w) = window(img, (x + r) as usize, (y + r) as usize, n) {
+                    out.push(self.features(&w));
+                }
+            }
+        }
+        out
+    }
+
+    /// Brute force: every method's distance to every checkpoint (within the
+    /// fixed search). The full table, for per-method rankings.
+    pub fn table(&self, q: &Query) -> Vec<CheckpointDistances> {
+        let run = |i: usize| self.checkpoint_distances(q, i);
+        if self.options.parallel {
+            (0..self.base.checkpoints.len())
+                .into_par_iter()
+                .map(run)
+                .collect()
+        } else {
+            (0..self.base.checkpoints.len()).map(run).collect()
+        }
+    }
+
+    /// Brute-force distances of one checkpoint.
+    pub fn checkpoint_distances(&self, q: &Query, index: usize) -> CheckpointDistances {
+        let (offset, _) = self.guide(q, index);
+        let windows = self.neighbourhood(index, offset);
+        let mut distances = PerMethod::from_fn(|_| f64::NAN);
+        for (mi, &m) in self.base.params.methods.iter().enumerate() {
+            let method = self.methods.get(m);
+            let d = windows
+                .iter()
+                .map(|w| method.distance(&q.features[mi], &w[mi]))
+                .fold(f64::INFINITY, f64::min);
+            *distances.get_mut(m) = d;
+        }
+        CheckpointDistances {
+            index,
+            distances,
+            offset_px: offset,
+        }
+    }
+
+    /// D_A (eq. 5) of a row of distances with checkpoint `index`'s weights.
+    pub fn integral_metric(&self, index: usize, distances: &PerMethod<f64>) -> f64 {
+        let w = &self.weights[index];
+        self.base
+            .params
+            .methods
+            .iter()
+            .filter(|&&m| *w.get(m) > 0.0)
+            .map(|&m| w.get(m) * distances.get(m) / self.base.scales.get(m))
+            .sum()
+    }
+
+    /// Recognises `q`: the top-k by D_A (eq. 5), P* (eq. 7) first, and κ.
+    pub fn recognize(&self, q: &Query) -> Recognition {
+        if self.options.pruning {
+            self.recognize_pruned(q)
+        } else {
+            let table = self.table(q);
+            let mut cands: Vec<Candidate> = table
+                .iter()
+                .map(|row| {
+                    self.candidate(
+                        row.index,
+                        self.integral_metric(row.index, &row.distances),
+                        row.offset_px,
+                    )
+                })
+                .collect();
+            finish(
+                &mut cands,
+                self.options.top_k,
+                SearchStats {
+                    checkpoints: table.len(),
+                    ..SearchStats::default()
+                },
+            )
+        }
+    }
+
+    fn candidate(&self, index: usize, d_a: f64, offset_px: (i32, i32)) -> Candidate {
+        Candidate {
+            index,
+            seq: self.base.checkpoints[index].checkpoint.seq,
+            d_a,
+            offset_px,
+        }
+    }
+
+    fn recognize_pruned(&self, q: &Query) -> Recognition {
+        let k_total = self.base.checkpoints.len();
+        let guides: Vec<((i32, i32), f64)> = if self.options.parallel {
+            (0..k_total)
+                .into_par_iter()
+                .map(|i| self.guide(q, i))
+                .collect()
+        } else {
+            (0..k_total).map(|i| self.guide(q, i)).collect()
+        };
+        let mut order: Vec<usize> = (0..k_total).collect();
+        order.sort_by(|&a, &b| guides[a].1.total_cmp(&guides[b].1).then(a.cmp(&b)));
+        let methods = &self.base.params.methods;
+        let band = self.base.params.method_config.dtw_band_fraction;
+        let dtw = crate::method::Dtw::new(band);
+        let mut scratch = DtwScratch::new();
+        let mut stats = SearchStats {
+            checkpoints: k_total,
+            ..SearchStats::default()
+        };
+        let top_k = self.options.top_k;
+        let mut best: Vec<Candidate> = Vec::with_capacity(top_k + 1);
+        for &i in &order {
+            let tau = if best.len() >= top_k {
+                best[top_k - 1].d_a
+            } else {
+                f64::INFINITY
+            };
+            let offset = guides[i].0;
+            let windows = self.neighbourhood(i, offset);
+            let w = &self.weights[i];
+            let mut partial = 0.0;
+            let mut row = PerMethod::from_fn(|_| f64::NAN);
+            // Cheap methods exactly; DTW-type bounded.
+            let mut costly: Vec<(usize, Method, f64, f64)> = Vec::new(); // (mi, m, coef, lb)
+            for (mi, &m) in methods.iter().enumerate() {
+                let coef = w.get(m) / self.base.scales.get(m);
+                if coef <= 0.0 {
+                    continue;
+                }
+                match &q.envelopes[mi] {
+                    Some(env) => {
+                        let lb = windows
+                            .iter()
+                            .map(|win| {
+                                lb_kim(q.features[mi].as_slice(), win[mi].as_slice())
+                                    .max(lb_keogh(win[mi].as_slice(), env))
+                            })
+                            .fold(f64::INFINITY, f64::min);
+                        costly.push((mi, m, coef, lb));
+                    }
+                    None => {
+                        let method = self.methods.get(m);
+                        let d = windows
+                            .iter()
+                            .map(|win| method.distance(&q.features[mi], &win[mi]))
+                            .fold(f64::INFINITY, f64::min);
+                        partial += coef * d;
+                        *row.get_mut(m) = d;
+                    }
+                }
+            }
+            let lb_rest: f64 = costly.iter().map(|c| c.2 * c.3).sum();
+            if partial + lb_rest > tau {
+                stats.pruned += 1;
+                continue;
+            }
+            let mut rest = lb_rest;
+            let mut pruned = false;
+            for &(mi, m, coef, lb) in &costly {
+                rest -= coef * lb;
+                let budget = ((tau - partial - rest) / coef) * (1.0 + 1e-9) + 1e-12;
+                let mut d_min = f64::INFINITY;
+                for win in &windows {
+                    let cutoff = d_min.min(budget);
+                    stats.dtw_evaluations += 1;
+                    let d = dtw.distance_with_cutoff(
+                        q.features[mi].as_slice(),
+                        win[mi].as_slice(),
+                        cutoff,
+                        &mut scratch,
+                    );
+                    if d.is_infinite() {
+                        stats.abandoned += 1;
+                    }
+                    d_min = d_min.min(d);
+                }
+                partial += coef * d_min;
+                *row.get_mut(m) = d_min;
+                if partial + rest > tau {
+                    pruned = true;
+                    break;
+                }
+            }
+            if pruned {
+                continue;
+            }
+            // The same summation as brute force, so equal rows give equal D_A.
+            let d_a = self.integral_metric(i, &row);
+            best.push(self.candidate(i, d_a, offset));
+            best.sort_by(cmp_candidates);
+            best.truncate(top_k);
+        }
+        finish(&mut best, top_k, stats)
+    }
+
+    /// Recognition and the metric offset: a fix in local metres.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] for a query without its fine working area.
+    pub fn locate(&self, q: &Query) -> Result<(Fix, Recognition)> {
+        let rec = self.recognize(q);
+        let best = rec
+            .candidates
+            .first()
+            .ok_or_else(|| Error::invalid("base", "empty", "no candidates"))?;
+        let fix = self.fix(q, best.index, best.offset_px, rec.reliability, best.d_a)?;
+        Ok((fix, rec))
+    }
+
+    /// The fix for checkpoint `index` at guide offset `offset_px`.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] when the query has no fine working area.
+    pub fn fix(
+        &self,
+        q: &Query,
+        index: usize,
+        offset_px: (i32, i32),
+        reliability: f64,
+        score: f64,
+    ) -> Result<Fix> {
+        let p = &self.base.params;
+        let fine = q.fine.as_ref().ok_or_else(|| {
+            Error::invalid(
+                "query",
+                "structural only",
+                "the metric offset needs a frame",
+            )
+        })?;
+        let reference = &self.base.checkpoints[index].reference;
+        let scale = p.working_px() as f64 / p.window_px() as f64;
+        let centre = (reference.width() as f64 - fine.width() as f64) / 2.0;
+        let guess = (
+            centre + offset_px.0 as f64 * scale,
+            centre + offset_px.1 as f64 * scale,
+        );
+        let radius = (1.5 * scale).ceil() as i64 + 1;
+        let (u, v) = refine_zncc(fine, reference, guess, radius);
+        Ok(self.fix_at(index, (u - centre, v - centre), reliability, score))
+    }
+
+    fn fix_at(&self, index: usize, offset_ref_px: (f64, f64), reliability: f64, score: f64) -> Fix {
+        let g = self.base.params.gsd_m();
+        let cp = &self.base.checkpoints[index].checkpoint;
+        let offset_m = (offset_ref_px.0 * g, -offset_ref_px.1 * g);
+        Fix {
+            index,
+            seq: cp.seq,
+            x_m: cp.x_m + offset_m.0,
+            y_m: cp.y_m + offset_m.1,
+            offset_m,
+            reliability,
+            accepted: reliability >= self.options.min_reliability,
+            score,
+        }
+    }
+
+    /// The NCC baseline: zero-mean normalised cross-correlation (FFT-based)
+    /// of the query's working area at the base GSD against every reference
+    /// image over all offsets; score 1 − ρ_max, κ as for D_A, and the fix at
+    /// the correlation peak (parabola sub-pixel).
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] for a query without its fine working area.
+    pub fn locate_ncc(&self, q: &Query) -> Result<Fix> {
+        let fine = q
+            .fine
+            .as_ref()
+            .ok_or_else(|| Error::invalid("query", "structural only", "NCC needs a frame"))?;
+        let spectra = self.ncc_spectra.get_or_init(|| {
+            self.base
+                .checkpoints
+                .iter()
+                .map(|c| fft2(&c.reference, c.reference.width(), false))
+                .collect()
+        });
+        let side = self.base.checkpoints[0].reference.width();
+        let lf = fine.width();
+        // Zero-mean template, zero-padded.
+        let mean = fine.pixels().iter().map(|&v| f64::from(v)).sum::<f64>() / (lf * lf) as f64;
+        let mut t = vec![0.0f32; side * side];
+        let mut tnorm = 0.0;
+        for y in 0..lf {
+            for x in 0..lf {
+                let v = f64::from(fine.get(x, y)) - mean;
+                t[y * side + x] = v as f32;
+                tnorm += v * v;
+            }
+        }
+        let timg = GrayImage::new(side, side, t)?;
+        let tf = fft2(&timg, side, false);
+        let mut planner = FftPlanner::<f64>::new();
+        let inv = planner.plan_fft_inverse(side);
+        let mut scores: Vec<(f64, usize, (f64, f64))> = Vec::with_capacity(spectra.len());
+        for (i, rf) in spectra.iter().enumerate() {
+            let mut prod: Vec<Complex<f64>> =
+                rf.iter().zip(&tf).map(|(a, b)| a * b.conj()).collect();
+            ifft2_in_place(&mut prod, side, &*inv);
+            let reference = &self.base.checkpoints[i].reference;
+            let (ii, ii2) = integrals(reference);
+            let span = side - lf + 1;
+            let n = (lf * lf) as f64;
+            let mut rho = vec![f64::NEG_INFINITY; span * span];
+            for v in 0..span {
+                for u in 0..span {
+                    let s = rect(&ii, side, u, v, lf);
+                    let s2 = rect(&ii2, side, u, v, lf);
+                    let var = s2 - s * s / n;
+                    if var > 1e-12 && tnorm > 0.0 {
+                        rho[v * span + u] =
+                            prod[v * side + u].re / (side * side) as f64 / (var * tnorm).sqrt();
+                    }
+                }
+            }
+            let (k, &best) = rho
+                .iter()
+                .enumerate()
+                .max_by(|a, b| a.1.total_cmp(b.1))
+                .unwrap_or((0, &f64::NEG_INFINITY));
+            let (u, v) = (k % span, k / span);
+            let at = |x: usize, y: usize| rho[y * span + x];
+            let sub = |l: f64, c: f64, r: f64| parabola(l, c, r);
+            let du = if u > 0 && u + 1 < span {
+                sub(at(u - 1, v), best, at(u + 1, v))
+            } else {
+                0.0
+            };
+            let dv = if v > 0 && v + 1 < span {
+                sub(at(u, v - 1), best, at(u, v + 1))
+            } else {
+                0.0
+            };
+            scores.push((1.0 - best, i, (u as f64 + du, v as f64 + dv)));
+        }
+        scores.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        let (d1, i, pos) = scores[0];
+        let kappa = match scores.get(1) {
+            Some(&(d2, ..)) if d2 > 0.0 => ((d2 - d1) / d2).clamp(0.0, 1.0),
+            _ => 0.0,
+        };
+        let centre = (side as f64 - lf as f64) / 2.0;
+        Ok(self.fix_at(i, (pos.0 - centre, pos.1 - centre), kappa, d1))
+    }
+}
+
+fn cmp_candidates(a: &Candidate, b: &Candidate) -> std::cmp::Ordering {
+    a.d_a.total_cmp(&b.d_a).then(a.index.cmp(&b.index))
+}
+
+fn finish(cands: &mut Vec<Candidate>, top_k: usize, stats: SearchStats) -> Recognition {
+    cands.sort_by(cmp_candidates);
+    cands.truncate(top_k);
+    let reliability = match (cands.first(), cands.get(1)) {
+        (Some(a), Some(b)) if b.d_a > 0.0 && b.d_a.is_finite() => {
+            ((b.d_a - a.d_a) / b.d_a).clamp(0.0, 1.0)
+        }
+        _ => 0.0,
+    };
+    Recognition {
+        candidates: std::mem::take(cands),
+        reliability,
+        stats,
+    }
+}
+
+/// κ of a ranking of distances: (D_(2) − D_(1)) / D_(2).
+pub fn reliability(sorted: &[f64]) -> f64 {
+    match sorted {
+        [a, b, ..] if *b > 0.0 && b.is_finite() => ((b - a) / b).clamp(0.0, 1.0),
+        _ => 0.0,
+    }
+}
+
+fn rms(a: &[f32], b: &[f32]) -> f64 {
+    let s: f64 = a
+        .iter()
+        .zip(b)
+        .map(|(&x, &y)| (f64::from(x) - f64::from(y)).powi(2))
+        .sum();
+    (s / a.len() as f64).sqrt()
+}
+
+/// Vertex of the parabola through (−1, l), (0, c), (1, r), clamped to ±½.
+fn parabola(l: f64, c: f64, r: f64) -> f64 {
+    let den = l - 2.0 * c + r;
+    if den.abs() < 1e-12 || !den.is_finite() {
+        return 0.0;
+    }
+    (0.5 * (l - r) / den).clamp(-0.5, 0.5)
+}
+
+fn zncc_at(t: &GrayImage, r: &GrayImage, u: usize, v: usize) -> f64 {
+    let lf = t.width();
+    let (mut st, mut sr, mut stt, mut srr, mut str_) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    for y in 0..lf {
+        let row = &r.pixels()[(v + y) * r.width() + u..(v + y) * r.width() + u + lf];
+        let trow = &t.pixels()[y * lf..(y + 1) * lf];
+        for (&a, &b) in trow.iter().zip(row) {
+            let (a, b) = (f64::from(a), f64::from(b));
+            st += a;
+            sr += b;
+            stt += a * a;
+            srr += b * b;
+            str_ += a * b;
+        }
+    }
+    let n = (lf * lf) as f64;
+    let cov = str_ - st * sr / n;
+    let den = ((stt - st * st / n) * (srr - sr * sr / n)).sqrt();
+    if den > 1e-12 {
+        cov / den
+    } else {
+        f64::NEG_INFINITY
+    }
+}
+
+/// Best ZNCC position of `t` in `r` within `radius` of `guess`, sub-pixel.
+fn refine_zncc(t: &GrayImage, r: &GrayImage, guess: (f64, f64), radius: i64) -> (f64, f64) {
+    let max = (r.width() - t.width()) as i64;
+    let (gx, gy) = (guess.0.round() as i64, guess.1.round() as i64);
+    let mut best = (f64::NEG_INFINITY, gx.clamp(0, max), gy.clamp(0, max));
+    for v in (gy - radius).max(0)..=(gy + radius).min(max) {
+        for u in (gx - radius).max(0)..=(gx + radius).min(max) {
+            let s = zncc_at(t, r, u as usize, v as usize);
+            if s > best.0 {
+                best = (s, u, v);
+            }
+        }
+    }
+    let (c, u, v) = best;
+    let at = |x: i64, y: i64| {
+        if (0..=max).contains(&x) && (0..=max).contains(&y) {
+            zncc_at(t, r, x as usize, y as usize)
+        } else {
+            f64::NAN
+        }
+    };
+    let sub = |l: f64, rr: f64| {
+        if l.is_finite() && rr.is_finite() {
+            parabola(l, c, rr)
+        } else {
+            0.0
+        }
+    };
+    (
+        u as f64 + sub(at(u - 1, v), at(u + 1, v)),
+        v as f64 + sub(at(u, v - 1), at(u, v + 1)),
+    )
+}
+
+fn integrals(img: &GrayImage) -> (Vec<f64>, Vec<f64>) {
+    let (w, h) = (img.width(), img.height());
+    let mut s = vec![0.0; (w + 1) * (h + 1)];
+    let mut s2 = vec![0.0; (w + 1) * (h + 1)];
+    for y in 0..h {
+        for x in 0..w {
+            let v = f64::from(img.get(x, y));
+            let k = (y + 1) * (w + 1) + x + 1;
+            s[k] = v + s[k - 1] + s[k - (w + 1)] - s[k - (w + 1) - 1];
+            s2[k] = v * v + s2[k - 1] + s2[k - (w + 1)] - s2[k - (w + 1) - 1];
+        }
+    }
+    (s, s2)
+}
+
+fn rect(ii: &[f64], w: usize, u: usize, v: usize, l: usize) -> f64 {
+    let s = w + 1;
+    ii[(v + l) * s + u + l] - ii[v * s + u + l] - ii[(v + l) * s + u] + ii[v * s + u]
+}
+
+fn fft2(img: &GrayImage, side: usize, inverse: bool) -> Vec<Complex<f64>> {
+    let mut data: Vec<Complex<f64>> = img
+        .pixels()
+        .iter()
+        .map(|&v| Complex::new(f64::from(v), 0.0))
+        .collect();
+    let mut planner = FftPlanner::<f64>::new();
+    let fft = if inverse {
+        planner.plan_fft_inverse(side)
+    } else {
+        planner.plan_fft_forward(side)
+    };
+    fft2_in_place(&mut data, side, &*fft);
+    data
+}
+
+fn fft2_in_place(data: &mut [Complex<f64>], side: usize, fft: &dyn rustfft::Fft<f64>) {
+    for row in data.chunks_exact_mut(side) {
+        fft.process(row);
+    }
+    let mut col = vec![Complex::new(0.0, 0.0); side];
+    for x in 0..side {
+        for y in 0..side {
+            col[y] = data[y * side + x];
+        }
+        fft.process(&mut col);
+        for y in 0..side {
+            data[y * side + x] = col[y];
+        }
+    }
+}
+
+fn ifft2_in_place(data: &mut [Complex<f64>], side: usize, inv: &dyn rustfft::Fft<f64>) {
+    fft2_in_place(data, side, inv);
+}
+
+/// Bilinear resampling of `img` to `w`×`h` (pixel centres aligned).
+///
+/// # Errors
+/// [`Error::EmptyImage`] for a zero size.
+pub fn resize_bilinear(img: &GrayImage, w: usize, h: usize) -> Result<GrayImage> {
+    if w == 0 || h == 0 {
+        return Err(Error::EmptyImage {
+            width: w,
+            height: h,
+        });
+    }
+    let (sw, sh) = (img.width(), img.height());
+    let mut out = Vec::with_capacity(w * h);
+    for j in 0..h {
+        let y = ((j as f64 + 0.5) * sh as f64 / h as f64 - 0.5).clamp(0.0, (sh - 1) as f64);
+        let (y0, fy) = (y.floor() as usize, y - y.floor());
+        let y1 = (y0 + 1).min(sh - 1);
+        for i in 0..w {
+            let x = ((i as f64 + 0.5) * sw as f64 / w as f64 - 0.5).clamp(0.0, (sw - 1) as f64);
+            let (x0, fx) = (x.floor() as usize, x - x.floor());
+            let x1 = (x0 + 1).min(sw - 1);
+            let v = f64::from(img.get(x0, y0)) * (1.0 - fx) * (1.0 - fy)
+                + f64::from(img.get(x1, y0)) * fx * (1.0 - fy)
+                + f64::from(img.get(x0, y1)) * (1.0 - fx) * fy
+                + f64::from(img.get(x1, y1)) * fx * fy;
+            out.push(v as f32);
+        }
+    }
+    GrayImage::new(w, h, out)
+}

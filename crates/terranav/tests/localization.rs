@@ -1,0 +1,120 @@
+//! Checkpoint localisation: pruned search equals brute force; fixes land on
+//! the true position on a synthetic map.
+
+mod common;
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use terranav::ViewGeometry;
+use terranav::io::footprint::Camera;
+use terranav::localization::{Recognizer, SearchOptions};
+
+#[test]
+fn pruned_search_returns_the_brute_force_top_k_on_seeded_random_bases() {
+    let mut total_pruned = 0;
+    for seed in 0..3u64 {
+        let (map, base) = common::small_base(10 + seed);
+        let p = base.params.clone();
+        let camera = Camera::new(p.hfov_deg, p.frame_width_px, p.frame_height_px).unwrap();
+        let brute = Recognizer::new(
+            base.clone(),
+            SearchOptions {
+                pruning: false,
+                ..SearchOptions::default()
+            },
+        )
+        .unwrap();
+        let pruned = Recognizer::new(base.clone(), SearchOptions::default()).unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        for _ in 0..6 {
+            let c = &base.checkpoints[rng.random_range(0..base.checkpoints.len())].checkpoint;
+            let (x, y) = (
+                c.x_m + rng.random_range(-5.0..5.0),
+                c.y_m + rng.random_range(-5.0..5.0),
+            );
+            let heading = rng.random_range(0.0..360.0);
+            let frame = map
+                .camera_view(&camera, x, y, p.altitude_m, heading)
+                .unwrap();
+            let view = ViewGeometry::level(heading, p.altitude_m, p.hfov_deg);
+            let q = brute.query(&frame, &view).unwrap();
+            let a = brute.recognize(&q);
+            let b = pruned.recognize(&q);
+            assert_eq!(a.candidates, b.candidates);
+            assert_eq!(a.reliability, b.reliability);
+            total_pruned += b.stats.pruned + b.stats.abandoned;
+        }
+    }
+    assert!(total_pruned > 0, "pruning never pruned anything");
+}
+
+#[test]
+fn a_shifted_rotated_frame_is_fixed_within_a_metre_of_its_true_position() {
+    let (map, base) = common::small_base(21);
+    let p = base.params.clone();
+    let camera = Camera::new(p.hfov_deg, p.frame_width_px, p.frame_height_px).unwrap();
+    let rec = Recognizer::new(base.clone(), SearchOptions::default()).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let mut errors = Vec::new();
+    for _ in 0..10 {
+        let i = rng.random_range(0..base.checkpoints.len());
+        let c = base.checkpoints[i].checkpoint;
+        let (x, y) = (
+            c.x_m + rng.random_range(-5.0..5.0),
+            c.y_m + rng.random_range(-5.0..5.0),
+        );
+        let heading = rng.random_range(0.0..360.0);
+        let frame = map
+            .camera_view(&camera, x, y, p.altitude_m, heading)
+            .unwrap();
+        let q = rec
+            .query(
+                &frame,
+                &ViewGeometry::level(heading, p.altitude_m, p.hfov_deg),
+            )
+            .unwrap();
+        let (fix, _) = rec.locate(&q).unwrap();
+        let err = (fix.x_m - x).hypot(fix.y_m - y);
+        errors.push(err);
+        assert!(err < 1.0, "fix {fix:?} vs true ({x}, {y}): {err} m");
+    }
+    let ncc = rec
+        .locate_ncc(
+            &rec.query(
+                &map.camera_view(
+                    &camera,
+                    base.checkpoints[2].checkpoint.x_m + 2.0,
+                    base.checkpoints[2].checkpoint.y_m,
+                    p.altitude_m,
+                    0.0,
+                )
+                .unwrap(),
+                &ViewGeometry::level(0.0, p.altitude_m, p.hfov_deg),
+            )
+            .unwrap(),
+        )
+        .unwrap();
+    assert_eq!(ncc.index, 2);
+    assert!(
+        (ncc.x_m - base.checkpoints[2].checkpoint.x_m - 2.0).abs() < 1.0,
+        "{ncc:?}"
+    );
+}
+
+#[test]
+fn a_frame_of_another_size_is_resampled_and_noted() {
+    let (map, base) = common::small_base(22);
+    let p = base.params.clone();
+    let camera = Camera::new(p.hfov_deg, 96, 96).unwrap();
+    let rec = Recognizer::new(base.clone(), SearchOptions::default()).unwrap();
+    let c = base.checkpoints[4].checkpoint;
+    let frame = map
+        .camera_view(&camera, c.x_m, c.y_m, p.altitude_m, 30.0)
+        .unwrap();
+    let q = rec
+        .query(&frame, &ViewGeometry::level(30.0, p.altitude_m, p.hfov_deg))
+        .unwrap();
+    assert_eq!(q.resampled_from, Some((96, 96)));
+    let (fix, _) = rec.locate(&q).unwrap();
+    assert_eq!(fix.index, 4);
+}
