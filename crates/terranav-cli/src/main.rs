@@ -26,6 +26,9 @@ enum Command {
     Signal(cmd::signal::Args),
     Compare(cmd::compare::Args),
     Config(cmd::config::Args),
+    Base(cmd::base::Args),
+    Locate(cmd::locate::Args),
+    Eval(cmd::eval::Args),
 }
 
 fn main() -> ExitCode {
@@ -34,6 +37,9 @@ fn main() -> ExitCode {
         Command::Signal(args) => cmd::signal::run(args),
         Command::Compare(args) => cmd::compare::run(args),
         Command::Config(args) => cmd::config::run(args),
+        Command::Base(args) => cmd::base::run(args),
+        Command::Locate(args) => cmd::locate::run(args),
+        Command::Eval(args) => cmd::eval::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -14,6 +14,7 @@
 
 pub mod adequacy;
 pub mod error;
+pub mod eval;
 pub mod family;
 pub mod imagery;
 pub mod io;

@@ -476,10 +476,22 @@ impl Recognizer {
 
     /// Recognises `q`: the top-k by D_A (eq. 5), P* (eq. 7) first, and κ.
     pub fn recognize(&self, q: &Query) -> Recognition {
+        let all: Vec<usize> = (0..self.base.checkpoints.len()).collect();
+        self.recognize_among(q, &all)
+    }
+
+    /// [`Recognizer::recognize`] over the checkpoints `among` (indices; the
+    /// gate of sequential localisation). An empty gate gives no candidates.
+    pub fn recognize_among(&self, q: &Query, among: &[usize]) -> Recognition {
         if self.options.pruning {
-            self.recognize_pruned(q)
+            self.recognize_pruned(q, among)
         } else {
-            let table = self.table(q);
+            let run = |&i: &usize| self.checkpoint_distances(q, i);
+            let table: Vec<CheckpointDistances> = if self.options.parallel {
+                among.par_iter().map(run).collect()
+            } else {
+                among.iter().map(run).collect()
+            };
             let mut cands: Vec<Candidate> = table
                 .iter()
                 .map(|row| {
@@ -510,18 +522,20 @@ impl Recognizer {
         }
     }
 
-    fn recognize_pruned(&self, q: &Query) -> Recognition {
-        let k_total = self.base.checkpoints.len();
+    fn recognize_pruned(&self, q: &Query, among: &[usize]) -> Recognition {
+        let k_total = among.len();
         let guides: Vec<((i32, i32), f64)> = if self.options.parallel {
-            (0..k_total)
-                .into_par_iter()
-                .map(|i| self.guide(q, i))
-                .collect()
+            among.par_iter().map(|&i| self.guide(q, i)).collect()
         } else {
-            (0..k_total).map(|i| self.guide(q, i)).collect()
+            among.iter().map(|&i| self.guide(q, i)).collect()
         };
         let mut order: Vec<usize> = (0..k_total).collect();
-        order.sort_by(|&a, &b| guides[a].1.total_cmp(&guides[b].1).then(a.cmp(&b)));
+        order.sort_by(|&a, &b| {
+            guides[a]
+                .1
+                .total_cmp(&guides[b].1)
+                .then(among[a].cmp(&among[b]))
+        });
         let methods = &self.base.params.methods;
         let band = self.base.params.method_config.dtw_band_fraction;
         let dtw = crate::method::Dtw::new(band);
@@ -532,13 +546,16 @@ impl Recognizer {
         };
         let top_k = self.options.top_k;
         let mut best: Vec<Candidate> = Vec::with_capacity(top_k + 1);
-        for &i in &order {
+        for &slot in &order {
+            let i = among[slot];
+            // Widened by a relative 1e-12: the partial sums run in another
+            // order than D_A's, so rounding must not prune a tie.
             let tau = if best.len() >= top_k {
-                best[top_k - 1].d_a
+                best[top_k - 1].d_a * (1.0 + 1e-12)
             } else {
                 f64::INFINITY
             };
-            let offset = guides[i].0;
+            let offset = guides[slot].0;
             let windows = self.neighbourhood(i, offset);
             let w = &self.weights[i];
             let mut partial = 0.0;
@@ -621,11 +638,21 @@ impl Recognizer {
     /// # Errors
     /// [`Error::InvalidParameter`] for a query without its fine working area.
     pub fn locate(&self, q: &Query) -> Result<(Fix, Recognition)> {
-        let rec = self.recognize(q);
+        let all: Vec<usize> = (0..self.base.checkpoints.len()).collect();
+        self.locate_among(q, &all)
+    }
+
+    /// [`Recognizer::locate`] among the checkpoints `among`.
+    ///
+    /// # Errors
+    /// As [`Recognizer::locate`]; [`Error::InvalidParameter`] for an empty
+    /// gate.
+    pub fn locate_among(&self, q: &Query, among: &[usize]) -> Result<(Fix, Recognition)> {
+        let rec = self.recognize_among(q, among);
         let best = rec
             .candidates
             .first()
-            .ok_or_else(|| Error::invalid("base", "empty", "no candidates"))?;
+            .ok_or_else(|| Error::invalid("candidates", "none", "no checkpoint passes the gate"))?;
         let fix = self.fix(q, best.index, best.offset_px, rec.reliability, best.d_a)?;
         Ok((fix, rec))
     }

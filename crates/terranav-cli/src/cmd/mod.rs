@@ -7,9 +7,12 @@ use terranav::{GrayImage, Linearization, Signal, ViewGeometry};
 
 use crate::config::PipelineConfig;
 
+pub mod base;
 pub mod compare;
 pub mod config;
+pub mod eval;
 pub mod geometry;
+pub mod locate;
 pub mod signal;
 
 /// Reads a frame and runs §3.2 on it: the scaled working area C_s.

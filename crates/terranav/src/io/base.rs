@@ -56,14 +56,8 @@ pub const SCHEMA_VERSION: i64 = 1;
 /// The tables every base has.
 pub const TABLES: [&str; 5] = ["meta", "checkpoints", "images", "features", "scales"];
 
-/// Methods used when none are named: the four time-domain methods. FT and WT
-/// are added by naming them (`methods = all`).
-pub const DEFAULT_METHODS: [Method; 4] = [
-    Method::Amplitude,
-    Method::Derivative,
-    Method::Dtw,
-    Method::Ddtw,
-];
+/// Methods used when none are named: all six.
+pub const DEFAULT_METHODS: [Method; 6] = Method::ALL;
 
 /// What a base is built with; stored as JSON in `meta.params` and compared on
 /// open.

@@ -1,0 +1,204 @@
+//! `terranav base build` and `terranav base info`: the reference base of
+//! route checkpoints (DESIGN.md §7).
+
+use std::path::PathBuf;
+
+use anyhow::{Context, bail};
+use terranav::io::base::{BaseParams, ReferenceBase};
+use terranav::io::map::Map;
+use terranav::io::route::Route;
+
+use crate::config::PipelineConfig;
+
+/// Build or inspect a reference base.
+#[derive(clap::Args)]
+pub struct Args {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(clap::Subcommand)]
+enum Command {
+    Build(BuildArgs),
+    Info(InfoArgs),
+}
+
+/// Build a reference base: checkpoints every --spacing-m along the route,
+/// each with its north-up reference image cut from the map, structural image
+/// and prepared features, in one SQLite file written atomically.
+#[derive(clap::Args)]
+pub struct BuildArgs {
+    /// The map (GeoTIFF, or PNG/JPEG with --gsd-m).
+    #[arg(long, value_name = "MAP")]
+    pub map: PathBuf,
+    /// Ground sampling distance of a map without georeference, m/px.
+    #[arg(long, value_name = "M")]
+    pub gsd_m: Option<f64>,
+    /// Route CSV (x_m,y_m,z_m or lat,lon,alt_m).
+    #[arg(long, value_name = "CSV")]
+    pub route: PathBuf,
+    /// Checkpoint spacing along the route, metres.
+    #[arg(long, value_name = "M", allow_hyphen_values = true)]
+    pub spacing_m: f64,
+    /// Flight altitude above ground, metres.
+    #[arg(long, value_name = "H")]
+    pub altitude_m: f64,
+    /// Camera horizontal field of view, degrees.
+    #[arg(long, value_name = "F", default_value_t = 60.0)]
+    pub hfov_deg: f64,
+    /// Camera frame size WIDTHxHEIGHT in pixels (default: square, at the
+    /// map's ground sampling distance).
+    #[arg(long, value_name = "WxH")]
+    pub frame_px: Option<String>,
+    /// Methods: all, or a comma-separated list.
+    #[arg(long, value_name = "LIST", default_value = "all")]
+    pub methods: String,
+    /// Offset search range, ± fraction of the footprint.
+    #[arg(long, value_name = "F", default_value_t = 0.2)]
+    pub search_fraction: f64,
+    /// Output base file.
+    #[arg(long, value_name = "FILE")]
+    pub out: PathBuf,
+    /// Pipeline configuration (TOML); its gsd_m is replaced by the camera's.
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+}
+
+/// Show a base's checkpoints, configuration, size, methods and weights.
+#[derive(clap::Args)]
+pub struct InfoArgs {
+    /// The base file.
+    #[arg(value_name = "BASE")]
+    pub base: PathBuf,
+}
+
+/// Runs `terranav base`.
+pub fn run(args: Args) -> anyhow::Result<()> {
+    match args.command {
+        Command::Build(a) => build(a),
+        Command::Info(a) => info(a),
+    }
+}
+
+fn parse_px(text: &str) -> anyhow::Result<(usize, usize)> {
+    let (w, h) = text
+        .split_once(['x', 'X'])
+        .with_context(|| format!("--frame-px {text:?}: expected WIDTHxHEIGHT"))?;
+    Ok((
+        w.trim()
+            .parse()
+            .with_context(|| format!("--frame-px {text:?}"))?,
+        h.trim()
+            .parse()
+            .with_context(|| format!("--frame-px {text:?}"))?,
+    ))
+}
+
+fn build(args: BuildArgs) -> anyhow::Result<()> {
+    if !(args.spacing_m.is_finite() && args.spacing_m > 0.0) {
+        bail!(
+            "--spacing-m {} must be a positive distance in metres",
+            args.spacing_m
+        );
+    }
+    let map = Map::open(&args.map, args.gsd_m)?;
+    let route = Route::read_csv(&args.route, Some(&map))?;
+    route.check_inside(&map)?;
+    let checkpoints = route.checkpoints(args.spacing_m)?;
+    let frame_px = match &args.frame_px {
+        Some(t) => parse_px(t)?,
+        None => {
+            let footprint = 2.0 * args.altitude_m * (args.hfov_deg.to_radians() / 2.0).tan();
+            let side = (footprint / map.gsd_x_m()).round().max(8.0) as usize;
+            (side, side)
+        }
+    };
+    let mut params = BaseParams::new(args.hfov_deg, frame_px, args.altitude_m)?;
+    if let Some(path) = &args.config {
+        let config = PipelineConfig::load(Some(path))?;
+        let gsd = params.signal.gsd_m;
+        params.signal = config.signal;
+        params.signal.gsd_m = gsd;
+        params.method_config = config.methods;
+    }
+    params.methods = terranav::method::parse_methods(&args.methods)?;
+    params.search_fraction = args.search_fraction;
+    params.spacing_m = args.spacing_m;
+    params.validate()?;
+    let bar = indicatif::ProgressBar::new(checkpoints.len() as u64);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} checkpoints ({eta})")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    bar.set_message("building");
+    let base = ReferenceBase::build(&map, &checkpoints, &params, |done, _| {
+        bar.set_position(done as u64)
+    })
+    .with_context(|| format!("building the base from {}", args.route.display()))?;
+    bar.finish_and_clear();
+    base.write(&args.out)?;
+    println!(
+        "{}: {} checkpoints every {} m at {} m, frame {}×{} px, GSD {:.3} m/px, methods {}",
+        args.out.display(),
+        base.checkpoints.len(),
+        args.spacing_m,
+        args.altitude_m,
+        frame_px.0,
+        frame_px.1,
+        params.gsd_m(),
+        params
+            .methods
+            .iter()
+            .map(|m| m.code())
+            .collect::<Vec<_>>()
+            .join(",")
+    );
+    Ok(())
+}
+
+fn info(args: InfoArgs) -> anyhow::Result<()> {
+    let base = ReferenceBase::open(&args.base, None)?;
+    let size = std::fs::metadata(&args.base)?.len();
+    let p = &base.params;
+    println!("base        {}", args.base.display());
+    println!("size        {:.1} MiB", size as f64 / (1024.0 * 1024.0));
+    println!("checkpoints {}", base.checkpoints.len());
+    if let (Some(a), Some(b)) = (base.checkpoints.first(), base.checkpoints.last()) {
+        println!(
+            "  first     #{} at ({:.1}, {:.1}) m, last #{} at ({:.1}, {:.1}) m",
+            a.checkpoint.seq,
+            a.checkpoint.x_m,
+            a.checkpoint.y_m,
+            b.checkpoint.seq,
+            b.checkpoint.x_m,
+            b.checkpoint.y_m
+        );
+    }
+    println!(
+        "camera      {}×{} px, hfov {}°, altitude {} m, GSD {:.3} m/px",
+        p.frame_width_px,
+        p.frame_height_px,
+        p.hfov_deg,
+        p.altitude_m,
+        p.gsd_m()
+    );
+    println!(
+        "search      N = {}, working area {:.1} m, ±{} structural px (±{:.1} m)",
+        p.window_px(),
+        p.working_m(),
+        p.search_radius_px(),
+        p.search_radius_px() as f64 * p.window_pixel_m()
+    );
+    let global = base.global()?;
+    println!("method  weight  scale");
+    for m in &p.methods {
+        println!(
+            "{:<6}  {:.4}  {:.4}",
+            m.label(),
+            global.weights.get(*m),
+            base.scales.get(*m)
+        );
+    }
+    println!("config      {}", serde_json::to_string(p)?);
+    Ok(())
+}

@@ -1,0 +1,114 @@
+//! `terranav eval`: recognition rates on perturbed frames cut from the map.
+
+use std::path::PathBuf;
+
+use terranav::eval::{EvalConfig, Perturbation, evaluate};
+use terranav::io::base::ReferenceBase;
+use terranav::io::map::Map;
+use terranav::localization::{Recognizer, SearchOptions};
+
+/// Evaluate a base: cut perturbed query frames from the map near
+/// checkpoints (shift, heading error, scale error, brightness, sensor noise)
+/// and from off-route places (negatives), and print per single method, the
+/// adaptive ensemble and the NCC baseline: top-1 rate, false-fix rate at the
+/// threshold, median position error of fixes, mean time per frame.
+#[derive(clap::Args)]
+pub struct Args {
+    /// The base file.
+    #[arg(long, value_name = "BASE")]
+    pub base: PathBuf,
+    /// The map the base was built from.
+    #[arg(long, value_name = "MAP")]
+    pub map: PathBuf,
+    /// Ground sampling distance of a map without georeference, m/px.
+    #[arg(long, value_name = "M")]
+    pub gsd_m: Option<f64>,
+    /// Number of query frames.
+    #[arg(long, value_name = "N", default_value_t = 500)]
+    pub trials: usize,
+    /// Seed.
+    #[arg(long, value_name = "S", default_value_t = 1)]
+    pub seed: u64,
+    /// Shift, ± fraction of the footprint.
+    #[arg(long, value_name = "F", default_value_t = 0.2)]
+    pub shift_m: f64,
+    /// Heading error, ± degrees.
+    #[arg(long, value_name = "D", default_value_t = 3.0)]
+    pub heading_err_deg: f64,
+    /// Scale (altitude) error, ± relative.
+    #[arg(long, value_name = "F", default_value_t = 0.05)]
+    pub scale_err: f64,
+    /// Brightness gain and offset, ± relative.
+    #[arg(long, value_name = "F", default_value_t = 0.2)]
+    pub brightness: f64,
+    /// Sensor noise σ, relative to the frame's σ.
+    #[arg(long, value_name = "F", default_value_t = 0.05)]
+    pub noise: f64,
+    /// Share of negative (off-route) trials.
+    #[arg(long, value_name = "F", default_value_t = 0.1)]
+    pub negatives: f64,
+    /// Reliability threshold.
+    #[arg(long, value_name = "K", default_value_t = 0.1)]
+    pub min_reliability: f64,
+    /// Print JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Runs `terranav eval`.
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let base = ReferenceBase::open(&args.base, None)?;
+    let map = Map::open(&args.map, args.gsd_m)?;
+    let rec = Recognizer::new(
+        base,
+        SearchOptions {
+            min_reliability: args.min_reliability,
+            ..SearchOptions::default()
+        },
+    )?;
+    let config = EvalConfig {
+        trials: args.trials,
+        seed: args.seed,
+        negative_fraction: args.negatives,
+        perturbation: Perturbation {
+            shift_fraction: args.shift_m,
+            heading_err_deg: args.heading_err_deg,
+            scale_err: args.scale_err,
+            brightness: args.brightness,
+            noise: args.noise,
+        },
+    };
+    let bar = indicatif::ProgressBar::new(args.trials as u64);
+    let report = evaluate(&map, &rec, &config, |d, _| bar.set_position(d as u64))?;
+    bar.finish_and_clear();
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+        return Ok(());
+    }
+    println!(
+        "{} positives, {} negatives ({} without a usable frame), {} checkpoints, κ threshold {}",
+        report.positives,
+        report.negatives,
+        report.no_query,
+        rec.base().checkpoints.len(),
+        report.min_reliability
+    );
+    println!("| estimator | top-1 | false fixes | accepted | median error (m) | time/frame (ms) |");
+    println!("|---|---|---|---|---|---|");
+    for r in &report.rows {
+        println!(
+            "| {} | {:.1} % | {:.1} % | {:.1} % | {:.2} | {:.2} |",
+            r.name,
+            100.0 * r.top1,
+            100.0 * r.false_fix,
+            100.0 * r.accepted,
+            r.median_error_m,
+            r.mean_time_ms
+        );
+    }
+    println!(
+        "ensemble search pruned {:.1} % of checkpoints before DTW (single-method times are the shared brute-force table)",
+        100.0 * report.pruned_fraction
+    );
+    Ok(())
+}

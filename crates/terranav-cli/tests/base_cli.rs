@@ -1,0 +1,227 @@
+//! `terranav base build`, `base info`, `locate` and `eval` end to end on the
+//! bundled Atlanta orthophoto, and their errors on bad input.
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+const ATLANTA: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/../../data/aerial/spacenet_atlanta_pan_0.5m.tif"
+);
+const ROUTE: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/../../data/routes/atlanta_lawnmower.csv"
+);
+const AERO1: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/../../data/aerial/opencv_aero1.jpg"
+);
+
+fn terranav(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_terranav"))
+        .args(args)
+        .output()
+        .expect("run terranav")
+}
+
+fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("terranav-base-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn text(out: &Output) -> (String, String) {
+    (
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+fn build(out: &str, extra: &[&str]) -> Output {
+    let mut args = vec![
+        "base",
+        "build",
+        "--map",
+        ATLANTA,
+        "--route",
+        ROUTE,
+        "--spacing-m",
+        "60",
+        "--altitude-m",
+        "50",
+        "--out",
+        out,
+    ];
+    args.extend_from_slice(extra);
+    terranav(&args)
+}
+
+#[test]
+fn build_info_and_locate_a_frame_cut_from_the_map() {
+    let dir = temp_dir("ok");
+    let base = dir.join("atl.tnav");
+    let base_s = base.to_str().unwrap();
+    let out = build(base_s, &["--methods", "am,dtw,ft"]);
+    let (o, e) = text(&out);
+    assert!(out.status.success(), "{e}");
+    assert!(o.contains("checkpoints"), "{o}");
+    let out = terranav(&["base", "info", base_s]);
+    let (o, e) = text(&out);
+    assert!(out.status.success(), "{e}");
+    assert!(
+        o.contains("AM") && o.contains("DTW") && o.contains("FT") && !o.contains("DDTW"),
+        "{o}"
+    );
+
+    // A frame at a known place: checkpoint 2 of the route, shifted 4 m east,
+    // heading 30°, written as PNG.
+    use terranav::io::footprint::Camera;
+    let map = terranav::io::map::Map::open(std::path::Path::new(ATLANTA), None).unwrap();
+    let b = terranav::io::base::ReferenceBase::open(&base, None).unwrap();
+    let c = b.checkpoints[2].checkpoint;
+    let camera = Camera::new(60.0, b.params.frame_width_px, b.params.frame_height_px).unwrap();
+    let frame = map
+        .camera_view(&camera, c.x_m + 4.0, c.y_m, 50.0, 30.0)
+        .unwrap();
+    let bytes: Vec<u8> = frame
+        .pixels()
+        .iter()
+        .map(|&v| (v.clamp(0.0, 1.0) * 255.0) as u8)
+        .collect();
+    let png = dir.join("frame.png");
+    image::GrayImage::from_raw(frame.width() as u32, frame.height() as u32, bytes)
+        .unwrap()
+        .save(&png)
+        .unwrap();
+    let out = terranav(&[
+        "locate",
+        base_s,
+        png.to_str().unwrap(),
+        "--heading-deg",
+        "30",
+        "--altitude-m",
+        "50",
+        "--json",
+    ]);
+    let (o, e) = text(&out);
+    assert!(out.status.success(), "{e}");
+    let v: serde_json::Value = serde_json::from_str(&o).unwrap();
+    assert_eq!(v["fix"]["seq"], c.seq);
+    assert_eq!(v["fix"]["accepted"], true);
+    let (x, y) = (
+        v["fix"]["x_m"].as_f64().unwrap(),
+        v["fix"]["y_m"].as_f64().unwrap(),
+    );
+    assert!((x - c.x_m - 4.0).hypot(y - c.y_m) < 1.0, "{o}");
+    // Gated near a far-away checkpoint, the true one cannot be chosen.
+    let far = b.checkpoints.last().unwrap().checkpoint;
+    let near = format!("{},{}", far.x_m, far.y_m);
+    let out = terranav(&[
+        "locate",
+        base_s,
+        png.to_str().unwrap(),
+        "--heading-deg",
+        "30",
+        "--altitude-m",
+        "50",
+        "--near",
+        &near,
+        "--sigma-m",
+        "5",
+        "--json",
+    ]);
+    let (o, e) = text(&out);
+    assert!(out.status.success(), "{e}");
+    let v: serde_json::Value = serde_json::from_str(&o).unwrap();
+    assert_ne!(v["fix"]["seq"], c.seq);
+}
+
+#[test]
+fn bad_inputs_give_clear_errors_and_leave_no_file() {
+    let dir = temp_dir("bad");
+    let out_path = dir.join("x.tnav");
+    let out_s = out_path.to_str().unwrap();
+    let expect = |out: Output, needle: &str| {
+        let (_, e) = text(&out);
+        assert!(!out.status.success());
+        assert!(e.contains(needle), "expected {needle:?} in {e}");
+        assert!(!e.contains("panicked"), "{e}");
+    };
+    let mut args = vec![
+        "base",
+        "build",
+        "--map",
+        ATLANTA,
+        "--route",
+        ROUTE,
+        "--spacing-m",
+        "0",
+        "--altitude-m",
+        "50",
+        "--out",
+        out_s,
+    ];
+    expect(terranav(&args), "--spacing-m");
+    // A route outside the map.
+    let far = dir.join("far.csv");
+    std::fs::write(&far, "x_m,y_m,z_m\n0,0,50\n5000,0,50\n").unwrap();
+    args[5] = far.to_str().unwrap();
+    args[7] = "50";
+    expect(terranav(&args), "leaves map");
+    // An empty route.
+    let empty = dir.join("empty.csv");
+    std::fs::write(&empty, "x_m,y_m,z_m\n").unwrap();
+    args[5] = empty.to_str().unwrap();
+    expect(terranav(&args), "no waypoints");
+    // A map without georeference and no --gsd-m.
+    args[3] = AERO1;
+    args[5] = ROUTE;
+    expect(terranav(&args), "--gsd-m");
+    assert_eq!(
+        std::fs::read_dir(&dir).unwrap().count(),
+        2,
+        "only the two CSVs remain"
+    );
+    // A base that does not exist.
+    expect(
+        terranav(&["base", "info", "/nonexistent/base.tnav"]),
+        "/nonexistent/base.tnav",
+    );
+    expect(
+        terranav(&[
+            "locate",
+            "/nonexistent/base.tnav",
+            AERO1,
+            "--heading-deg",
+            "0",
+            "--altitude-m",
+            "50",
+        ]),
+        "/nonexistent/base.tnav",
+    );
+}
+
+#[test]
+fn eval_prints_a_row_per_method_the_ensemble_and_ncc() {
+    let dir = temp_dir("eval");
+    let base = dir.join("atl.tnav");
+    let out = build(base.to_str().unwrap(), &["--methods", "am,dm"]);
+    assert!(out.status.success(), "{}", text(&out).1);
+    let out = terranav(&[
+        "eval",
+        "--base",
+        base.to_str().unwrap(),
+        "--map",
+        ATLANTA,
+        "--trials",
+        "6",
+        "--seed",
+        "2",
+    ]);
+    let (o, e) = text(&out);
+    assert!(out.status.success(), "{e}");
+    for row in ["| AM |", "| DM |", "| ensemble |", "| NCC |"] {
+        assert!(o.contains(row), "{o}");
+    }
+}

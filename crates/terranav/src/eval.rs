@@ -1,0 +1,301 @@
+//! The evaluation harness behind `terranav eval`: perturbed query frames cut
+//! from the map near checkpoints (and negatives from off-route places),
+//! localised by each single method, the adaptive ensemble D_A (eq. 5, 7) and
+//! the NCC baseline.
+//!
+//! A positive trial is correct when the recognised checkpoint is the one the
+//! frame was cut near; a **false fix** is an accepted fix (κ ≥ threshold)
+//! that is wrong: a negative, another checkpoint, or a position more than a
+//! quarter of the footprint off.
+
+use std::time::Instant;
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use crate::error::{Error, Result};
+use crate::imagery::{GrayImage, ViewGeometry};
+use crate::io::footprint::Camera;
+use crate::io::map::Map;
+use crate::localization::{Recognizer, reliability};
+use crate::method::Method;
+
+/// Perturbations of a query frame, each drawn uniformly in ±the value.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Perturbation {
+    /// Horizontal shift from the checkpoint, fraction of the footprint.
+    pub shift_fraction: f64,
+    /// Error of the reported heading, degrees.
+    pub heading_err_deg: f64,
+    /// Relative error of the altitude (scale), e.g. 0.05.
+    pub scale_err: f64,
+    /// Gain and offset of the brightness, relative (0.2 = ±20 %).
+    pub brightness: f64,
+    /// Gaussian sensor noise, σ relative to the frame's σ.
+    pub noise: f64,
+}
+
+impl Default for Perturbation {
+    fn default() -> Self {
+        Perturbation {
+            shift_fraction: 0.2,
+            heading_err_deg: 3.0,
+            scale_err: 0.05,
+            brightness: 0.2,
+            noise: 0.05,
+        }
+    }
+}
+
+/// The evaluation's settings.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EvalConfig {
+    /// Number of query frames.
+    pub trials: usize,
+    /// Seed of every random draw.
+    pub seed: u64,
+    /// Share of trials that are off-route negatives.
+    pub negative_fraction: f64,
+    /// Perturbations.
+    pub perturbation: Perturbation,
+}
+
+/// Figures of one estimator.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct EstimatorStats {
+    /// `AM` … `WT`, `ensemble`, `NCC`.
+    pub name: String,
+    /// Share of positives whose recognised checkpoint is right.
+    pub top1: f64,
+    /// Share of all trials that gave a false fix.
+    pub false_fix: f64,
+    /// Share of positives accepted.
+    pub accepted: f64,
+    /// Median position error of accepted correct fixes, metres.
+    pub median_error_m: f64,
+    /// Mean time per frame, milliseconds (signals made; for single methods
+    /// the full brute-force table, shared).
+    pub mean_time_ms: f64,
+}
+
+/// The result of an evaluation.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct EvalReport {
+    /// Positive trials run.
+    pub positives: usize,
+    /// Negative trials run.
+    pub negatives: usize,
+    /// Trials whose frame gave no query (flat terrain etc.; no fix).
+    pub no_query: usize,
+    /// Rows: single methods, ensemble, NCC.
+    pub rows: Vec<EstimatorStats>,
+    /// Share of checkpoints pruned before DTW, over all ensemble searches.
+    pub pruned_fraction: f64,
+    /// Reliability threshold used.
+    pub min_reliability: f64,
+}
+
+#[derive(Default)]
+struct Acc {
+    correct: usize,
+    accepted: usize,
+    false_fix: usize,
+    errors: Vec<f64>,
+    time_s: f64,
+}
+
+fn perturb(frame: &GrayImage, p: &Perturbation, rng: &mut ChaCha8Rng) -> Result<GrayImage> {
+    let px = frame.pixels();
+    let n = px.len() as f64;
+    let mean = px.iter().map(|&v| f64::from(v)).sum::<f64>() / n;
+    let sd = (px
+        .iter()
+        .map(|&v| (f64::from(v) - mean).powi(2))
+        .sum::<f64>()
+        / n)
+        .sqrt();
+    let gain = 1.0 + rng.random_range(-1.0..=1.0) * p.brightness;
+    let offset = rng.random_range(-1.0..=1.0) * p.brightness * mean;
+    let out = px
+        .iter()
+        .map(|&v| {
+            let (u1, u2): (f64, f64) = (rng.random_range(1e-12..1.0), rng.random_range(0.0..1.0));
+            let g = (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos();
+            (f64::from(v) * gain + offset + g * p.noise * sd) as f32
+        })
+        .collect();
+    GrayImage::new(frame.width(), frame.height(), out)
+}
+
+/// Runs the evaluation of `rec` (built on `map`) with `config`;
+/// `progress(done, total)` after each trial.
+///
+/// # Errors
+/// [`Error::InvalidParameter`] for zero trials or when no query frame can be
+/// cut inside the map.
+pub fn evaluate(
+    map: &Map,
+    rec: &Recognizer,
+    config: &EvalConfig,
+    mut progress: impl FnMut(usize, usize),
+) -> Result<EvalReport> {
+    if config.trials == 0 {
+        return Err(Error::invalid("trials", 0, "must be ≥ 1"));
+    }
+    let base = rec.base();
+    let p = &base.params;
+    let camera = Camera::new(p.hfov_deg, p.frame_width_px, p.frame_height_px)?;
+    let footprint = p.frame_width_px.min(p.frame_height_px) as f64 * p.gsd_m();
+    let methods = p.methods.clone();
+    let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
+    let mut accs: Vec<Acc> = (0..methods.len() + 2).map(|_| Acc::default()).collect();
+    let (mut positives, mut negatives, mut no_query) = (0, 0, 0);
+    let (mut pruned, mut searched) = (0usize, 0usize);
+    let [bx0, by0, bx1, by1] = map.bounds_m();
+    let threshold = rec.options().min_reliability;
+    let pert = config.perturbation;
+    for trial in 0..config.trials {
+        // Draw a frame that fits the map.
+        let mut drawn = None;
+        let negative = rng.random_bool(config.negative_fraction.clamp(0.0, 1.0));
+        for _ in 0..1000 {
+            let (truth, x, y) = if negative {
+                let x = rng.random_range(bx0..bx1);
+                let y = rng.random_range(by0..by1);
+                let far = base
+                    .checkpoints
+                    .iter()
+                    .all(|c| (c.checkpoint.x_m - x).hypot(c.checkpoint.y_m - y) > 1.5 * footprint);
+                if !far {
+                    continue;
+                }
+                (None, x, y)
+            } else {
+                let i = rng.random_range(0..base.checkpoints.len());
+                let c = &base.checkpoints[i].checkpoint;
+                let s = pert.shift_fraction * footprint;
+                (
+                    Some(i),
+                    c.x_m + rng.random_range(-1.0..=1.0) * s,
+                    c.y_m + rng.random_range(-1.0..=1.0) * s,
+                )
+            };
+            let heading = rng.random_range(0.0..360.0);
+            let z = p.altitude_m * (1.0 + rng.random_range(-1.0..=1.0) * pert.scale_err);
+            let Ok(frame) = map.camera_view(&camera, x, y, z, heading) else {
+                continue;
+            };
+            let reported = heading + rng.random_range(-1.0..=1.0) * pert.heading_err_deg;
+            let frame = perturb(&frame, &pert, &mut rng)?;
+            drawn = Some((truth, x, y, frame, reported));
+            break;
+        }
+        let Some((truth, x, y, frame, reported)) = drawn else {
+            return Err(Error::invalid(
+                "eval",
+                "frames",
+                "no query frame fits inside the map (footprint too large?)",
+            ));
+        };
+        match truth {
+            Some(_) => positives += 1,
+            None => negatives += 1,
+        }
+        let view = ViewGeometry::level(reported, p.altitude_m, p.hfov_deg);
+        let Ok(q) = rec.query(&frame, &view) else {
+            no_query += 1;
+            progress(trial + 1, config.trials);
+            continue;
+        };
+        let score = |acc: &mut Acc, index: usize, kappa: f64, fx: f64, fy: f64| {
+            let err = (fx - x).hypot(fy - y);
+            let right = truth == Some(index) && err <= 0.25 * footprint;
+            if truth == Some(index) {
+                acc.correct += 1;
+            }
+            if kappa >= threshold {
+                if truth.is_some() {
+                    acc.accepted += 1;
+                }
+                if right {
+                    acc.errors.push(err);
+                } else {
+                    acc.false_fix += 1;
+                }
+            }
+        };
+        // Single methods, from the brute-force table.
+        let t0 = Instant::now();
+        let table = rec.table(&q);
+        let table_s = t0.elapsed().as_secs_f64();
+        for (mi, &m) in methods.iter().enumerate() {
+            let mut order: Vec<(f64, usize)> = table
+                .iter()
+                .map(|r| (*r.distances.get(m), r.index))
+                .collect();
+            order.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+            let d: Vec<f64> = order.iter().take(2).map(|o| o.0).collect();
+            let kappa = reliability(&d);
+            let best = order[0].1;
+            let fix = rec.fix(&q, best, table[best].offset_px, kappa, order[0].0)?;
+            score(&mut accs[mi], best, kappa, fix.x_m, fix.y_m);
+            accs[mi].time_s += table_s;
+        }
+        let t0 = Instant::now();
+        let (fix, r) = rec.locate(&q)?;
+        accs[methods.len()].time_s += t0.elapsed().as_secs_f64();
+        pruned += r.stats.pruned;
+        searched += r.stats.checkpoints;
+        score(
+            &mut accs[methods.len()],
+            fix.index,
+            fix.reliability,
+            fix.x_m,
+            fix.y_m,
+        );
+        let t0 = Instant::now();
+        let ncc = rec.locate_ncc(&q)?;
+        accs[methods.len() + 1].time_s += t0.elapsed().as_secs_f64();
+        score(
+            &mut accs[methods.len() + 1],
+            ncc.index,
+            ncc.reliability,
+            ncc.x_m,
+            ncc.y_m,
+        );
+        progress(trial + 1, config.trials);
+    }
+    let names: Vec<String> = methods
+        .iter()
+        .map(|m: &Method| m.label().to_string())
+        .chain(["ensemble".to_string(), "NCC".to_string()])
+        .collect();
+    let trials = (positives + negatives).max(1) as f64;
+    let rows = accs
+        .into_iter()
+        .zip(names)
+        .map(|(mut a, name)| {
+            a.errors.sort_by(f64::total_cmp);
+            EstimatorStats {
+                name,
+                top1: a.correct as f64 / positives.max(1) as f64,
+                false_fix: a.false_fix as f64 / trials,
+                accepted: a.accepted as f64 / positives.max(1) as f64,
+                median_error_m: a
+                    .errors
+                    .get(a.errors.len() / 2)
+                    .copied()
+                    .unwrap_or(f64::NAN),
+                mean_time_ms: 1e3 * a.time_s / trials,
+            }
+        })
+        .collect();
+    Ok(EvalReport {
+        positives,
+        negatives,
+        no_query,
+        rows,
+        pruned_fraction: pruned as f64 / searched.max(1) as f64,
+        min_reliability: threshold,
+    })
+}
