@@ -118,3 +118,54 @@ fn a_frame_of_another_size_is_resampled_and_noted() {
     let (fix, _) = rec.locate(&q).unwrap();
     assert_eq!(fix.index, 4);
 }
+
+#[test]
+fn the_localizer_gates_out_distant_checkpoints_in_flight_order() {
+    use terranav::localization::{Direction, Localizer, LocalizerOptions};
+    let (map, base) = common::small_base(23);
+    let p = base.params.clone();
+    let camera = Camera::new(p.hfov_deg, p.frame_width_px, p.frame_height_px).unwrap();
+    let frame_at = |i: usize, dx: f64| {
+        let c = base.checkpoints[i].checkpoint;
+        let f = map
+            .camera_view(&camera, c.x_m + dx, c.y_m, p.altitude_m, 10.0)
+            .unwrap();
+        (f, ViewGeometry::level(10.0, p.altitude_m, p.hfov_deg))
+    };
+    let rec = || Recognizer::new(base.clone(), SearchOptions::default()).unwrap();
+    let mut loc = Localizer::new(rec(), LocalizerOptions::default());
+    assert_eq!(loc.gate().len(), base.checkpoints.len());
+    for i in 2..5 {
+        let (f, v) = frame_at(i, 1.0);
+        let q = loc.recognizer().query(&f, &v).unwrap();
+        let (fix, _) = loc.step(&q).unwrap();
+        assert_eq!(fix.index, i);
+        assert!(fix.accepted);
+    }
+    let gate = loc.gate();
+    assert!(
+        gate.contains(&5) && !gate.contains(&1) && !gate.contains(&12),
+        "{gate:?}"
+    );
+    // A frame over a far checkpoint: alone it is recognised, in flight it
+    // is not chosen.
+    let far = base.checkpoints.len() - 2;
+    let (f, v) = frame_at(far, 0.0);
+    let q = loc.recognizer().query(&f, &v).unwrap();
+    assert_eq!(rec().locate(&q).unwrap().0.index, far);
+    let (fix, _) = loc.step(&q).unwrap();
+    assert_ne!(fix.index, far);
+    // Return order T⁻¹ looks backwards.
+    let mut back = Localizer::new(
+        rec(),
+        LocalizerOptions {
+            direction: Direction::Return,
+            ..LocalizerOptions::default()
+        },
+    );
+    let (f, v) = frame_at(8, 0.0);
+    let q = back.recognizer().query(&f, &v).unwrap();
+    back.step(&q).unwrap();
+    let gate = back.gate();
+    assert!(gate.contains(&7) && !gate.contains(&10), "{gate:?}");
+}
