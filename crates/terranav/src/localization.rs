@@ -356,13 +356,22 @@ impl Recognizer {
         let side = (2 * r + 1) as usize;
         let mut memo = vec![f64::NAN; side * side];
         let qpx = q.structural.pixels();
+        let (q_sum, q_sq) = qpx.iter().fold((0.0, 0.0), |(a, b), &v| {
+            let v = f64::from(v);
+            (a + v, b + v * v)
+        });
         let mut eval = |ox: i32, oy: i32| -> f64 {
             let k = (oy + r) as usize * side + (ox + r) as usize;
             if memo[k].is_nan() {
-                memo[k] = match window(img, (ox + r) as usize, (oy + r) as usize, n) {
-                    Some(w) => rms(qpx, w.pixels()),
-                    None => f64::INFINITY,
-                };
+                memo[k] = window_rms(
+                    img,
+                    (ox + r) as usize,
+                    (oy + r) as usize,
+                    n,
+                    qpx,
+                    q_sum,
+                    q_sq,
+                );
             }
             memo[k]
         };
@@ -821,13 +830,41 @@ pub fn reliability(sorted: &[f64]) -> f64 {
     }
 }
 
-fn rms(a: &[f32], b: &[f32]) -> f64 {
-    let s: f64 = a
-        .iter()
-        .zip(b)
-        .map(|(&x, &y)| (f64::from(x) - f64::from(y)).powi(2))
-        .sum();
-    (s / a.len() as f64).sqrt()
+/// AM of the query `q` (N×N) against the z-scored N×N window of `img` at
+/// (x0, y0), in one pass without allocating:
+/// Σ(q − (w − μ)/σ)² = Σq² − 2(Σqw − μΣq)/σ + n. ∞ for a flat window (as
+/// [`window`] refuses it).
+fn window_rms(
+    img: &GrayImage,
+    x0: usize,
+    y0: usize,
+    n: usize,
+    q: &[f32],
+    q_sum: f64,
+    q_sq: f64,
+) -> f64 {
+    let w = img.width();
+    let px = img.pixels();
+    let (mut s, mut s2, mut sq) = (0.0f64, 0.0f64, 0.0f64);
+    for y in 0..n {
+        let row = &px[(y0 + y) * w + x0..(y0 + y) * w + x0 + n];
+        let qrow = &q[y * n..(y + 1) * n];
+        for (&a, &b) in row.iter().zip(qrow) {
+            let (a, b) = (f64::from(a), f64::from(b));
+            s += a;
+            s2 += a * a;
+            sq += a * b;
+        }
+    }
+    let len = (n * n) as f64;
+    let mean = s / len;
+    let var = s2 / len - mean * mean;
+    if var.is_nan() || var.sqrt() <= 1e-6 {
+        return f64::INFINITY;
+    }
+    let sd = var.sqrt();
+    let sum = q_sq - 2.0 * (sq - mean * q_sum) / sd + len;
+    (sum.max(0.0) / len).sqrt()
 }
 
 /// Vertex of the parabola through (−1, l), (0, c), (1, r), clamped to ±½.
