@@ -29,6 +29,10 @@ enum Command {
     Base(cmd::base::Args),
     Locate(cmd::locate::Args),
     Eval(cmd::eval::Args),
+    Adequacy(cmd::adequacy::Args),
+    Paper(cmd::paper::Args),
+    Identify(cmd::identify::Args),
+    Demo(cmd::demo::Args),
 }
 
 fn main() -> ExitCode {
@@ -40,6 +44,10 @@ fn main() -> ExitCode {
         Command::Base(args) => cmd::base::run(args),
         Command::Locate(args) => cmd::locate::run(args),
         Command::Eval(args) => cmd::eval::run(args),
+        Command::Adequacy(args) => cmd::adequacy::run(args),
+        Command::Paper(args) => cmd::paper::run(args),
+        Command::Identify(args) => cmd::identify::run(args),
+        Command::Demo(args) => cmd::demo::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -102,7 +102,9 @@ fn compare_prints_a_table_and_json_with_zero_for_the_reference_itself() {
     let out = terranav(&["compare", AERO1, AERO1, AERO3]);
     assert!(out.status.success(), "{}", stderr(&out));
     let text = String::from_utf8_lossy(&out.stdout);
-    for label in ["AM", "DM", "DTW", "DDTW", "FT", "WT", "L_1", "L_2"] {
+    for label in [
+        "AM", "DM", "DTW", "DDTW", "FT", "WT", "adaptive", "L_1", "L_2",
+    ] {
         assert!(text.contains(label), "table lacks {label}: {text}");
     }
     let out = terranav(&[
@@ -117,7 +119,13 @@ fn compare_prints_a_table_and_json_with_zero_for_the_reference_itself() {
     assert!(out.status.success(), "{}", stderr(&out));
     let json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let rows = json["rows"].as_array().unwrap();
-    assert_eq!(rows.len(), 2);
+    assert_eq!(rows.len(), 3, "AM, FT and the adaptive row");
+    assert_eq!(rows[2]["method"], "adaptive");
+    let w: f64 = rows[..2]
+        .iter()
+        .map(|r| r["weight"].as_f64().unwrap())
+        .sum();
+    assert!((w - 1.0).abs() < 1e-9, "weights sum to {w}");
     for row in rows {
         let d = row["distances"].as_array().unwrap();
         assert_eq!(d[0].as_f64(), Some(0.0));
@@ -278,5 +286,45 @@ fn partial_geometry_options_are_refused() {
             dir.join("g.csv").to_str().unwrap(),
         ],
         &["--altitude-m"],
+    );
+}
+
+#[test]
+fn demo_writes_its_report_and_recognises_the_shifted_frame() {
+    let dir = temp_dir("demo");
+    let out = terranav(&["demo", "--out", dir.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    for file in [
+        "summary.txt",
+        "signal.csv",
+        "signal.png",
+        "shifts.csv",
+        "shifts.png",
+        "adequacy.json",
+    ] {
+        assert!(dir.join(file).is_file(), "{file} missing");
+    }
+    let summary = std::fs::read_to_string(dir.join("summary.txt")).unwrap();
+    assert!(
+        summary.contains("adaptive  → Atlanta frame (true place) (right)"),
+        "{summary}"
+    );
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("adequacy.json")).unwrap()).unwrap();
+    assert_eq!(json.as_array().unwrap().len(), 3);
+}
+
+#[test]
+fn demo_with_a_missing_data_folder_names_it() {
+    let dir = temp_dir("demo-missing");
+    fails_with(
+        &[
+            "demo",
+            "--out",
+            dir.to_str().unwrap(),
+            "--data",
+            "/nonexistent/aerial",
+        ],
+        &["/nonexistent/aerial", "--data"],
     );
 }

@@ -7,12 +7,16 @@ use terranav::{GrayImage, Linearization, Signal, ViewGeometry};
 
 use crate::config::PipelineConfig;
 
+pub mod adequacy;
 pub mod base;
 pub mod compare;
 pub mod config;
+pub mod demo;
 pub mod eval;
 pub mod geometry;
+pub mod identify;
 pub mod locate;
+pub mod paper;
 pub mod signal;
 
 /// Reads a frame and runs §3.2 on it: the scaled working area C_s.
