@@ -471,16 +471,26 @@ impl Recognizer {
         }
     }
 
-    /// D_A (eq. 5) of a row of distances with checkpoint `index`'s weights.
+    /// D_A (eq. 5, [`crate::recognition::integral_distance`]) of a row of
+    /// distances with checkpoint `index`'s weights.
     pub fn integral_metric(&self, index: usize, distances: &PerMethod<f64>) -> f64 {
         let w = &self.weights[index];
-        self.base
+        let weights: Vec<(Method, f64)> = self
+            .base
             .params
             .methods
             .iter()
-            .filter(|&&m| *w.get(m) > 0.0)
-            .map(|&m| w.get(m) * distances.get(m) / self.base.scales.get(m))
-            .sum()
+            .map(|&m| (m, *w.get(m)))
+            .collect();
+        let given = PerMethod::from_fn(|m| Some(*distances.get(m)));
+        // issue 3's eq. (5); a window set with no finite distance (flat
+        // windows only) is infinitely far.
+        crate::recognition::integral_distance(
+            &given,
+            &weights,
+            &crate::recognition::DistanceScales(self.base.scales.clone()),
+        )
+        .unwrap_or(f64::INFINITY)
     }
 
     /// Recognises `q`: the top-k by D_A (eq. 5), P* (eq. 7) first, and κ.

@@ -419,7 +419,7 @@ impl ReferenceBase {
         let k = checkpoints.len();
         let mut scales = PerMethod::from_fn(|_| 1.0);
         for (mi, &m) in params.methods.iter().enumerate() {
-            let mut d: Vec<f64> = Vec::new();
+            let mut d: Vec<f64> = Vec::new(); // distances between centred windows
             for i in 0..k {
                 for step in [k.div_ceil(2), 1] {
                     let j = (i + step) % k;
@@ -433,11 +433,8 @@ impl ReferenceBase {
                     }
                 }
             }
-            d.retain(|v| v.is_finite());
-            d.sort_by(f64::total_cmp);
-            if let Some(&med) = d.get(d.len() / 2)
-                && med > 0.0
-            {
+            let med = crate::recognition::median(&d);
+            if med.is_finite() && med > 0.0 {
                 *scales.get_mut(m) = med;
             }
         }
