@@ -15,9 +15,11 @@
 
 pub mod adequacy;
 pub mod error;
+pub mod eval;
 pub mod family;
 pub mod imagery;
 pub mod io;
+pub mod localization;
 pub mod method;
 pub mod recognition;
 pub mod signal;

@@ -8,11 +8,14 @@ use terranav::{GrayImage, Linearization, Signal, ViewGeometry};
 use crate::config::PipelineConfig;
 
 pub mod adequacy;
+pub mod base;
 pub mod compare;
 pub mod config;
 pub mod demo;
+pub mod eval;
 pub mod geometry;
 pub mod identify;
+pub mod locate;
 pub mod paper;
 pub mod signal;
 
