@@ -6,7 +6,7 @@
 //! # The search (a fixed, documented estimator)
 //! The query's central working area (N×N) is compared with N×N windows of
 //! each checkpoint's M×M structural image at integer offsets within ±R
-//! structural pixels ([`BaseParams::search_radius_px`]):
+//! structural pixels ([`crate::io::base::BaseParams::search_radius_px`]):
 //!
 //! 1. **Guide** (cheap, AM on the z-scored 2-D windows, i.e. ZNCC): a coarse
 //!    `coarse_steps × coarse_steps` grid over ±R, then a hill climb with the
