@@ -106,13 +106,23 @@ pub fn family_kind(transform: &str, axis: &str, seed: u64) -> anyhow::Result<Fam
 /// square of the image, area-resampled to `base_px` (0: unchanged).
 pub fn load_base(path: &Path, base_px: usize) -> anyhow::Result<(GrayImage, GrayImage)> {
     let image = terranav::io::frame::read_gray(path)?;
-    Ok((square_base(&image, base_px)?, image))
+    Ok((terranav::family::square_base(&image, base_px)?, image))
 }
 
-/// The centre square of `image`, area-resampled to `base_px` (0: the image
-/// unchanged): [`terranav::family::square_base`].
-pub fn square_base(image: &GrayImage, base_px: usize) -> anyhow::Result<GrayImage> {
-    Ok(terranav::family::square_base(image, base_px)?)
+/// The pipeline of an assessment: the configuration file's (or the
+/// default) signal configuration with `size` overriding N, validated, and its
+/// configured methods.
+pub fn pipeline(
+    config: Option<&Path>,
+    size: Option<usize>,
+) -> anyhow::Result<(SignalConfig, Methods)> {
+    let pipeline = crate::config::PipelineConfig::load(config)?;
+    let signal = SignalConfig {
+        size: size.unwrap_or(pipeline.signal.size),
+        ..pipeline.signal
+    };
+    signal.validate()?;
+    Ok((signal, Methods::new(&pipeline.methods)?))
 }
 
 /// Runs `terranav adequacy`.
@@ -131,13 +141,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         seed: args.seed,
     };
     config.validate()?;
-    let pipeline = crate::config::PipelineConfig::load(args.config.as_deref())?;
-    let signal = SignalConfig {
-        size: args.size.unwrap_or(pipeline.signal.size),
-        ..pipeline.signal.clone()
-    };
-    signal.validate()?;
-    let methods = Methods::new(&pipeline.methods)?;
+    let (signal, methods) = pipeline(args.config.as_deref(), args.size)?;
     let (base, original) = load_base(&args.image, args.base_px)
         .with_context(|| format!("cannot load {}", args.image.display()))?;
     let profile = adequacy::assess(&base, &signal, &methods, &config)

@@ -7,9 +7,8 @@ use anyhow::Context;
 use terranav::adequacy::evaluation::{Evaluation, evaluate};
 use terranav::adequacy::{AdequacyConfig, Alpha, CriterionNormalization};
 use terranav::method::parse_methods;
-use terranav::{Methods, SignalConfig};
 
-use super::adequacy::{family_kind, square_base};
+use super::adequacy::{DEFAULT_BASE_PX, family_kind, pipeline};
 
 /// Identify perturbed members of several landscapes among their bases, by
 /// each single method and by the adaptive ensemble (eq. 5), and compare the
@@ -49,7 +48,7 @@ pub struct Args {
     #[arg(long, default_value = "sum")]
     pub normalization: String,
     /// Side of each tile after resampling, pixels.
-    #[arg(long, default_value_t = 96)]
+    #[arg(long, default_value_t = DEFAULT_BASE_PX)]
     pub base_px: usize,
     /// Side N of C_s (default: the configuration's, 32).
     #[arg(long)]
@@ -85,13 +84,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         seed: args.seed,
         ..AdequacyConfig::default()
     };
-    let pipeline = crate::config::PipelineConfig::load(args.config.as_deref())?;
-    let signal = SignalConfig {
-        size: args.size.unwrap_or(pipeline.signal.size),
-        ..pipeline.signal.clone()
-    };
-    signal.validate()?;
-    let methods = Methods::new(&pipeline.methods)?;
+    let (signal, methods) = pipeline(args.config.as_deref(), args.size)?;
     let mut bases = Vec::new();
     for path in &args.images {
         let image = terranav::io::frame::read_gray(path)
@@ -111,7 +104,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                     terranav::family::crop(&image, x0 + tx * side, y0 + ty * side, side, side)?;
                 bases.push((
                     format!("{stem}[{tx},{ty}]"),
-                    square_base(&tile, args.base_px)?,
+                    terranav::family::square_base(&tile, args.base_px)?,
                 ));
             }
         }
