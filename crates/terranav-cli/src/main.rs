@@ -33,6 +33,7 @@ enum Command {
     Paper(cmd::paper::Args),
     Identify(cmd::identify::Args),
     Demo(cmd::demo::Args),
+    Simulate(cmd::simulate::Args),
 }
 
 fn main() -> ExitCode {
@@ -48,6 +49,7 @@ fn main() -> ExitCode {
         Command::Paper(args) => cmd::paper::run(args),
         Command::Identify(args) => cmd::identify::run(args),
         Command::Demo(args) => cmd::demo::run(args),
+        Command::Simulate(args) => cmd::simulate::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

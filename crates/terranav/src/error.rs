@@ -285,6 +285,25 @@ pub enum Error {
         /// What SQLite said.
         message: String,
     },
+    /// A scenario file (simulation) has a syntax error, an unknown key, a
+    /// wrong type or a value out of range, or names a map or route that
+    /// cannot be used.
+    #[error(
+        "scenario {}{}{}: {message}",
+        path.display(),
+        line.map(|l| format!(", line {l}")).unwrap_or_default(),
+        if key.is_empty() { String::new() } else { format!(", key {key}") }
+    )]
+    Scenario {
+        /// The scenario file.
+        path: PathBuf,
+        /// 1-based line, when known.
+        line: Option<usize>,
+        /// The key (`section.name`), when known.
+        key: String,
+        /// What is wrong.
+        message: String,
+    },
 }
 
 impl Error {

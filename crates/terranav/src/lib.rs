@@ -12,8 +12,12 @@
 //! 5. [`adequacy`]: criteria C1–C5, Φ_k, M*, w_k (eq. 3–6).
 //! 6. [`recognition`]: the integral distance D_A (eq. 5).
 //! 7. [`io`]: image files, plots.
+//! 8. [`nav`], [`control`], [`sim`]: the closed loop of §3.6 — estimator,
+//!    route following, cascaded control, and the simulator over a real
+//!    orthophoto.
 
 pub mod adequacy;
+pub mod control;
 pub mod error;
 pub mod eval;
 pub mod family;
@@ -21,8 +25,10 @@ pub mod imagery;
 pub mod io;
 pub mod localization;
 pub mod method;
+pub mod nav;
 pub mod recognition;
 pub mod signal;
+pub mod sim;
 
 pub use error::{Error, Result};
 pub use imagery::{GrayImage, SignalConfig, ViewGeometry};

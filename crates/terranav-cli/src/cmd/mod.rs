@@ -18,6 +18,7 @@ pub mod identify;
 pub mod locate;
 pub mod paper;
 pub mod signal;
+pub mod simulate;
 
 /// Reads a frame and runs §3.2 on it: the scaled working area C_s.
 pub fn frame_structural_image(

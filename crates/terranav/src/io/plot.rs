@@ -206,6 +206,223 @@ pub fn bar_chart(path: &Path, title: &str, y_label: &str, bars: &[(String, f64)]
     encode_png(path, buffer)
 }
 
+/// One layer of a [`trajectory_map`]: a polyline or points in local
+/// metres, with a legend label and an RGB colour.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MapLayer {
+    /// Legend label.
+    pub name: String,
+    /// Local (x east, y north) metres.
+    pub points: Vec<(f64, f64)>,
+    /// RGB colour.
+    pub color: (u8, u8, u8),
+    /// Line width or point radius, pixels.
+    pub size: u32,
+    /// `true`: a polyline; `false`: points.
+    pub is_line: bool,
+}
+
+impl MapLayer {
+    /// A polyline layer.
+    pub fn line(name: &str, points: Vec<(f64, f64)>, color: (u8, u8, u8), width: u32) -> Self {
+        MapLayer {
+            name: name.to_string(),
+            points,
+            color,
+            size: width,
+            is_line: true,
+        }
+    }
+
+    /// A points layer.
+    pub fn points(name: &str, points: Vec<(f64, f64)>, color: (u8, u8, u8), radius: u32) -> Self {
+        MapLayer {
+            name: name.to_string(),
+            points,
+            color,
+            size: radius,
+            is_line: false,
+        }
+    }
+}
+
+/// Side of a [`trajectory_map`] PNG, pixels.
+pub const MAP_PLOT_PX: u32 = 900;
+
+/// Draws `map` (grey, local metres on the axes, x east, y north) with the
+/// `layers` on top, clipped to the map, as a 900×900 PNG at `path`.
+///
+/// # Errors
+/// [`Error::Plot`] when drawing fails, [`Error::Io`] when the file cannot
+/// be written (no partial file is left).
+pub fn trajectory_map(
+    path: &Path,
+    map: &crate::io::map::Map,
+    title: &str,
+    layers: &[MapLayer],
+) -> Result<()> {
+    register_font();
+    let [x0, y0, x1, y1] = map.bounds_m();
+    let side = MAP_PLOT_PX;
+    let mut buffer = vec![0u8; (side * side * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut buffer, (side, side)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| plot_error(path, e))?;
+        let mut ctx = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 20))
+            .margin(15)
+            .x_label_area_size(40)
+            .y_label_area_size(55)
+            .build_cartesian_2d(x0..x1, y0..y1)
+            .map_err(|e| plot_error(path, e))?;
+        ctx.configure_mesh()
+            .x_desc("x east, m")
+            .y_desc("y north, m")
+            .disable_mesh()
+            .label_style(("sans-serif", 14))
+            .draw()
+            .map_err(|e| plot_error(path, e))?;
+        // The map in cells of k×k pixels (point-sampled), about 300 across.
+        let (w, h) = (map.width(), map.height());
+        let k = w.max(h).div_ceil(300).max(1);
+        let px = map.image().pixels();
+        let mut cells = Vec::new();
+        for row in (0..h).step_by(k) {
+            for col in (0..w).step_by(k) {
+                let v = (px[row * w + col].clamp(0.0, 1.0) * 255.0) as u8;
+                let (ax, ay) = map.local_from_pixel(col as f64 - 0.5, row as f64 - 0.5);
+                let (bx, by) = map.local_from_pixel((col + k) as f64 - 0.5, (row + k) as f64 - 0.5);
+                cells.push(Rectangle::new(
+                    [(ax, ay), (bx, by)],
+                    RGBColor(v, v, v).mix(0.85).filled(),
+                ));
+            }
+        }
+        ctx.draw_series(cells).map_err(|e| plot_error(path, e))?;
+        let inside = |p: &(f64, f64)| {
+            p.0.is_finite() && p.1.is_finite() && p.0 >= x0 && p.0 <= x1 && p.1 >= y0 && p.1 <= y1
+        };
+        for layer in layers {
+            let color = RGBColor(layer.color.0, layer.color.1, layer.color.2);
+            let size = layer.size;
+            let drawn = if layer.is_line {
+                // Split the polyline where it leaves the map.
+                let mut runs: Vec<Vec<(f64, f64)>> = vec![Vec::new()];
+                for p in &layer.points {
+                    if inside(p) {
+                        if let Some(r) = runs.last_mut() {
+                            r.push(*p);
+                        }
+                    } else if runs.last().is_some_and(|r| !r.is_empty()) {
+                        runs.push(Vec::new());
+                    }
+                }
+                let mut last = None;
+                for r in runs.into_iter().filter(|r| r.len() >= 2) {
+                    last = Some(
+                        ctx.draw_series(LineSeries::new(r, color.stroke_width(size)))
+                            .map_err(|e| plot_error(path, e))?,
+                    );
+                }
+                last
+            } else {
+                Some(
+                    ctx.draw_series(
+                        layer
+                            .points
+                            .iter()
+                            .filter(|p| inside(p))
+                            .map(|p| Circle::new(*p, size, color.filled())),
+                    )
+                    .map_err(|e| plot_error(path, e))?,
+                )
+            };
+            if let Some(d) = drawn
+                && !layer.name.is_empty()
+            {
+                d.label(&layer.name).legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(3))
+                });
+            }
+        }
+        ctx.configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 14))
+            .draw()
+            .map_err(|e| plot_error(path, e))?;
+        root.present().map_err(|e| plot_error(path, e))?;
+    }
+    let img = image::RgbImage::from_raw(side, side, buffer)
+        .ok_or_else(|| plot_error(path, "buffer size"))?;
+    let mut png = Vec::new();
+    img.write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
+        .map_err(|e| plot_error(path, e))?;
+    super::write_atomic(path, &png)
+}
+
+/// Draws named point sets (x, y) as a scatter chart PNG at `path`
+/// (1000×600); empty sets are skipped.
+///
+/// # Errors
+/// As [`line_chart`].
+pub fn scatter_chart(
+    path: &Path,
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    sets: &[(String, Vec<(f64, f64)>)],
+) -> Result<()> {
+    register_font();
+    let all = || sets.iter().flat_map(|s| s.1.iter());
+    let (x0, x1) =
+        finite_range(all().map(|p| p.0)).ok_or_else(|| plot_error(path, "no finite points"))?;
+    let (y0, y1) = finite_range(all().map(|p| p.1).chain([0.0, 1.0]))
+        .ok_or_else(|| plot_error(path, "no finite points"))?;
+    let mut buffer = vec![0u8; (WIDTH * HEIGHT * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut buffer, (WIDTH, HEIGHT)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| plot_error(path, e))?;
+        let mut ctx = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 24))
+            .margin(15)
+            .x_label_area_size(45)
+            .y_label_area_size(70)
+            .build_cartesian_2d(x0..x1, y0..y1)
+            .map_err(|e| plot_error(path, e))?;
+        ctx.configure_mesh()
+            .x_desc(x_label)
+            .y_desc(y_label)
+            .label_style(("sans-serif", 15))
+            .draw()
+            .map_err(|e| plot_error(path, e))?;
+        for (i, (name, points)) in sets.iter().enumerate() {
+            if points.is_empty() {
+                continue;
+            }
+            let color = PALETTE[i % PALETTE.len()];
+            ctx.draw_series(
+                points
+                    .iter()
+                    .filter(|p| p.0.is_finite() && p.1.is_finite())
+                    .map(|p| Circle::new(*p, 3, color.filled())),
+            )
+            .map_err(|e| plot_error(path, e))?
+            .label(name)
+            .legend(move |(x, y)| Circle::new((x + 10, y), 4, color.filled()));
+        }
+        ctx.configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 15))
+            .draw()
+            .map_err(|e| plot_error(path, e))?;
+        root.present().map_err(|e| plot_error(path, e))?;
+    }
+    encode_png(path, buffer)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

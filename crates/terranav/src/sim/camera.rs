@@ -1,0 +1,214 @@
+//! The nadir camera: frames rendered from the orthophoto for the TRUE pose
+//! (position, height above ground, heading, roll and pitch), with
+//! brightness/contrast drift, blur and noise.
+//!
+//! Each output pixel's ray is rotated from the tilted camera into the level
+//! (nadir) camera, intersected with the flat ground at the true height and
+//! sampled bilinearly from the map. This is the inverse of the geometric
+//! correction of §3.2 ([`crate::imagery::structural_image`] with roll and
+//! pitch), with the same camera conventions: image x right, y down, up axis
+//! of the image towards the heading; the body axes forward–right–down; roll
+//! right side down positive, pitch nose up positive. A frame any of whose
+//! pixels falls off the map is an error ([`Error::OutsideMap`]), never
+//! filled in.
+
+use rand::Rng;
+
+use super::sensors::normal;
+use crate::error::{Error, Result};
+use crate::imagery::{Denoise, GrayImage, denoise};
+use crate::io::map::Map;
+
+/// Camera and image-quality parameters.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CameraModel {
+    /// Horizontal field of view, degrees.
+    pub hfov_deg: f64,
+    /// Square frame side, pixels.
+    pub resolution_px: usize,
+    /// Gaussian blur σ, pixels (0 = none).
+    pub blur_sigma_px: f64,
+    /// White noise 1σ, grey levels of [0, 1].
+    pub noise_sigma: f64,
+    /// Stationary 1σ of the brightness offset drift, grey levels.
+    pub brightness_drift: f64,
+    /// Stationary 1σ of the contrast gain drift (around 1).
+    pub contrast_drift: f64,
+    /// Correlation time of the drifts, s.
+    pub drift_tau_s: f64,
+}
+
+/// Brightness and contrast drift state (Gauss–Markov, one per run).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Drift {
+    /// Current offset, grey levels.
+    pub offset: f64,
+    /// Current gain − 1.
+    pub gain: f64,
+}
+
+impl Drift {
+    /// Advances the drift by `dt_s`.
+    pub fn step(&mut self, model: &CameraModel, dt_s: f64, rng: &mut impl Rng) {
+        if model.drift_tau_s <= 0.0 {
+            return;
+        }
+        let phi = (-dt_s / model.drift_tau_s).exp();
+        let q = (1.0 - phi * phi).sqrt();
+        self.offset = phi * self.offset + q * model.brightness_drift * normal(rng);
+        self.gain = phi * self.gain + q * model.contrast_drift * normal(rng);
+    }
+}
+
+/// The true pose of the camera.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Pose {
+    /// Position (local metres; z = height above the ground).
+    pub position_m: [f64; 3],
+    /// Heading of the image's up axis, degrees clockwise from north.
+    pub heading_deg: f64,
+    /// Roll, degrees, right side down positive.
+    pub roll_deg: f64,
+    /// Pitch, degrees, nose up positive.
+    pub pitch_deg: f64,
+}
+
+/// Renders the geometric frame (no drift, blur or noise) for `pose`.
+///
+/// # Errors
+/// [`Error::OutsideMap`] when a pixel's ground point leaves the map (the
+/// frame is over the map edge); [`Error::InvalidParameter`] for a height
+/// that is not positive, a zero resolution, a field of view outside
+/// (0°, 180°), or a view that does not see the ground.
+pub fn render_geometry(map: &Map, model: &CameraModel, pose: &Pose) -> Result<GrayImage> {
+    let n = model.resolution_px;
+    let h = pose.position_m[2];
+    if !(h.is_finite() && h > 0.0) {
+        return Err(Error::invalid("altitude_m", h, "camera must be above the ground"));
+    }
+    crate::io::footprint::Camera::new(model.hfov_deg, n, n)?;
+    let focal_px = (n as f64 / 2.0) / (model.hfov_deg.to_radians() / 2.0).tan();
+    let centre = (n as f64 - 1.0) / 2.0;
+    let r = tilt_rotation(pose.roll_deg.to_radians(), pose.pitch_deg.to_radians());
+    let (s, c) = pose.heading_deg.to_radians().sin_cos();
+    // Map pixel coordinates are affine in local metres.
+    let (x0, y0) = (pose.position_m[0], pose.position_m[1]);
+    let (c0, r0) = map.pixel_from_local(x0, y0);
+    let (ce, re) = {
+        let (a, b) = map.pixel_from_local(x0 + 1.0, y0);
+        (a - c0, b - r0)
+    };
+    let (cn, rn) = {
+        let (a, b) = map.pixel_from_local(x0, y0 + 1.0);
+        (a - c0, b - r0)
+    };
+    let (mw, mh) = (map.width(), map.height());
+    let src = map.image().pixels();
+    let mut out = Vec::with_capacity(n * n);
+    for j in 0..n {
+        for i in 0..n {
+            let dc = [i as f64 - centre, j as f64 - centre, focal_px];
+            // nadir = R_cnᵀ · camera.
+            let dn = [
+                r[0][0] * dc[0] + r[1][0] * dc[1] + r[2][0] * dc[2],
+                r[0][1] * dc[0] + r[1][1] * dc[1] + r[2][1] * dc[2],
+                r[0][2] * dc[0] + r[1][2] * dc[1] + r[2][2] * dc[2],
+            ];
+            if dn[2] <= 1e-9 {
+                return Err(Error::invalid(
+                    "attitude",
+                    format!("roll {} pitch {}", pose.roll_deg, pose.pitch_deg),
+                    "the camera does not see the ground",
+                ));
+            }
+            let right = h * dn[0] / dn[2];
+            let back = h * dn[1] / dn[2];
+            // forward f = (sin ψ, cos ψ), right r = (cos ψ, −sin ψ).
+            let ex = right * c - back * s;
+            let ny = -right * s - back * c;
+            let col = c0 + ex * ce + ny * cn;
+            let row = r0 + ex * re + ny * rn;
+            if !(col >= -0.5 && row >= -0.5 && col <= mw as f64 - 0.5 && row <= mh as f64 - 0.5) {
+                return Err(map.outside("camera frame", x0 + ex, y0 + ny));
+            }
+            let col = col.clamp(0.0, (mw - 1) as f64);
+            let row = row.clamp(0.0, (mh - 1) as f64);
+            let (i0, j0) = (col.floor() as usize, row.floor() as usize);
+            let (fx, fy) = (col - i0 as f64, row - j0 as f64);
+            let i1 = (i0 + 1).min(mw - 1);
+            let j1 = (j0 + 1).min(mh - 1);
+            let v = (1.0 - fy)
+                * ((1.0 - fx) * f64::from(src[j0 * mw + i0]) + fx * f64::from(src[j0 * mw + i1]))
+                + fy * ((1.0 - fx) * f64::from(src[j1 * mw + i0])
+                    + fx * f64::from(src[j1 * mw + i1]));
+            out.push(v as f32);
+        }
+    }
+    GrayImage::new(n, n, out)
+}
+
+/// Renders a frame for `pose` with the image effects: blur, gain and
+/// offset of `drift`, white noise, clamped to [0, 1].
+///
+/// # Errors
+/// As [`render_geometry`].
+pub fn render(
+    map: &Map,
+    model: &CameraModel,
+    pose: &Pose,
+    drift: &Drift,
+    rng: &mut impl Rng,
+) -> Result<GrayImage> {
+    let mut frame = render_geometry(map, model, pose)?;
+    if model.blur_sigma_px > 0.0 {
+        frame = denoise(
+            &frame,
+            Denoise::Gaussian {
+                sigma_px: model.blur_sigma_px,
+            },
+        )?;
+    }
+    let gain = 1.0 + drift.gain;
+    let values = frame
+        .pixels()
+        .iter()
+        .map(|&v| {
+            let noisy = gain * f64::from(v) + drift.offset + model.noise_sigma * normal(rng);
+            noisy.clamp(0.0, 1.0) as f32
+        })
+        .collect();
+    GrayImage::new(frame.width(), frame.height(), values)
+}
+
+/// R_cn, directions of the level (nadir) camera → the tilted camera; the
+/// same rotation as the geometric correction of [`crate::imagery`].
+fn tilt_rotation(roll: f64, pitch: f64) -> [[f64; 3]; 3] {
+    let (sr, cr) = roll.sin_cos();
+    let (sp, cp) = pitch.sin_cos();
+    let rx = [[1.0, 0.0, 0.0], [0.0, cr, -sr], [0.0, sr, cr]];
+    let ry = [[cp, 0.0, sp], [0.0, 1.0, 0.0], [-sp, 0.0, cp]];
+    let level_from_body = mul3(&ry, &rx);
+    let body_from_camera = [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]];
+    let level_from_camera = mul3(&level_from_body, &body_from_camera);
+    mul3(&transpose3(&level_from_camera), &body_from_camera)
+}
+
+fn mul3(a: &[[f64; 3]; 3], b: &[[f64; 3]; 3]) -> [[f64; 3]; 3] {
+    let mut c = [[0.0; 3]; 3];
+    for i in 0..3 {
+        for j in 0..3 {
+            c[i][j] = (0..3).map(|k| a[i][k] * b[k][j]).sum();
+        }
+    }
+    c
+}
+
+fn transpose3(a: &[[f64; 3]; 3]) -> [[f64; 3]; 3] {
+    let mut t = [[0.0; 3]; 3];
+    for i in 0..3 {
+        for j in 0..3 {
+            t[i][j] = a[j][i];
+        }
+    }
+    t
+}

@@ -1,0 +1,591 @@
+//! The closed-loop simulator (paper §3.6): a multicopter flies a route over
+//! a real orthophoto with GNSS lost right after take-off, its camera frames
+//! rendered from the map for the true pose are recognised against the
+//! reference base, the fixes correct the [`crate::nav::Estimator`], the
+//! errors Δx, Δy, Δz to the target drive the [`crate::control::Controller`],
+//! and the vehicle comes home along T⁻¹ and lands.
+//!
+//! In the same run, on the same sensor samples, an INS-only estimator dead
+//! reckons without fixes (GNSS until the loss, then IMU, barometer and
+//! magnetometer only): its error is what the vehicle would have had without
+//! terrain-aided navigation.
+//!
+//! Everything is deterministic for a seed (ChaCha8).
+//!
+//! # Figures of a run ([`Summary`])
+//! Errors are horizontal. `rmse_m` and `max_error_m` are over the steps
+//! after the GNSS loss. The terrain-aided `final_distance_to_home_m` is the
+//! true distance of the landed vehicle from home; the INS-only one is the
+//! error of its estimate at the same moment, i.e. how far from home it would
+//! have landed (to first order). A fix is *wrong* when it was applied to the
+//! filter and lies farther than `navigation.wrong_fix_m` from the truth.
+
+pub mod camera;
+pub mod report;
+pub mod scenario;
+pub mod sensors;
+pub mod vehicle;
+
+use std::path::Path;
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::control::{Controller, ControllerConfig};
+use crate::error::{Error, Result};
+use crate::imagery::ViewGeometry;
+use crate::io::base::{BaseParams, ReferenceBase};
+use crate::io::map::Map;
+use crate::io::route::{Checkpoint, Route, Waypoint};
+use crate::localization::{Recognizer, SearchOptions};
+use crate::nav::{Estimator, EstimatorConfig, Guidance, Phase, fix_sigma_m};
+
+pub use report::{Figures, FixRecord, Summary, TraceRow};
+pub use scenario::Scenario;
+
+use camera::{CameraModel, Drift, Pose};
+use sensors::{Baro, Gnss, Imu, Magnetometer, local_from_body, normal};
+use vehicle::{Vehicle, VehicleParams, Wind};
+
+/// A prepared mission: scenario, map, route at the flight altitude, its
+/// checkpoints and the reference base (built from the map), ready to run
+/// for any seed.
+pub struct Mission {
+    /// The scenario.
+    pub scenario: Scenario,
+    map: Map,
+    camera_map: Option<Map>,
+    route: Route,
+    checkpoints: Vec<Checkpoint>,
+    recognizer: Option<Recognizer>,
+    home: [f64; 3],
+}
+
+/// One run: the trace, the fixes and the figures.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Run {
+    /// The figures.
+    pub summary: Summary,
+    /// The trace at `sim.trace_rate_hz`.
+    pub trace: Vec<TraceRow>,
+    /// Every processed camera frame.
+    pub fixes: Vec<FixRecord>,
+}
+
+impl Mission {
+    /// Loads a scenario file, its map and route, and builds the reference
+    /// base.
+    ///
+    /// # Errors
+    /// Those of [`Scenario::load`]; [`Error::Scenario`] naming `map.path`
+    /// or `route.path` (with the line) when the map or route cannot be read
+    /// or the route's camera footprints leave the map.
+    pub fn load(path: &Path) -> Result<Mission> {
+        let scenario = Scenario::load(path)?;
+        let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let map = Map::open(&scenario.map.path, scenario.map.gsd_m)
+            .map_err(|e| Scenario::error(&text, path, "map.path", e.to_string()))?;
+        let route = Route::read_csv(&scenario.route.path, Some(&map))
+            .map_err(|e| Scenario::error(&text, path, "route.path", e.to_string()))?;
+        Mission::new(scenario, map, route)
+            .map_err(|e| Scenario::error(&text, path, "route.path", e.to_string()))
+    }
+
+    /// A mission from a scenario and an opened map and route (the
+    /// scenario's paths are not used).
+    ///
+    /// # Errors
+    /// [`Error::OutsideMap`] when a checkpoint's reference footprint (the
+    /// camera footprint plus the offset search range) leaves the map; the
+    /// errors of [`ReferenceBase::build`] and [`Recognizer::new`].
+    pub fn new(scenario: Scenario, map: Map, route: Route) -> Result<Mission> {
+        let altitude = scenario.flight.altitude_m;
+        let waypoints: Vec<Waypoint> = route
+            .waypoints()
+            .iter()
+            .map(|w| Waypoint {
+                z_m: altitude.unwrap_or(w.z_m),
+                ..*w
+            })
+            .collect();
+        if let Some(w) = waypoints.iter().find(|w| !(w.z_m > 0.0)) {
+            return Err(Error::invalid(
+                "route z_m",
+                w.z_m,
+                "height above ground must be positive (or set flight.altitude_m)",
+            ));
+        }
+        let route = Route::new(waypoints)?;
+        route.check_inside(&map)?;
+        let checkpoints = route.checkpoints(scenario.route.spacing_m)?;
+        let c = &scenario.camera;
+        let cruise = route.waypoints()[0].z_m;
+        let mut params = BaseParams::new(c.hfov_deg, (c.resolution_px, c.resolution_px), cruise)?;
+        params.spacing_m = scenario.route.spacing_m;
+        // The reference footprint (camera footprint plus the search range)
+        // of every checkpoint and waypoint must lie on the map.
+        let half = params.reference_px() as f64 * params.gsd_m() / 2.0;
+        let points = checkpoints
+            .iter()
+            .map(|c| (c.x_m, c.y_m))
+            .chain(route.waypoints().iter().map(|w| (w.x_m, w.y_m)));
+        for (x, y) in points {
+            for (dx, dy) in [(-half, -half), (half, -half), (-half, half), (half, half)] {
+                if !map.contains_local(x + dx, y + dy) {
+                    return Err(map.outside(
+                        format!(
+                            "camera footprint (±{half:.1} m with the search range) of the route point"
+                        ),
+                        x,
+                        y,
+                    ));
+                }
+            }
+        }
+        let recognizer = if c.enabled {
+            let base = ReferenceBase::build(&map, &checkpoints, &params, |_, _| {})?;
+            let options = SearchOptions {
+                min_reliability: scenario.navigation.min_reliability,
+                ..SearchOptions::default()
+            };
+            Some(Recognizer::new(base, options)?)
+        } else {
+            None
+        };
+        let first = route.waypoints()[0];
+        Ok(Mission {
+            scenario,
+            map,
+            camera_map: None,
+            route,
+            checkpoints,
+            recognizer,
+            home: [first.x_m, first.y_m, 0.0],
+        })
+    }
+
+    /// The same mission with the camera seeing `map` instead of the base's
+    /// map (same local frame): e.g. the terrain changed, or water.
+    pub fn with_camera_map(mut self, map: Map) -> Mission {
+        self.camera_map = Some(map);
+        self
+    }
+
+    /// The map of the reference base.
+    pub fn map(&self) -> &Map {
+        &self.map
+    }
+
+    /// The route at the flight altitude.
+    pub fn route(&self) -> &Route {
+        &self.route
+    }
+
+    /// The checkpoints P_1..P_N.
+    pub fn checkpoints(&self) -> &[Checkpoint] {
+        &self.checkpoints
+    }
+
+    /// Home (the route's first waypoint, on the ground).
+    pub fn home(&self) -> [f64; 3] {
+        self.home
+    }
+
+    /// The offset search range of the base, ± metres (0 without camera).
+    pub fn search_radius_m(&self) -> f64 {
+        self.recognizer.as_ref().map_or(0.0, |r| {
+            let p = &r.base().params;
+            p.search_fraction * p.frame_width_px.min(p.frame_height_px) as f64 * p.gsd_m()
+        })
+    }
+
+    /// Runs the mission once with `seed`.
+    ///
+    /// # Errors
+    /// Only for invalid parameters (the scenario is validated when loaded);
+    /// frames off the map or without contrast are counted, not errors.
+    pub fn run(&self, seed: u64) -> Result<Run> {
+        Runner::new(self, seed)?.run()
+    }
+}
+
+/// Fewest candidates of a recognition (so κ compares several places).
+pub const GATE_MIN: usize = 5;
+
+struct Runner<'a> {
+    m: &'a Mission,
+    rng: ChaCha8Rng,
+    seed: u64,
+}
+
+impl<'a> Runner<'a> {
+    fn new(m: &'a Mission, seed: u64) -> Result<Self> {
+        Ok(Runner {
+            m,
+            rng: ChaCha8Rng::seed_from_u64(seed),
+            seed,
+        })
+    }
+
+    fn run(mut self) -> Result<Run> {
+        let m = self.m;
+        let s = &m.scenario;
+        let dt = 1.0 / s.imu.rate_hz;
+        let every = |rate_hz: f64| ((1.0 / (rate_hz * dt)).round() as u64).max(1);
+        let (gnss_every, baro_every, mag_every, cam_every, trace_every) = (
+            every(s.gnss.rate_hz),
+            every(s.baro.rate_hz),
+            every(s.magnetometer.rate_hz),
+            every(s.camera.rate_hz),
+            every(s.sim.trace_rate_hz),
+        );
+        let rng = &mut self.rng;
+        let imu = Imu::new(s.imu.grade, rng);
+        let mut baro = Baro::new(s.baro.sigma_m, s.baro.drift_m_rts);
+        let mag = Magnetometer::new(s.magnetometer.sigma_deg, s.magnetometer.bias_sigma_deg, rng);
+        let gnss = Gnss {
+            sigma_h_m: s.gnss.sigma_h_m,
+            sigma_v_m: s.gnss.sigma_v_m,
+        };
+        let mut wind = Wind::new(s.wind.mean_m_s, s.wind.gust_sigma_m_s, s.wind.gust_tau_s);
+        let vp = VehicleParams {
+            max_accel_m_s2: s.vehicle.max_accel_m_s2,
+            max_speed_m_s: s.vehicle.max_speed_m_s,
+            drag_1_s: s.vehicle.drag_1_s,
+            ..VehicleParams::default()
+        };
+        let route_pts: Vec<[f64; 3]> = m
+            .route
+            .waypoints()
+            .iter()
+            .map(|w| [w.x_m, w.y_m, w.z_m])
+            .collect();
+        let first_heading = match route_pts.as_slice() {
+            [a, b, ..] => (b[0] - a[0]).atan2(b[1] - a[1]).to_degrees().rem_euclid(360.0),
+            _ => 0.0,
+        };
+        let mut truth = Vehicle::new(vp, m.home, first_heading);
+        let ctrl_cfg = ControllerConfig {
+            max_accel_m_s2: s.vehicle.max_accel_m_s2,
+            ..ControllerConfig::default()
+        };
+        let mut controller = Controller::new(ctrl_cfg);
+        let lookahead = 1.25 * s.flight.speed_m_s / ctrl_cfg.position_gain_1_s;
+        let mut guidance = Guidance::new(
+            route_pts,
+            m.home,
+            s.flight.return_mode,
+            s.flight.acceptance_radius_m,
+            lookahead,
+            s.flight.speed_m_s,
+        )?;
+        let spec = imu.spec;
+        let est_cfg = EstimatorConfig {
+            // The floor covers what the filter does not model: heading error
+            // leaking into the rotated acceleration, the body-frame bias
+            // turning with the vehicle.
+            accel_noise_m_s2_rthz: spec.accel_noise_m_s2_rthz.max(0.02),
+            bias_walk_m_s3_rthz: 1e-3,
+            initial_bias_sigma_m_s2: spec.accel_bias_m_s2.max(0.005),
+            gyro_noise_deg_s_rthz: (spec.gyro_noise_deg_s_rthz + spec.gyro_bias_deg_s).max(0.005),
+            gating: true,
+        };
+        let floor = |v: f64| v.max(0.05);
+        let p0 = gnss.measure(m.home, rng);
+        let h0 = mag.measure(first_heading, rng);
+        let mut tan = Estimator::new(
+            est_cfg,
+            p0,
+            floor(s.gnss.sigma_h_m),
+            0.1,
+            h0,
+            floor(s.magnetometer.sigma_deg + s.magnetometer.bias_sigma_deg),
+        );
+        let mut ins = tan.clone();
+        let model = CameraModel {
+            hfov_deg: s.camera.hfov_deg,
+            resolution_px: s.camera.resolution_px,
+            blur_sigma_px: s.camera.blur_sigma_px,
+            noise_sigma: s.camera.noise_sigma,
+            brightness_drift: s.camera.brightness_drift,
+            contrast_drift: s.camera.contrast_drift,
+            drift_tau_s: 30.0,
+        };
+        let mut drift = Drift::default();
+        let search_radius = m.search_radius_m();
+        let nav = &s.navigation;
+
+        let mut fixes: Vec<FixRecord> = Vec::new();
+        let mut trace: Vec<TraceRow> = Vec::new();
+        let mut lost_at: Option<f64> = None;
+        let mut last_seq: Option<usize> = None;
+        let mut missed = 0usize;
+        let mut a_cmd = [0.0; 3];
+        let mut heading_cmd = first_heading;
+        let (mut sq_tan, mut sq_ins, mut n_err) = (0.0, 0.0, 0usize);
+        let (mut max_tan, mut max_ins) = (0.0f64, 0.0f64);
+        let mut distance = 0.0;
+        let mut landed_steps = 0u64;
+        let mut frames_off_map = 0usize;
+        let mut frames_flat = 0usize;
+        let mut step: u64 = 0;
+        let mut t = 0.0;
+        let max_steps = (s.flight.max_time_s / dt).ceil() as u64;
+        let mut completed = false;
+        while step < max_steps {
+            step += 1;
+            t = step as f64 * dt;
+            let w = wind.step(dt, rng);
+            let before = truth.position_m;
+            // On the ground the vehicle is held until take-off thrust.
+            truth.step(dt, a_cmd, heading_cmd, w);
+            distance += (truth.position_m[0] - before[0]).hypot(truth.position_m[1] - before[1]);
+            let acc = imu.accel(truth.accel_m_s2, truth.heading_deg, dt, rng);
+            let gyro = imu.yaw_rate(truth.yaw_rate_deg_s, dt, rng);
+            for e in [&mut tan, &mut ins] {
+                e.predict_heading(dt, gyro);
+                let a = local_from_body(acc, e.heading_deg());
+                e.predict(dt, a);
+            }
+            if lost_at.is_none() {
+                let p = truth.position_m;
+                let by_time = s.gnss.loss_time_s.is_some_and(|lt| t >= lt);
+                let by_region = s
+                    .gnss
+                    .loss_region
+                    .is_some_and(|r| p[0] >= r[0] && p[0] <= r[2] && p[1] >= r[1] && p[1] <= r[3]);
+                if by_time || by_region {
+                    lost_at = Some(t);
+                    guidance.on_gnss_loss(tan.position());
+                } else if step % gnss_every == 0 {
+                    let z = gnss.measure(p, rng);
+                    for e in [&mut tan, &mut ins] {
+                        e.update_gnss(z, floor(s.gnss.sigma_h_m), floor(s.gnss.sigma_v_m));
+                    }
+                }
+            }
+            if step % baro_every == 0 {
+                let z = baro.measure(truth.position_m[2], baro_every as f64 * dt, rng);
+                for e in [&mut tan, &mut ins] {
+                    e.update_baro(z, floor(s.baro.sigma_m));
+                }
+            }
+            if step % mag_every == 0 {
+                let h = mag.measure(truth.heading_deg, rng);
+                let sigma = floor(s.magnetometer.sigma_deg + s.magnetometer.bias_sigma_deg);
+                for e in [&mut tan, &mut ins] {
+                    e.update_heading(h, sigma);
+                }
+            }
+            drift.step(&model, dt, rng);
+            let phase = guidance.phase();
+            let direction_return = phase == Phase::Return;
+            if let Some(rec) = &m.recognizer
+                && lost_at.is_some()
+                && matches!(phase, Phase::Outbound | Phase::Return)
+                && step % cam_every == 0
+            {
+                let est = tan.position();
+                let reach = 3.0 * tan.horizontal_sigma_m() + search_radius;
+                let ahead = nav.order_window + missed;
+                let in_order = |seq: usize| match last_seq {
+                    None => true,
+                    Some(l) if direction_return => seq + ahead >= l && seq <= l + 1,
+                    Some(l) => seq + 1 >= l && seq <= l + ahead,
+                };
+                // Candidates: the checkpoints in route order, nearest to
+                // the estimate first; those within reach (3σ plus the
+                // search range) and at least `GATE_MIN` of them, so that κ
+                // compares the best with other places.
+                let mut ranked: Vec<(f64, usize)> = m
+                    .checkpoints
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, c)| in_order(c.seq))
+                    .map(|(i, c)| ((c.x_m - est[0]).hypot(c.y_m - est[1]), i))
+                    .collect();
+                ranked.sort_by(|a, b| a.0.total_cmp(&b.0));
+                let nearest = ranked.first().map_or(f64::INFINITY, |r| r.0);
+                let gate: Vec<usize> = ranked
+                    .iter()
+                    .enumerate()
+                    .take_while(|(k, r)| *k < GATE_MIN || r.0 <= reach)
+                    .map(|(_, r)| r.1)
+                    .collect();
+                if !gate.is_empty() && nearest <= nav.trigger_fraction * search_radius {
+                    let (roll, pitch) = truth.roll_pitch_deg();
+                    let pose = Pose {
+                        position_m: truth.position_m,
+                        heading_deg: truth.heading_deg,
+                        roll_deg: roll,
+                        pitch_deg: pitch,
+                    };
+                    let cam_map = m.camera_map.as_ref().unwrap_or(&m.map);
+                    let mut record = FixRecord {
+                        t_s: t,
+                        phase,
+                        seq: None,
+                        x_m: f64::NAN,
+                        y_m: f64::NAN,
+                        true_x_m: truth.position_m[0],
+                        true_y_m: truth.position_m[1],
+                        reliability: f64::NAN,
+                        accepted: false,
+                        applied: false,
+                        nis: f64::NAN,
+                        error_m: f64::NAN,
+                        wrong: false,
+                        note: String::new(),
+                    };
+                    match camera::render(cam_map, &model, &pose, &drift, rng) {
+                        Err(e) => {
+                            frames_off_map += 1;
+                            record.note = format!("frame not rendered: {e}");
+                        }
+                        Ok(frame) => {
+                            let att = s.camera.attitude_sigma_deg;
+                            let view = ViewGeometry {
+                                heading_deg: tan.heading_deg(),
+                                altitude_m: tan.position()[2].max(1.0),
+                                hfov_deg: s.camera.hfov_deg,
+                                roll_deg: roll + att * normal(rng),
+                                pitch_deg: pitch + att * normal(rng),
+                            };
+                            let located = rec
+                                .query(&frame, &view)
+                                .and_then(|q| rec.locate_among(&q, &gate));
+                            match located {
+                                Err(e) => {
+                                    frames_flat += 1;
+                                    record.note = format!("no fix: {e}");
+                                }
+                                Ok((fix, _)) => {
+                                    record.seq = Some(fix.seq);
+                                    record.x_m = fix.x_m;
+                                    record.y_m = fix.y_m;
+                                    record.reliability = fix.reliability;
+                                    record.accepted = fix.accepted;
+                                    record.error_m = (fix.x_m - truth.position_m[0])
+                                        .hypot(fix.y_m - truth.position_m[1]);
+                                    if fix.accepted {
+                                        let sigma = fix_sigma_m(fix.reliability, nav.fix_sigma_m);
+                                        let u = tan.update_fix(fix.x_m, fix.y_m, sigma);
+                                        record.nis = u.nis;
+                                        record.applied = u.applied;
+                                        record.wrong = u.applied && record.error_m > nav.wrong_fix_m;
+                                    }
+                                    if record.applied {
+                                        last_seq = Some(fix.seq);
+                                        missed = 0;
+                                    } else {
+                                        missed += 1;
+                                    }
+                                }
+                            }
+                        }
+                    }
+                    fixes.push(record);
+                }
+            }
+            let est = tan.position();
+            let target = guidance.update(est);
+            let d = [
+                target.setpoint_m[0] - est[0],
+                target.setpoint_m[1] - est[1],
+                target.setpoint_m[2] - est[2],
+            ];
+            a_cmd = if target.phase == Phase::Landed {
+                [0.0, 0.0, -1.0]
+            } else {
+                controller.step(d, tan.velocity(), target.speed_m_s, dt)
+            };
+            if d[0].hypot(d[1]) > 2.0 {
+                heading_cmd = d[0].atan2(d[1]).to_degrees().rem_euclid(360.0);
+            }
+            if lost_at.is_some() {
+                let p = truth.position_m;
+                let e_tan = (est[0] - p[0]).hypot(est[1] - p[1]);
+                let ie = ins.position();
+                let e_ins = (ie[0] - p[0]).hypot(ie[1] - p[1]);
+                sq_tan += e_tan * e_tan;
+                sq_ins += e_ins * e_ins;
+                n_err += 1;
+                max_tan = max_tan.max(e_tan);
+                max_ins = max_ins.max(e_ins);
+            }
+            if step % trace_every == 0 {
+                trace.push(self_row(t, &truth, &tan, &ins, target.phase, lost_at.is_none()));
+            }
+            if target.phase == Phase::Landed {
+                landed_steps += 1;
+                if landed_steps as f64 * dt >= 1.0 {
+                    completed = true;
+                    break;
+                }
+            }
+        }
+        trace.push(self_row(t, &truth, &tan, &ins, guidance.phase(), lost_at.is_none()));
+        let p = truth.position_m;
+        let home = m.home;
+        let ie = ins.position();
+        let n = n_err.max(1) as f64;
+        let summary = Summary {
+            seed: self.seed,
+            completed,
+            duration_s: t,
+            distance_flown_m: distance,
+            gnss_loss_s: lost_at.map_or(0.0, |l| t - l),
+            tan: Figures {
+                rmse_m: (sq_tan / n).sqrt(),
+                max_error_m: max_tan,
+                final_distance_to_home_m: (p[0] - home[0]).hypot(p[1] - home[1]),
+            },
+            ins: Figures {
+                rmse_m: (sq_ins / n).sqrt(),
+                max_error_m: max_ins,
+                final_distance_to_home_m: (ie[0] - p[0]).hypot(ie[1] - p[1]),
+            },
+            frames: fixes.len(),
+            frames_off_map,
+            frames_without_fix: frames_flat,
+            fixes_accepted: fixes.iter().filter(|f| f.applied).count(),
+            fixes_rejected: fixes.iter().filter(|f| f.seq.is_some() && !f.applied).count(),
+            fixes_wrong: fixes.iter().filter(|f| f.wrong).count(),
+        };
+        Ok(Run {
+            summary,
+            trace,
+            fixes,
+        })
+    }
+}
+
+fn self_row(
+    t: f64,
+    truth: &Vehicle,
+    tan: &Estimator,
+    ins: &Estimator,
+    phase: Phase,
+    gnss: bool,
+) -> TraceRow {
+    let p = truth.position_m;
+    let e = tan.position();
+    let i = ins.position();
+    TraceRow {
+        t_s: t,
+        phase,
+        gnss,
+        true_m: p,
+        est_m: e,
+        ins_m: i,
+        error_m: (e[0] - p[0]).hypot(e[1] - p[1]),
+        ins_error_m: (i[0] - p[0]).hypot(i[1] - p[1]),
+        sigma_m: tan.horizontal_sigma_m(),
+        heading_deg: truth.heading_deg,
+        est_heading_deg: tan.heading_deg(),
+    }
+}
