@@ -8,10 +8,17 @@
 //! (horizontal). The setpoint is the point `lookahead_m` ahead, along the
 //! leg, of the estimate's projection onto it (never beyond the waypoint), so
 //! the vehicle converges to the leg rather than cutting towards the
-//! waypoint. On GNSS loss the nearest point of the route is searched and the
+//! waypoint; the speed limit falls before each waypoint (braking at
+//! [`BRAKING_M_S2`] down to [`CORNER_SPEED_M_S`]). On GNSS loss the nearest point of the route is searched and the
 //! route continues from the leg it lies on ([`Guidance::on_gnss_loss`]).
 
 use serde::{Deserialize, Serialize};
+
+/// Speed at which a waypoint is reached, m/s.
+pub const CORNER_SPEED_M_S: f64 = 0.5;
+
+/// Deceleration planned before a waypoint, m/s².
+pub const BRAKING_M_S2: f64 = 1.0;
 
 /// Flight phase.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -248,6 +255,16 @@ impl Guidance {
                 ]
             }
         };
+        // Braking before the waypoint: the speed limit falls as
+        // √(v_c² + 2·a_b·(d − R)) so that the turn starts slowly.
+        let speed_m_s = match self.phase {
+            Phase::Outbound | Phase::Return => {
+                let d = (dist_h(position_m, b) - self.acceptance_radius_m).max(0.0);
+                self.speed_m_s
+                    .min((CORNER_SPEED_M_S.powi(2) + 2.0 * BRAKING_M_S2 * d).sqrt())
+            }
+            _ => self.speed_m_s,
+        };
         Target {
             phase: self.phase,
             waypoint_m: b,
@@ -257,7 +274,7 @@ impl Guidance {
                 b[2] - position_m[2],
             ],
             setpoint_m: setpoint,
-            speed_m_s: self.speed_m_s,
+            speed_m_s,
         }
     }
 }
@@ -305,9 +322,9 @@ mod tests {
 
     #[test]
     fn a_perfect_vehicle_visits_t_then_t_inverse_and_lands_home() {
-        let mut g = Guidance::new(square(), [0.0, 0.0, 0.0], ReturnMode::Reverse, 1.0, 5.0, 10.0)
+        let mut g = Guidance::new(square(), [-20.0, 0.0, 0.0], ReturnMode::Reverse, 1.0, 5.0, 10.0)
             .unwrap();
-        let mut p = [0.0, 0.0, 0.0];
+        let mut p = [-20.0, 0.0, 0.0];
         let mut visited = Vec::new();
         for _ in 0..10_000 {
             let t = g.update(p);
@@ -343,9 +360,11 @@ mod tests {
             .collect();
         let mut rev = square();
         rev.reverse();
-        rev.push([0.0, 0.0, 50.0]);
+        // T⁻¹ starts at P_N, where the outbound leg ended.
+        rev.remove(0);
+        rev.push([-20.0, 0.0, 50.0]);
         assert_eq!(back, rev);
-        assert!(p[2] < 0.3 && p[0].hypot(p[1]) < 1e-9);
+        assert!(p[2] < 0.3 && (p[0] + 20.0).hypot(p[1]) < 1e-9, "{p:?}");
     }
 
     #[test]
