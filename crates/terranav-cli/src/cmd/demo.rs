@@ -1,275 +1,76 @@
-//! `terranav demo`: the main job on the bundled real aerial imagery.
+//! `terranav demo`: the project's main job — a closed-loop GNSS-denied
+//! flight over the bundled real orthophoto (paper §3.6).
 
-use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
+use std::time::Instant;
 
 use anyhow::Context;
-use terranav::adequacy::{self, AdequacyConfig};
-use terranav::io::plot::{LineChart, Series};
-use terranav::{GrayImage, Method, Methods, Signal};
+use terranav::sim::Mission;
 
-use crate::config::PipelineConfig;
-
-/// Run the main job on the bundled real aerial imagery and write a report.
+/// Fly the bundled scenario: a multicopter over the SpaceNet Atlanta
+/// orthophoto (0.5 m/px) loses GNSS right after take-off, flies a 1.8 km
+/// lawnmower route at 50 m on its camera (frames rendered from the map for
+/// the true pose, recognised against the reference base built on the fly
+/// from the map along the route), comes home along the reversed route T⁻¹
+/// and lands. Beside it, on the same sensor samples, INS-only dead
+/// reckoning.
 ///
-/// 1. The structural signal S(t) of a real frame (Atlanta, 0.5 m/px) as CSV
-///    and a chart (the paper's Fig. 5).
-/// 2. D_k between that frame and the same frame shifted by 2, 4, 8 and 16
-///    pixels (non-circular: new terrain enters), for the six methods.
-/// 3. The adequacy of the six methods (C1–C5, Φ_k, M*, w_k; eq. 3–6) for
-///    three landscapes: wooded suburb (Atlanta), suburban grid and desert
-///    (Las Vegas), water and fields (San Francisco Bay, Landsat 30 m).
-/// 4. Recognition: the shifted frame against the frame and the other
-///    landscapes, by each method and by the adaptive metric D_A (eq. 5).
-///
-/// Everything goes to `--out` (default ./terranav-demo/); a summary is
-/// printed.
+/// Writes the report to --out (default ./terranav-demo/): summary.json,
+/// trace.csv, fixes.csv, map.png (route, checkpoints, true / estimated /
+/// INS-only trajectories), error.png, reliability.png; prints a summary.
 #[derive(clap::Args)]
 pub struct Args {
     /// Folder for the report (created; files in it are replaced).
     #[arg(long, value_name = "DIR", default_value = "terranav-demo")]
     pub out: PathBuf,
-    /// Folder with the bundled imagery (default: data/aerial of this
+    /// The scenario (default: data/scenarios/atlanta.toml of this
     /// repository).
-    #[arg(long, value_name = "DIR")]
-    pub data: Option<PathBuf>,
+    #[arg(long, value_name = "FILE")]
+    pub scenario: Option<PathBuf>,
+    /// Seed of the run.
+    #[arg(long, value_name = "S", default_value_t = 1)]
+    pub seed: u64,
+    /// Number of runs (seeds seed, seed + 1, …); > 1 adds the Monte-Carlo
+    /// table.
+    #[arg(long, value_name = "N", default_value_t = 1)]
+    pub runs: usize,
 }
-
-const ATLANTA: &str = "spacenet_atlanta_pan_0.5m.tif";
-const LANDSCAPES: [(&str, &str); 3] = [
-    (ATLANTA, "wooded suburb (Atlanta, 0.5 m)"),
-    (
-        "spacenet_vegas_pan_0.3m.tif",
-        "suburban grid and desert (Las Vegas, 0.3 m)",
-    ),
-    (
-        "landsat7_sfbay_30m.tif",
-        "water, fields and towns (SF Bay, Landsat 30 m)",
-    ),
-];
-const SHIFTS_PX: [usize; 5] = [0, 2, 4, 8, 16];
-const WINDOW_PX: usize = 256;
 
 /// Runs `terranav demo`.
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let data = match args.data {
-        Some(d) => d,
-        None => default_data_dir(),
-    };
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("cannot create {}", args.out.display()))?;
-    let config = PipelineConfig::default();
-    let methods = Methods::new(&config.methods)?;
-    let mut summary = String::new();
-    let read = |name: &str| -> anyhow::Result<GrayImage> {
-        let path = data.join(name);
-        terranav::io::frame::read_gray(&path)
-            .with_context(|| format!("bundled image {} (pass --data DIR)", path.display()))
-    };
-
-    // 1. The structural signal of a real frame.
-    let atlanta = read(ATLANTA)?;
-    let (x0, y0) = (300, 300);
-    let frame = window(&atlanta, x0, y0, WINDOW_PX)?;
-    let cs = terranav::imagery::structural_image(&frame, &config.signal, None)?;
-    let signal = Signal::linearize(&cs, terranav::Linearization::Snake);
-    super::signal::write_signal(
-        &signal,
-        &args.out.join("signal.csv"),
-        Some(&args.out.join("signal.png")),
-        &format!("Structural signal S(t), {WINDOW_PX}×{WINDOW_PX} px of {ATLANTA}, N = 32, snake"),
-    )?;
-    writeln!(
-        summary,
-        "1. Structural signal of a {WINDOW_PX}×{WINDOW_PX} px Atlanta frame: {} samples → signal.csv, signal.png",
-        signal.len()
-    )?;
-
-    // 2. Distances to shifted copies.
-    let prepared = |img: &GrayImage| -> anyhow::Result<Vec<terranav::Features>> {
-        let cs = terranav::imagery::structural_image(img, &config.signal, None)?;
-        Ok(Method::ALL
-            .iter()
-            .map(|&m| {
-                methods
-                    .get(m)
-                    .prepare(&Signal::linearize(&cs, *config.signal.linearization.get(m)))
-            })
-            .collect())
-    };
-    let shifted: Vec<Vec<terranav::Features>> = SHIFTS_PX
-        .iter()
-        .map(|&s| prepared(&window(&atlanta, x0 + s, y0, WINDOW_PX)?))
-        .collect::<anyhow::Result<_>>()?;
-    let mut table = format!(
-        "method,{}\n",
-        SHIFTS_PX.map(|s| format!("shift_{s}px")).join(",")
-    );
-    let mut series = Vec::new();
-    writeln!(
-        summary,
-        "\n2. D_k(frame, frame shifted east by s px), smaller is more similar:"
-    )?;
-    writeln!(
-        summary,
-        "   {:<5}{}",
-        "",
-        SHIFTS_PX
-            .map(|s| format!("{:>10}", format!("s={s}")))
-            .join("")
-    )?;
-    for (k, &m) in Method::ALL.iter().enumerate() {
-        let d: Vec<f64> = shifted
-            .iter()
-            .map(|f| methods.get(m).distance(&shifted[0][k], &f[k]))
-            .collect();
-        writeln!(
-            table,
-            "{},{}",
-            m.label(),
-            d.iter()
-                .map(|v| v.to_string())
-                .collect::<Vec<_>>()
-                .join(",")
-        )?;
-        writeln!(
-            summary,
-            "   {:<5}{}",
-            m.label(),
-            d.iter().map(|v| format!("{v:>10.4}")).collect::<String>()
-        )?;
-        let d0 = d.iter().cloned().fold(0.0, f64::max).max(f64::MIN_POSITIVE);
-        series.push(Series {
-            name: m.label().into(),
-            points: SHIFTS_PX
-                .iter()
-                .zip(&d)
-                .map(|(&s, &v)| (s as f64, v / d0))
-                .collect(),
-        });
+    let started = Instant::now();
+    let scenario = args.scenario.unwrap_or_else(default_scenario);
+    if args.runs == 0 {
+        anyhow::bail!("--runs 0: at least one run is needed");
     }
-    terranav::io::write_atomic(&args.out.join("shifts.csv"), table.as_bytes())?;
-    terranav::io::plot::line_chart(
-        &args.out.join("shifts.png"),
-        &LineChart {
-            title: "Distance to the shifted frame, each method scaled to its maximum".into(),
-            x_label: "shift east (px at 0.5 m/px)".into(),
-            y_label: "D_k / max D_k".into(),
-            series,
-        },
-    )?;
-    writeln!(summary, "   → shifts.csv, shifts.png")?;
-
-    // 3. Adequacy per landscape.
-    writeln!(
-        summary,
-        "\n3. Adequacy of the methods per landscape (Φ_k lower is better; w_k by eq. 6):"
-    )?;
-    let mut profiles = Vec::new();
-    for (name, what) in LANDSCAPES {
-        let base = terranav::family::square_base(&read(name)?, super::adequacy::DEFAULT_BASE_PX)?;
-        let profile = adequacy::assess(&base, &config.signal, &methods, &AdequacyConfig::default())
-            .with_context(|| format!("adequacy of {name}"))?;
-        let weights = profile
-            .rows
-            .iter()
-            .map(|r| format!("{} {:.2}", r.method.label(), r.weight))
-            .collect::<Vec<_>>()
-            .join(", ");
-        writeln!(
-            summary,
-            "   {what}: M* = {}; w: {weights}",
-            profile.selected.label()
-        )?;
-        profiles.push(serde_json::json!({ "image": name, "landscape": what, "profile": profile }));
-    }
-    let json = serde_json::to_string_pretty(&profiles)?;
-    terranav::io::write_atomic(&args.out.join("adequacy.json"), json.as_bytes())?;
-    writeln!(
-        summary,
-        "   → adequacy.json (every criterion, Φ, weights and scales)"
-    )?;
-
-    // 4. Recognition of the shifted frame among landscapes.
-    let query = &shifted[2]; // shifted by 4 px
-    let mut candidates = vec![("Atlanta frame (true place)".to_string(), shifted[0].clone())];
-    for (name, what) in &LANDSCAPES[1..] {
-        let img = read(name)?;
-        let side = WINDOW_PX.min(img.width()).min(img.height());
-        let win = window(
-            &img,
-            (img.width() - side) / 2,
-            (img.height() - side) / 2,
-            side,
-        )?;
-        candidates.push((what.to_string(), prepared(&win)?));
-    }
-    let other = window(&atlanta, 600, 550, WINDOW_PX)?;
-    candidates.push((
-        "Atlanta, another place 330 m away".into(),
-        prepared(&other)?,
-    ));
-    let base = terranav::family::square_base(&frame, super::adequacy::DEFAULT_BASE_PX)?;
-    let ensemble =
-        adequacy::assess(&base, &config.signal, &methods, &AdequacyConfig::default())?.ensemble();
-    writeln!(
-        summary,
-        "\n4. The frame shifted by 4 px against candidate places (smallest = recognised):"
-    )?;
-    let mut correct = Vec::new();
-    for (k, &m) in Method::ALL.iter().enumerate() {
-        let d: Vec<f64> = candidates
-            .iter()
-            .map(|c| methods.get(m).distance(&query[k], &c.1[k]))
-            .collect();
-        correct.push((m.label().to_string(), argmin(&d) == 0, d));
-    }
-    let da: Vec<f64> = (0..candidates.len())
-        .map(|c| {
-            let mut per = terranav::method::PerMethod::<Option<f64>>::default();
-            for (k, &m) in Method::ALL.iter().enumerate() {
-                *per.get_mut(m) = Some(correct[k].2[c]);
-            }
-            ensemble.distance(&per)
-        })
-        .collect::<terranav::Result<_>>()?;
-    correct.push(("adaptive".into(), argmin(&da) == 0, da));
-    for (label, ok, d) in &correct {
-        let best = argmin(d);
-        writeln!(
-            summary,
-            "   {label:<9} → {} ({})",
-            candidates[best].0,
-            if *ok { "right" } else { "WRONG" }
-        )?;
-    }
-
-    terranav::io::write_atomic(&args.out.join("summary.txt"), summary.as_bytes())?;
-    print!("{summary}");
+    let mission = Mission::load(&scenario)
+        .with_context(|| format!("bundled scenario {} (pass --scenario FILE)", scenario.display()))?;
     println!(
-        "\nReport written to {}/ (summary.txt, signal.*, shifts.*, adequacy.json)",
-        args.out.display()
+        "terranav demo: {} over {} — {:.0} m route, {} checkpoints, GNSS lost at {} s, return along T⁻¹",
+        scenario.display(),
+        mission.map().path().display(),
+        mission.route().length_m(),
+        mission.checkpoints().len(),
+        mission
+            .scenario
+            .gnss
+            .loss_time_s
+            .map_or("(never)".to_string(), |t| format!("{t}")),
+    );
+    let outcome = super::simulate::simulate(&mission, args.seed, args.runs, &args.out, true)?;
+    print!("{}", outcome.text);
+    println!(
+        "plots: {0}/map.png (trajectories), {0}/error.png, {0}/reliability.png; data: {0}/summary.json, {0}/trace.csv, {0}/fixes.csv ({1:.1} s in all)",
+        args.out.display(),
+        started.elapsed().as_secs_f64()
     );
     Ok(())
 }
 
-fn argmin(d: &[f64]) -> usize {
-    d.iter()
-        .enumerate()
-        .min_by(|a, b| a.1.total_cmp(b.1))
-        .map_or(0, |(i, _)| i)
-}
-
-fn window(image: &GrayImage, x0: usize, y0: usize, side: usize) -> anyhow::Result<GrayImage> {
-    Ok(terranav::family::crop(image, x0, y0, side, side)?)
-}
-
-/// `data/aerial` in the working directory, else in the source tree this
-/// binary was built from.
-fn default_data_dir() -> PathBuf {
-    let local = Path::new("data/aerial");
-    if local.is_dir() {
+fn default_scenario() -> PathBuf {
+    let local = Path::new("data/scenarios/atlanta.toml");
+    if local.is_file() {
         return local.to_path_buf();
     }
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/aerial")
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/scenarios/atlanta.toml")
 }

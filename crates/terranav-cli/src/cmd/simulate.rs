@@ -7,7 +7,7 @@ use std::time::Instant;
 
 use anyhow::Context;
 use terranav::sim::report::{Stat, monte_carlo, write_report};
-use terranav::sim::{Mission, Run, Summary};
+use terranav::sim::Mission;
 
 /// Simulate a GNSS-denied flight over a real orthophoto: the camera frames
 /// (rendered from the map for the true pose) are recognised against the
@@ -62,13 +62,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 
 /// What [`simulate`] did.
 pub struct Outcome {
-    /// The first run.
-    pub first: Run,
-    /// All summaries.
-    pub summaries: Vec<Summary>,
-    /// The Monte-Carlo table (one row per figure).
-    pub stats: Vec<Stat>,
-    /// Printable summary.
+    /// Printable summary (the first run; with several, the Monte-Carlo
+    /// table; the speed against real time).
     pub text: String,
 }
 
@@ -185,12 +180,7 @@ pub fn simulate(
         wall_s,
         sim_s / wall_s.max(1e-9)
     );
-    Ok(Outcome {
-        first,
-        summaries,
-        stats,
-        text,
-    })
+    Ok(Outcome { text })
 }
 
 /// The Monte-Carlo table as Markdown.
