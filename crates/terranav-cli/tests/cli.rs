@@ -290,41 +290,43 @@ fn partial_geometry_options_are_refused() {
 }
 
 #[test]
-fn demo_writes_its_report_and_recognises_the_shifted_frame() {
+fn demo_flies_the_bundled_scenario_home_and_writes_its_report() {
     let dir = temp_dir("demo");
     let out = terranav(&["demo", "--out", dir.to_str().unwrap()]);
     assert!(out.status.success(), "{}", stderr(&out));
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(stdout.contains("terrain-aided: RMSE"), "{stdout}");
+    assert!(stdout.contains("map.png"), "{stdout}");
     for file in [
-        "summary.txt",
-        "signal.csv",
-        "signal.png",
-        "shifts.csv",
-        "shifts.png",
-        "adequacy.json",
+        "summary.json",
+        "trace.csv",
+        "fixes.csv",
+        "map.png",
+        "error.png",
+        "reliability.png",
     ] {
         assert!(dir.join(file).is_file(), "{file} missing");
     }
-    let summary = std::fs::read_to_string(dir.join("summary.txt")).unwrap();
-    assert!(
-        summary.contains("adaptive  → Atlanta frame (true place) (right)"),
-        "{summary}"
-    );
     let json: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("adequacy.json")).unwrap()).unwrap();
-    assert_eq!(json.as_array().unwrap().len(), 3);
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(json["completed"], true);
+    assert_eq!(json["fixes_wrong"], 0);
+    assert!(json["tan"]["final_distance_to_home_m"].as_f64().unwrap() < 5.0, "{json}");
+    assert!(json["tan"]["rmse_m"].as_f64().unwrap() < 3.0, "{json}");
+    assert!(json["ins"]["rmse_m"].as_f64().unwrap() > 10.0, "{json}");
 }
 
 #[test]
-fn demo_with_a_missing_data_folder_names_it() {
+fn demo_with_a_missing_scenario_names_it() {
     let dir = temp_dir("demo-missing");
     fails_with(
         &[
             "demo",
             "--out",
             dir.to_str().unwrap(),
-            "--data",
-            "/nonexistent/aerial",
+            "--scenario",
+            "/nonexistent/scenario.toml",
         ],
-        &["/nonexistent/aerial", "--data"],
+        &["/nonexistent/scenario.toml", "--scenario"],
     );
 }
