@@ -311,7 +311,10 @@ fn demo_flies_the_bundled_scenario_home_and_writes_its_report() {
         serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
     assert_eq!(json["completed"], true);
     assert_eq!(json["fixes_wrong"], 0);
-    assert!(json["tan"]["final_distance_to_home_m"].as_f64().unwrap() < 5.0, "{json}");
+    assert!(
+        json["tan"]["final_distance_to_home_m"].as_f64().unwrap() < 5.0,
+        "{json}"
+    );
     assert!(json["tan"]["rmse_m"].as_f64().unwrap() < 3.0, "{json}");
     assert!(json["ins"]["rmse_m"].as_f64().unwrap() > 10.0, "{json}");
 }

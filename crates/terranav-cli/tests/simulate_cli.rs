@@ -61,7 +61,11 @@ fn simulate_runs_a_monte_carlo_series_and_writes_the_report() {
         "5",
     ]);
     let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     assert!(stdout.contains("| TAN RMSE (m) |"), "{stdout}");
     assert!(stdout.contains("× real time"), "{stdout}");
     for f in [
@@ -88,7 +92,12 @@ fn an_unknown_key_is_named_with_its_line() {
     let dir = temp_dir("unknown");
     let path = scenario(&dir, SHORT, "[flight]\nspeed_m_s = 8\nsped_m_s = 3\n");
     fails_with(
-        &["simulate", path.to_str().unwrap(), "--out", dir.to_str().unwrap()],
+        &[
+            "simulate",
+            path.to_str().unwrap(),
+            "--out",
+            dir.to_str().unwrap(),
+        ],
         &["sped_m_s", "line 8", "scenario.toml"],
     );
 }
@@ -98,7 +107,12 @@ fn a_negative_speed_is_named_with_its_line() {
     let dir = temp_dir("speed");
     let path = scenario(&dir, SHORT, "[flight]\nspeed_m_s = -8\n");
     fails_with(
-        &["simulate", path.to_str().unwrap(), "--out", dir.to_str().unwrap()],
+        &[
+            "simulate",
+            path.to_str().unwrap(),
+            "--out",
+            dir.to_str().unwrap(),
+        ],
         &["flight.speed_m_s", "line 7", "-8", "positive"],
     );
 }
@@ -114,7 +128,12 @@ fn a_missing_map_is_named_with_its_key_and_line() {
     )
     .unwrap();
     fails_with(
-        &["simulate", path.to_str().unwrap(), "--out", dir.to_str().unwrap()],
+        &[
+            "simulate",
+            path.to_str().unwrap(),
+            "--out",
+            dir.to_str().unwrap(),
+        ],
         &["map.path", "line 4", "no-such-map.tif"],
     );
 }
@@ -126,7 +145,12 @@ fn a_route_leaving_the_map_is_named_with_its_key_and_line() {
     // leaves it although the waypoint itself is on the map.
     let path = scenario(&dir, "x_m,y_m,z_m\n0,0,50\n210,0,50\n", "");
     fails_with(
-        &["simulate", path.to_str().unwrap(), "--out", dir.to_str().unwrap()],
+        &[
+            "simulate",
+            path.to_str().unwrap(),
+            "--out",
+            dir.to_str().unwrap(),
+        ],
         &["route.path", "line 4", "camera footprint", "210"],
     );
 }
@@ -135,7 +159,12 @@ fn a_route_leaving_the_map_is_named_with_its_key_and_line() {
 fn a_missing_scenario_file_is_named() {
     let dir = temp_dir("none");
     fails_with(
-        &["simulate", "/nonexistent/s.toml", "--out", dir.to_str().unwrap()],
+        &[
+            "simulate",
+            "/nonexistent/s.toml",
+            "--out",
+            dir.to_str().unwrap(),
+        ],
         &["/nonexistent/s.toml"],
     );
 }

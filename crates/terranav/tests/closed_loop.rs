@@ -7,14 +7,14 @@
 
 use std::path::{Path, PathBuf};
 
+use terranav::GrayImage;
 use terranav::imagery::{SignalConfig, ViewGeometry, structural_image};
 use terranav::io::map::Map;
 use terranav::io::route::{Route, Waypoint};
-use terranav::nav::guidance::distance_to_polyline;
 use terranav::nav::Phase;
+use terranav::nav::guidance::distance_to_polyline;
 use terranav::sim::camera::{CameraModel, Pose, render_geometry};
 use terranav::sim::{Mission, Scenario};
-use terranav::GrayImage;
 
 fn atlanta_path() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/aerial/spacenet_atlanta_pan_0.5m.tif")
@@ -32,7 +32,13 @@ fn route() -> Route {
         y_m,
         z_m: 50.0,
     };
-    Route::new(vec![w(-165.0, -170.0), w(165.0, -170.0), w(165.0, -125.0), w(-35.0, -125.0)]).unwrap()
+    Route::new(vec![
+        w(-165.0, -170.0),
+        w(165.0, -170.0),
+        w(165.0, -125.0),
+        w(-35.0, -125.0),
+    ])
+    .unwrap()
 }
 
 fn scenario(extra: &str) -> Scenario {
@@ -71,10 +77,18 @@ fn zero_noise_follows_the_route_and_lands_home() {
     assert!(max < 1.5, "cross-track max {max}");
     // With no noise the estimate is the truth.
     assert!(run.summary.tan.max_error_m < 1e-6, "{:?}", run.summary.tan);
-    assert!(run.summary.tan.final_distance_to_home_m < 0.5, "{:?}", run.summary.tan);
+    assert!(
+        run.summary.tan.final_distance_to_home_m < 0.5,
+        "{:?}",
+        run.summary.tan
+    );
     // Outbound along T and back along T⁻¹ flies the route twice.
     let d = 2.0 * mission.route().length_m();
-    assert!((run.summary.distance_flown_m - d).abs() < 0.05 * d, "{}", run.summary.distance_flown_m);
+    assert!(
+        (run.summary.distance_flown_m - d).abs() < 0.05 * d,
+        "{}",
+        run.summary.distance_flown_m
+    );
 }
 
 #[test]
@@ -89,7 +103,10 @@ fn with_gnss_throughout_the_estimate_stays_within_gnss_accuracy() {
         let rms = (errs.iter().map(|e| e * e).sum::<f64>() / errs.len() as f64).sqrt();
         // The horizontal GNSS error has RMS √2·1.5 ≈ 2.1 m; filtered it is less.
         assert!(rms < 1.5 * 2f64.sqrt(), "seed {seed}: RMS {rms}");
-        let within = errs.iter().filter(|&&e| e <= 3.0 * 1.5 * 2f64.sqrt()).count();
+        let within = errs
+            .iter()
+            .filter(|&&e| e <= 3.0 * 1.5 * 2f64.sqrt())
+            .count();
         assert!(within as f64 >= 0.99 * errs.len() as f64, "seed {seed}");
         assert!(run.trace.iter().all(|r| r.gnss));
     }
@@ -136,8 +153,13 @@ fn water_seen_by_the_camera_is_rejected_and_dead_reckoning_takes_over() {
             }
         }
     }
-    let water = Map::from_image("water", GrayImage::new(w, h, px).unwrap(), None, map.gsd_x_m())
-        .unwrap();
+    let water = Map::from_image(
+        "water",
+        GrayImage::new(w, h, px).unwrap(),
+        None,
+        map.gsd_x_m(),
+    )
+    .unwrap();
     let mission = Mission::new(scenario(""), base_map, route())
         .unwrap()
         .with_camera_map(water);
@@ -145,7 +167,11 @@ fn water_seen_by_the_camera_is_rejected_and_dead_reckoning_takes_over() {
     for seed in 1..=2 {
         let run = mission.run(seed).unwrap();
         let over_water = |x: f64| (-40.0 + half_footprint..=60.0 - half_footprint).contains(&x);
-        let frames: Vec<_> = run.fixes.iter().filter(|f| over_water(f.true_x_m)).collect();
+        let frames: Vec<_> = run
+            .fixes
+            .iter()
+            .filter(|f| over_water(f.true_x_m))
+            .collect();
         assert!(!frames.is_empty(), "seed {seed}: no frame over water");
         for f in &frames {
             assert!(!f.applied, "seed {seed}: fix over water applied: {f:?}");
@@ -168,7 +194,11 @@ fn water_seen_by_the_camera_is_rejected_and_dead_reckoning_takes_over() {
             assert!(jump < 0.2, "seed {seed}: jump {jump} m at t = {}", b.t_s);
         }
         assert!(run.summary.completed);
-        assert!(run.summary.tan.final_distance_to_home_m < 5.0, "{:?}", run.summary);
+        assert!(
+            run.summary.tan.final_distance_to_home_m < 5.0,
+            "{:?}",
+            run.summary
+        );
     }
 }
 
@@ -217,7 +247,12 @@ fn a_tilted_render_is_undone_by_the_geometric_correction() {
             .sum::<f64>()
             / n
     };
-    for (h, r, p) in [(30.0, 0.0, 0.0), (0.0, 8.0, 0.0), (0.0, 0.0, -8.0), (120.0, 5.0, 6.0)] {
+    for (h, r, p) in [
+        (30.0, 0.0, 0.0),
+        (0.0, 8.0, 0.0),
+        (0.0, 0.0, -8.0),
+        (120.0, 5.0, 6.0),
+    ] {
         let c = corr(&level, &cs(h, r, p));
         assert!(c > 0.9, "heading {h} roll {r} pitch {p}: ρ = {c}");
     }
@@ -236,7 +271,10 @@ fn a_tilted_render_is_undone_by_the_geometric_correction() {
         roll_deg: 0.0,
         pitch_deg: -10.0,
     };
-    let c = corr(&level, &structural_image(&frame, &config, Some(&wrong)).unwrap());
+    let c = corr(
+        &level,
+        &structural_image(&frame, &config, Some(&wrong)).unwrap(),
+    );
     assert!(c < 0.8, "ρ = {c}");
 }
 

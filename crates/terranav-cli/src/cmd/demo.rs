@@ -43,8 +43,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if args.runs == 0 {
         anyhow::bail!("--runs 0: at least one run is needed");
     }
-    let mission = Mission::load(&scenario)
-        .with_context(|| format!("bundled scenario {} (pass --scenario FILE)", scenario.display()))?;
+    let mission = Mission::load(&scenario).with_context(|| {
+        format!(
+            "bundled scenario {} (pass --scenario FILE)",
+            scenario.display()
+        )
+    })?;
     println!(
         "terranav demo: {} over {} — {:.0} m route, {} checkpoints, GNSS lost at {} s, return along T⁻¹",
         scenario.display(),

@@ -6,8 +6,8 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::Context;
-use terranav::sim::report::{Stat, monte_carlo, write_report};
 use terranav::sim::Mission;
+use terranav::sim::report::{Stat, monte_carlo, write_report};
 
 /// Simulate a GNSS-denied flight over a real orthophoto: the camera frames
 /// (rendered from the map for the true pose) are recognised against the

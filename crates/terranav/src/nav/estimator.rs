@@ -366,15 +366,14 @@ fn transpose(a: &Mat) -> Mat {
     t
 }
 
-fn symmetrize(mut p: Mat) -> Mat {
-    for i in 0..N {
-        for j in i + 1..N {
-            let v = 0.5 * (p[i][j] + p[j][i]);
-            p[i][j] = v;
-            p[j][i] = v;
+fn symmetrize(p: Mat) -> Mat {
+    let mut s = p;
+    for (i, row) in s.iter_mut().enumerate() {
+        for (j, v) in row.iter_mut().enumerate() {
+            *v = 0.5 * (p[i][j] + p[j][i]);
         }
     }
-    p
+    s
 }
 
 /// Inverse of the leading m×m block (m ≤ 3) by Gauss–Jordan with partial

@@ -117,7 +117,11 @@ impl Guidance {
             ("speed_m_s", speed_m_s),
         ] {
             if !(v.is_finite() && v > 0.0) {
-                return Err(crate::Error::invalid(name, v, "must be positive and finite"));
+                return Err(crate::Error::invalid(
+                    name,
+                    v,
+                    "must be positive and finite",
+                ));
             }
         }
         let above_home = [home[0], home[1], route[0][2]];
@@ -313,17 +317,20 @@ mod tests {
     use super::*;
 
     fn square() -> Vec<[f64; 3]> {
-        vec![
-            [0.0, 0.0, 50.0],
-            [100.0, 0.0, 50.0],
-            [100.0, 100.0, 50.0],
-        ]
+        vec![[0.0, 0.0, 50.0], [100.0, 0.0, 50.0], [100.0, 100.0, 50.0]]
     }
 
     #[test]
     fn a_perfect_vehicle_visits_t_then_t_inverse_and_lands_home() {
-        let mut g = Guidance::new(square(), [-20.0, 0.0, 0.0], ReturnMode::Reverse, 1.0, 5.0, 10.0)
-            .unwrap();
+        let mut g = Guidance::new(
+            square(),
+            [-20.0, 0.0, 0.0],
+            ReturnMode::Reverse,
+            1.0,
+            5.0,
+            10.0,
+        )
+        .unwrap();
         let mut p = [-20.0, 0.0, 0.0];
         let mut visited = Vec::new();
         for _ in 0..10_000 {
@@ -369,8 +376,15 @@ mod tests {
 
     #[test]
     fn delta_is_waypoint_minus_position() {
-        let mut g = Guidance::new(square(), [0.0, 0.0, 0.0], ReturnMode::Reverse, 1.0, 5.0, 10.0)
-            .unwrap();
+        let mut g = Guidance::new(
+            square(),
+            [0.0, 0.0, 0.0],
+            ReturnMode::Reverse,
+            1.0,
+            5.0,
+            10.0,
+        )
+        .unwrap();
         let t = g.update([1.0, 2.0, 3.0]);
         assert_eq!(t.waypoint_m, [0.0, 0.0, 50.0]);
         assert_eq!(t.delta_m, [-1.0, -2.0, 47.0]);
@@ -378,8 +392,15 @@ mod tests {
 
     #[test]
     fn gnss_loss_continues_from_the_nearest_leg() {
-        let mut g = Guidance::new(square(), [0.0, 0.0, 0.0], ReturnMode::Reverse, 1.0, 5.0, 10.0)
-            .unwrap();
+        let mut g = Guidance::new(
+            square(),
+            [0.0, 0.0, 0.0],
+            ReturnMode::Reverse,
+            1.0,
+            5.0,
+            10.0,
+        )
+        .unwrap();
         g.update([0.0, 0.0, 50.0]);
         g.update([0.0, 0.0, 50.0]);
         assert_eq!(g.phase(), Phase::Outbound);

@@ -84,7 +84,11 @@ pub fn render_geometry(map: &Map, model: &CameraModel, pose: &Pose) -> Result<Gr
     let n = model.resolution_px;
     let h = pose.position_m[2];
     if !(h.is_finite() && h > 0.0) {
-        return Err(Error::invalid("altitude_m", h, "camera must be above the ground"));
+        return Err(Error::invalid(
+            "altitude_m",
+            h,
+            "camera must be above the ground",
+        ));
     }
     crate::io::footprint::Camera::new(model.hfov_deg, n, n)?;
     let focal_px = (n as f64 / 2.0) / (model.hfov_deg.to_radians() / 2.0).tan();

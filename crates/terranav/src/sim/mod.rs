@@ -112,7 +112,7 @@ impl Mission {
                 ..*w
             })
             .collect();
-        if let Some(w) = waypoints.iter().find(|w| !(w.z_m > 0.0)) {
+        if let Some(w) = waypoints.iter().find(|w| w.z_m.is_nan() || w.z_m <= 0.0) {
             return Err(Error::invalid(
                 "route z_m",
                 w.z_m,
@@ -265,7 +265,10 @@ impl<'a> Runner<'a> {
             .map(|w| [w.x_m, w.y_m, w.z_m])
             .collect();
         let first_heading = match route_pts.as_slice() {
-            [a, b, ..] => (b[0] - a[0]).atan2(b[1] - a[1]).to_degrees().rem_euclid(360.0),
+            [a, b, ..] => (b[0] - a[0])
+                .atan2(b[1] - a[1])
+                .to_degrees()
+                .rem_euclid(360.0),
             _ => 0.0,
         };
         let mut truth = Vehicle::new(vp, m.home, first_heading);
@@ -361,20 +364,20 @@ impl<'a> Runner<'a> {
                 if by_time || by_region {
                     lost_at = Some(t);
                     guidance.on_gnss_loss(tan.position());
-                } else if step % gnss_every == 0 {
+                } else if step.is_multiple_of(gnss_every) {
                     let z = gnss.measure(p, rng);
                     for e in [&mut tan, &mut ins] {
                         e.update_gnss(z, floor(s.gnss.sigma_h_m), floor(s.gnss.sigma_v_m));
                     }
                 }
             }
-            if step % baro_every == 0 {
+            if step.is_multiple_of(baro_every) {
                 let z = baro.measure(truth.position_m[2], baro_every as f64 * dt, rng);
                 for e in [&mut tan, &mut ins] {
                     e.update_baro(z, floor(s.baro.sigma_m));
                 }
             }
-            if step % mag_every == 0 {
+            if step.is_multiple_of(mag_every) {
                 let h = mag.measure(truth.heading_deg, rng);
                 let sigma = floor(s.magnetometer.sigma_deg + s.magnetometer.bias_sigma_deg);
                 for e in [&mut tan, &mut ins] {
@@ -387,7 +390,7 @@ impl<'a> Runner<'a> {
             if let Some(rec) = &m.recognizer
                 && lost_at.is_some()
                 && matches!(phase, Phase::Outbound | Phase::Return)
-                && step % cam_every == 0
+                && step.is_multiple_of(cam_every)
             {
                 let est = tan.position();
                 let reach = 3.0 * tan.horizontal_sigma_m() + search_radius;
@@ -476,7 +479,8 @@ impl<'a> Runner<'a> {
                                         let u = tan.update_fix(fix.x_m, fix.y_m, sigma);
                                         record.nis = u.nis;
                                         record.applied = u.applied;
-                                        record.wrong = u.applied && record.error_m > nav.wrong_fix_m;
+                                        record.wrong =
+                                            u.applied && record.error_m > nav.wrong_fix_m;
                                     }
                                     if record.applied {
                                         last_seq = Some(fix.seq);
@@ -517,8 +521,15 @@ impl<'a> Runner<'a> {
                 max_tan = max_tan.max(e_tan);
                 max_ins = max_ins.max(e_ins);
             }
-            if step % trace_every == 0 {
-                trace.push(self_row(t, &truth, &tan, &ins, target.phase, lost_at.is_none()));
+            if step.is_multiple_of(trace_every) {
+                trace.push(self_row(
+                    t,
+                    &truth,
+                    &tan,
+                    &ins,
+                    target.phase,
+                    lost_at.is_none(),
+                ));
             }
             if target.phase == Phase::Landed {
                 landed_steps += 1;
@@ -528,7 +539,14 @@ impl<'a> Runner<'a> {
                 }
             }
         }
-        trace.push(self_row(t, &truth, &tan, &ins, guidance.phase(), lost_at.is_none()));
+        trace.push(self_row(
+            t,
+            &truth,
+            &tan,
+            &ins,
+            guidance.phase(),
+            lost_at.is_none(),
+        ));
         let p = truth.position_m;
         let home = m.home;
         let ie = ins.position();
@@ -553,7 +571,10 @@ impl<'a> Runner<'a> {
             frames_off_map,
             frames_without_fix: frames_flat,
             fixes_accepted: fixes.iter().filter(|f| f.applied).count(),
-            fixes_rejected: fixes.iter().filter(|f| f.seq.is_some() && !f.applied).count(),
+            fixes_rejected: fixes
+                .iter()
+                .filter(|f| f.seq.is_some() && !f.applied)
+                .count(),
             fixes_wrong: fixes.iter().filter(|f| f.wrong).count(),
         };
         Ok(Run {

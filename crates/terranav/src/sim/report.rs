@@ -350,7 +350,8 @@ pub fn percentile(v: &[f64], q: f64) -> f64 {
 
 /// Median, 95th percentile and maximum of each figure over `runs`.
 pub fn monte_carlo(runs: &[Summary]) -> Vec<Stat> {
-    let figures: [(&str, fn(&Summary) -> f64); 11] = [
+    type Figure = (&'static str, fn(&Summary) -> f64);
+    let figures: [Figure; 11] = [
         ("TAN RMSE (m)", |s| s.tan.rmse_m),
         ("TAN max error (m)", |s| s.tan.max_error_m),
         ("TAN final distance to home (m)", |s| {

@@ -426,7 +426,10 @@ impl Scenario {
             positive("flight.altitude_m", a)?;
         }
         positive("flight.speed_m_s", self.flight.speed_m_s)?;
-        positive("flight.acceptance_radius_m", self.flight.acceptance_radius_m)?;
+        positive(
+            "flight.acceptance_radius_m",
+            self.flight.acceptance_radius_m,
+        )?;
         positive("flight.max_time_s", self.flight.max_time_s)?;
         let c = &self.camera;
         if !(c.hfov_deg.is_finite() && c.hfov_deg > 0.0 && c.hfov_deg < 180.0) {
@@ -452,7 +455,10 @@ impl Scenario {
         non_negative("baro.drift_m_rts", self.baro.drift_m_rts)?;
         positive("baro.rate_hz", self.baro.rate_hz)?;
         non_negative("magnetometer.sigma_deg", self.magnetometer.sigma_deg)?;
-        non_negative("magnetometer.bias_sigma_deg", self.magnetometer.bias_sigma_deg)?;
+        non_negative(
+            "magnetometer.bias_sigma_deg",
+            self.magnetometer.bias_sigma_deg,
+        )?;
         positive("magnetometer.rate_hz", self.magnetometer.rate_hz)?;
         non_negative("gnss.sigma_h_m", self.gnss.sigma_h_m)?;
         non_negative("gnss.sigma_v_m", self.gnss.sigma_v_m)?;
@@ -486,9 +492,15 @@ impl Scenario {
             ));
         }
         positive("navigation.fix_sigma_m", self.navigation.fix_sigma_m)?;
-        non_negative("navigation.min_reliability", self.navigation.min_reliability)?;
+        non_negative(
+            "navigation.min_reliability",
+            self.navigation.min_reliability,
+        )?;
         positive("navigation.wrong_fix_m", self.navigation.wrong_fix_m)?;
-        positive("navigation.trigger_fraction", self.navigation.trigger_fraction)?;
+        positive(
+            "navigation.trigger_fraction",
+            self.navigation.trigger_fraction,
+        )?;
         if self.sim.runs == 0 {
             return Err(err("sim.runs", "must be ≥ 1".into()));
         }
