@@ -414,16 +414,13 @@ mod tests {
     use super::*;
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
-    use rand_distr_free::normal;
 
-    /// Box–Muller standard normal (no extra crate).
-    mod rand_distr_free {
-        use rand::Rng;
-        pub fn normal(rng: &mut impl Rng) -> f64 {
-            let u1: f64 = rng.random::<f64>().max(1e-300);
-            let u2: f64 = rng.random();
-            (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
-        }
+    /// Box–Muller standard normal (the filter does not depend on the
+    /// simulator's sensors module).
+    fn normal(rng: &mut impl Rng) -> f64 {
+        let u1: f64 = rng.random::<f64>().max(f64::MIN_POSITIVE);
+        let u2: f64 = rng.random();
+        (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
     }
 
     #[test]
@@ -542,7 +539,6 @@ mod tests {
                     }
                 }
             }
-            let _ = rng.random::<u8>();
         }
         let share = inside as f64 / total as f64;
         assert!(share >= 0.95, "{share}");
