@@ -1,7 +1,8 @@
 //! Locating one frame (signals already made) against synthetic bases of
 //! 1,000 and 10,000 checkpoints with all six methods and the offset search,
-//! single-threaded: the pruned (exact) search, brute force, and the NCC
-//! baseline on the same query.
+//! single-threaded: the two-stage search pruned (exact within its
+//! shortlist), brute force on the same shortlist, and the NCC baseline on the
+//! same query (1,000 only).
 
 use criterion::{Criterion, criterion_main};
 use rand::{Rng, SeedableRng};
@@ -39,7 +40,7 @@ fn texture(side: usize, rng: &mut ChaCha8Rng) -> GrayImage {
     GrayImage::new(side, side, v).unwrap()
 }
 
-fn base(count: usize) -> (ReferenceBase, GrayImage) {
+fn base(count: usize) -> (ReferenceBase, GrayImage, GrayImage) {
     let params = BaseParams::new(60.0, (116, 116), 50.0).unwrap();
     let methods = Methods::new(&params.method_config).unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(7);
@@ -79,22 +80,42 @@ fn base(count: usize) -> (ReferenceBase, GrayImage) {
         cps.push(ReferenceBase::reference_checkpoint(cp, img, &params, &methods).unwrap());
     }
     let query = cps[count / 2].structural.clone();
+    let reference = cps[count / 2].reference.clone();
     let b = ReferenceBase::from_checkpoints(params, cps, &methods).unwrap();
-    // The query: the centre window of one checkpoint, shifted 3 px.
+    // The query: the centre window of one checkpoint, shifted 3 px east and
+    // 2 px north; its fine working area the same ground at the base GSD.
     let r = b.params.search_radius_px();
     let q = terranav::io::base::window(&query, r + 3, r - 2, b.params.window_px()).unwrap();
-    (b, q)
+    let lf = b.params.working_px();
+    let scale = lf as f64 / b.params.window_px() as f64;
+    let c = (reference.width() - lf) as f64 / 2.0;
+    let fine = terranav::io::base::window(
+        &reference,
+        (c + 3.0 * scale).round() as usize,
+        (c - 2.0 * scale).round() as usize,
+        lf,
+    )
+    .unwrap();
+    (b, q, fine)
 }
 
 fn bench(c: &mut Criterion) {
     for count in [1_000usize, 10_000] {
-        let (b, q) = base(count);
+        let (b, q, fine) = base(count);
         let pruned = Recognizer::new(b.clone(), SearchOptions::default()).unwrap();
-        let query = pruned.query_from_structural(q.clone()).unwrap();
+        let mut query = pruned.query_from_structural(q.clone()).unwrap();
+        query.fine = Some(fine);
         let r = pruned.recognize(&query);
+        let s = r.stats;
         eprintln!(
-            "{count} checkpoints: pruned {} of {} before DTW, {} of {} DTW windows abandoned",
-            r.stats.pruned, r.stats.checkpoints, r.stats.abandoned, r.stats.dtw_evaluations
+            "{count} checkpoints: stage 1 kept {} of {}; the lower bounds pruned {} of those before DTW, {} of {} DTW windows abandoned; P* = {} (truth {})",
+            s.shortlisted,
+            s.checkpoints,
+            s.pruned,
+            s.abandoned,
+            s.dtw_evaluations,
+            r.candidates[0].index,
+            count / 2
         );
         let mut g = c.benchmark_group(format!("locate_{count}"));
         g.sample_size(10);
@@ -107,9 +128,18 @@ fn bench(c: &mut Criterion) {
             },
         )
         .unwrap();
+        assert_eq!(brute.recognize(&query).candidates, r.candidates);
         g.bench_function("brute_force", |bch| bch.iter(|| brute.recognize(&query)));
-        g.finish();
         drop(brute);
+        // The NCC baseline on the same frame (its reference spectra are
+        // made on first use, outside the timing); at 10,000 checkpoints
+        // they would take ~2.8 GB, so only at 1,000.
+        if count <= 1_000 {
+            let ncc = pruned.locate_ncc(&query).unwrap();
+            eprintln!("{count} checkpoints: NCC P* = {} (truth {})", ncc.index, count / 2);
+            g.bench_function("ncc", |bch| bch.iter(|| pruned.locate_ncc(&query)));
+        }
+        g.finish();
         drop(pruned);
         drop(b);
     }

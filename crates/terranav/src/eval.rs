@@ -89,8 +89,12 @@ pub struct EvalReport {
     pub no_query: usize,
     /// Rows: single methods, ensemble, NCC.
     pub rows: Vec<EstimatorStats>,
-    /// Share of checkpoints pruned before DTW, over all ensemble searches.
+    /// Share of the shortlisted checkpoints pruned by a lower bound before
+    /// any DTW, over all ensemble searches.
     pub pruned_fraction: f64,
+    /// Share of the checkpoints that stage 1 kept for the full search
+    /// (the shortlist), over all ensemble searches.
+    pub shortlisted_fraction: f64,
     /// Reliability threshold used.
     pub min_reliability: f64,
 }
@@ -150,7 +154,7 @@ pub fn evaluate(
     let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
     let mut accs: Vec<Acc> = (0..methods.len() + 2).map(|_| Acc::default()).collect();
     let (mut positives, mut negatives, mut no_query) = (0, 0, 0);
-    let (mut pruned, mut searched) = (0usize, 0usize);
+    let (mut pruned, mut searched, mut shortlisted) = (0usize, 0usize, 0usize);
     let [bx0, by0, bx1, by1] = map.bounds_m();
     let threshold = rec.options().min_reliability;
     let pert = config.perturbation;
@@ -246,6 +250,7 @@ pub fn evaluate(
         accs[methods.len()].time_s += t0.elapsed().as_secs_f64();
         pruned += r.stats.pruned;
         searched += r.stats.checkpoints;
+        shortlisted += r.stats.shortlisted;
         score(
             &mut accs[methods.len()],
             fix.index,
@@ -295,7 +300,8 @@ pub fn evaluate(
         negatives,
         no_query,
         rows,
-        pruned_fraction: pruned as f64 / searched.max(1) as f64,
+        pruned_fraction: pruned as f64 / shortlisted.max(1) as f64,
+        shortlisted_fraction: shortlisted as f64 / searched.max(1) as f64,
         min_reliability: threshold,
     })
 }

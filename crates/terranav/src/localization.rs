@@ -6,29 +6,42 @@
 //! # The search (a fixed, documented estimator)
 //! The query's central working area (N×N) is compared with N×N windows of
 //! each checkpoint's M×M structural image at integer offsets within ±R
-//! structural pixels ([`crate::io::base::BaseParams::search_radius_px`]):
+//! structural pixels ([`crate::io::base::BaseParams::search_radius_px`]).
+//! Coarse to fine (DESIGN.md §6, "choose the offset with a cheap method"):
 //!
-//! 1. **Guide** (cheap, AM on the z-scored 2-D windows, i.e. ZNCC): a coarse
-//!    `coarse_steps × coarse_steps` grid over ±R, then a hill climb with the
-//!    step halved down to one pixel.
-//! 2. **All methods** on the 3×3 neighbourhood (step 1) of the guide's best
+//! 1. **Stage 1, coarse guide over every candidate**: AM of the z-scored
+//!    2-D windows (i.e. ZNCC) on the coarse pyramid level — the structural
+//!    images are downsampled once by 2 (N/2 = 16 for N = 32) when the
+//!    [`Recognizer`] is made, with the mean and σ of every coarse window —
+//!    at every coarse offset (±R/2, step 2 structural pixels). Cheap: one
+//!    dot product of (N/2)² samples per offset.
+//! 2. **Shortlist**: the [`SearchOptions::shortlist`] best candidates by
+//!    stage-1 AM (ties by index). Only these continue; the others are not
+//!    candidates of this search. This is a different estimator from the
+//!    full search over every checkpoint (say so: DESIGN.md §6); with
+//!    `shortlist = 0` every candidate gets the one-stage guide (a
+//!    `coarse_steps × coarse_steps` grid at full resolution and a hill
+//!    climb with the step halved down to one pixel).
+//! 3. **Full-resolution guide** for each shortlisted checkpoint: a hill
+//!    climb with step 1 from the stage-1 offset.
+//! 4. **All methods** on the 3×3 neighbourhood (step 1) of the guide's best
 //!    offset: a method's distance D_k to the checkpoint is its minimum over
-//!    these nine windows. Choosing the offsets with a cheap method is a
-//!    different estimator from every method's own minimum over all offsets;
-//!    within this fixed search the pruned answer equals brute force.
-//! 3. D̃_k = D_k / scale_k, D_A = Σ_k w_k D̃_k (eq. 5, weights global or per
+//!    these nine windows.
+//! 5. D̃_k = D_k / scale_k, D_A = Σ_k w_k D̃_k (eq. 5, weights global or per
 //!    checkpoint, normalised to sum 1), P* = argmin_i D_A (eq. 7),
 //!    κ = (D_(2) − D_(1)) / D_(2).
-//! 4. **Metric offset**: ZNCC of the query's working area at the base GSD
+//! 6. **Metric offset**: ZNCC of the query's working area at the base GSD
 //!    against the recognised checkpoint's reference image around the
 //!    guide's offset, with a parabola through the peak for sub-pixel.
 //!
-//! # Pruning (exact)
-//! With [`SearchOptions::pruning`], checkpoints are visited by increasing
-//! guide distance; DTW and DDTW are bounded below by max(LB_Kim, LB_Keogh)
-//! (the query's envelope against each window) and evaluated with early
-//! abandoning against the k-th best D_A so far. A checkpoint whose lower
-//! bound exceeds it cannot enter the top-k, so the top-k equals brute force.
+//! # Pruning (exact within the search)
+//! With [`SearchOptions::pruning`], the shortlisted checkpoints are visited
+//! by increasing full-resolution guide distance; the cheap methods (AM, DM,
+//! FT, WT) are evaluated first, DTW and DDTW are bounded below by
+//! max(LB_Kim, LB_Keogh) (the query's envelope against each window) and
+//! evaluated with early abandoning against the k-th best D_A so far. A
+//! checkpoint whose lower bound exceeds it cannot enter the top-k, so the
+//! top-k equals brute force over the same shortlist.
 
 use std::sync::OnceLock;
 
@@ -53,6 +66,10 @@ pub enum Weighting {
     PerCheckpoint,
 }
 
+/// Default [`SearchOptions::shortlist`], chosen by the measured accuracy
+/// of `terranav eval` on Atlanta (README, "Reference base").
+pub const DEFAULT_SHORTLIST: usize = 16;
+
 /// Options of one search.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SearchOptions {
@@ -70,6 +87,12 @@ pub struct SearchOptions {
     pub parallel: bool,
     /// Weights overriding the base's profiles (e.g. one method alone).
     pub weights: Option<PerMethod<f64>>,
+    /// Shortlist size S of the two-stage search: stage 1 ranks every
+    /// candidate by the guide AM on the coarse pyramid level (N/2), and only
+    /// the S best get the full-resolution guide, the window features and
+    /// D_A. 0 = no coarse stage (full-resolution guide for every candidate,
+    /// the one-stage estimator).
+    pub shortlist: usize,
 }
 
 impl Default for SearchOptions {
@@ -82,6 +105,7 @@ impl Default for SearchOptions {
             weighting: Weighting::Global,
             parallel: false,
             weights: None,
+            shortlist: DEFAULT_SHORTLIST,
         }
     }
 }
@@ -100,6 +124,8 @@ pub struct Query {
     pub fine: Option<GrayImage>,
     /// The frame's size when it had to be resampled to the base's.
     pub resampled_from: Option<(usize, usize)>,
+    /// The coarse (stage 1) window, z-scored, with Σq and Σq².
+    coarse: (Vec<f32>, f64, f64),
 }
 
 /// A checkpoint's distances to a query.
@@ -131,6 +157,8 @@ pub struct Candidate {
 pub struct SearchStats {
     /// Checkpoints considered.
     pub checkpoints: usize,
+    /// Checkpoints kept by stage 1 for the full search (the shortlist).
+    pub shortlisted: usize,
     /// Checkpoints pruned by a lower bound before any DTW.
     pub pruned: usize,
     /// DTW/DDTW window evaluations abandoned early.
@@ -179,6 +207,7 @@ pub struct Recognizer {
     weights: Vec<PerMethod<f64>>,
     options: SearchOptions,
     ncc_spectra: OnceLock<Vec<Vec<Complex<f64>>>>,
+    coarse: CoarseLevel,
 }
 
 impl Recognizer {
@@ -228,12 +257,14 @@ impl Recognizer {
                 .collect::<Result<Vec<_>>>()?,
             _ => vec![norm(&global)?; base.checkpoints.len()],
         };
+        let coarse = CoarseLevel::new(&base);
         Ok(Recognizer {
             base,
             methods,
             weights,
             options,
             ncc_spectra: OnceLock::new(),
+            coarse,
         })
     }
 
@@ -314,12 +345,18 @@ impl Recognizer {
             .zip(&features)
             .map(|(&m, f)| self.envelope(m, f))
             .collect();
+        let cq = self.coarse.query(&structural);
+        let (c_sum, c_sq) = cq.iter().fold((0.0, 0.0), |(a, b), &v| {
+            let v = f64::from(v);
+            (a + v, b + v * v)
+        });
         Ok(Query {
             structural,
             features,
             envelopes,
             fine: None,
             resampled_from: None,
+            coarse: (cq, c_sum, c_sq),
         })
     }
 
@@ -416,6 +453,115 @@ impl Recognizer {
         best
     }
 
+    /// The full-resolution guide from `start` (stage 2): a hill climb with
+    /// step 1 on the AM of the z-scored windows, within ±R.
+    fn refine_guide(&self, q: &Query, index: usize, start: (i32, i32)) -> ((i32, i32), f64) {
+        let p = &self.base.params;
+        let r = p.search_radius_px() as i32;
+        let n = p.window_px();
+        let img = &self.base.checkpoints[index].structural;
+        let qpx = q.structural.pixels();
+        let (q_sum, q_sq) = qpx.iter().fold((0.0, 0.0), |(a, b), &v| {
+            let v = f64::from(v);
+            (a + v, b + v * v)
+        });
+        let eval = |ox: i32, oy: i32| -> f64 {
+            window_rms(
+                img,
+                (ox + r) as usize,
+                (oy + r) as usize,
+                n,
+                qpx,
+                q_sum,
+                q_sq,
+            )
+        };
+        let start = (start.0.clamp(-r, r), start.1.clamp(-r, r));
+        let mut best = (start, eval(start.0, start.1));
+        let mut seen: Vec<(i32, i32)> = vec![start];
+        loop {
+            let (bx, by) = best.0;
+            let mut next = best;
+            for dy in [-1, 0, 1] {
+                for dx in [-1, 0, 1] {
+                    let (x, y) = (bx + dx, by + dy);
+                    if (dx, dy) == (0, 0) || x.abs() > r || y.abs() > r || seen.contains(&(x, y))
+                    {
+                        continue;
+                    }
+                    seen.push((x, y));
+                    let d = eval(x, y);
+                    if d < next.1 {
+                        next = ((x, y), d);
+                    }
+                }
+            }
+            if next.0 == best.0 {
+                return best;
+            }
+            best = next;
+        }
+    }
+
+    /// Stage 1 over `among`: each candidate's best coarse offset (structural
+    /// pixels) and coarse AM.
+    fn stage1(&self, q: &Query, among: &[usize]) -> Vec<((i32, i32), f64)> {
+        let (cq, c_sum, c_sq) = (&q.coarse.0, q.coarse.1, q.coarse.2);
+        let run = |&i: &usize| self.coarse.best(i, cq, c_sum, c_sq);
+        if self.options.parallel {
+            among.par_iter().map(run).collect()
+        } else {
+            among.iter().map(run).collect()
+        }
+    }
+
+    /// The candidates of the full search with their full-resolution guide
+    /// (offset, AM): with a shortlist, the S best of `among` by stage-1 AM
+    /// (ties by index) refined at full resolution; without one, every
+    /// candidate with the one-stage guide. In `among` order.
+    fn shortlisted(&self, q: &Query, among: &[usize]) -> Vec<(usize, ((i32, i32), f64))> {
+        let s = self.options.shortlist;
+        let refine = |&(i, start): &(usize, (i32, i32))| (i, self.refine_guide(q, i, start));
+        if s == 0 {
+            let run = |&i: &usize| (i, self.guide(q, i));
+            return if self.options.parallel {
+                among.par_iter().map(run).collect()
+            } else {
+                among.iter().map(run).collect()
+            };
+        }
+        let coarse = self.stage1(q, among);
+        let mut slots: Vec<usize> = (0..among.len()).collect();
+        let by = |a: &usize, b: &usize| {
+            coarse[*a]
+                .1
+                .total_cmp(&coarse[*b].1)
+                .then(among[*a].cmp(&among[*b]))
+        };
+        if slots.len() > s {
+            slots.select_nth_unstable_by(s - 1, by);
+            slots.truncate(s);
+        }
+        slots.sort_unstable();
+        let starts: Vec<(usize, (i32, i32))> =
+            slots.iter().map(|&k| (among[k], coarse[k].0)).collect();
+        if self.options.parallel {
+            starts.par_iter().map(refine).collect()
+        } else {
+            starts.iter().map(refine).collect()
+        }
+    }
+
+    /// The guide of one checkpoint as the search computes it: stage 1 then
+    /// the refinement (or the one-stage guide without a shortlist).
+    fn guide_of(&self, q: &Query, index: usize) -> ((i32, i32), f64) {
+        if self.options.shortlist == 0 {
+            return self.guide(q, index);
+        }
+        let start = self.coarse.best(index, &q.coarse.0, q.coarse.1, q.coarse.2).0;
+        self.refine_guide(q, index, start)
+    }
+
     /// The nine windows' features around `offset` (clamped), per base method.
     fn neighbourhood(&self, index: usize, offset: (i32, i32)) -> Vec<Vec<Features>> {
         let p = &self.base.params;
@@ -438,22 +584,57 @@ impl Recognizer {
     }
 
     /// Brute force: every method's distance to every checkpoint (within the
-    /// fixed search). The full table, for per-method rankings.
+    /// fixed search), one row per checkpoint in base order, for per-method
+    /// rankings. Checkpoints outside the shortlist get D_k = ∞ and their
+    /// stage-1 offset.
     pub fn table(&self, q: &Query) -> Vec<CheckpointDistances> {
-        let run = |i: usize| self.checkpoint_distances(q, i);
-        if self.options.parallel {
-            (0..self.base.checkpoints.len())
-                .into_par_iter()
-                .map(run)
-                .collect()
+        let all: Vec<usize> = (0..self.base.checkpoints.len()).collect();
+        let mut rows: Vec<CheckpointDistances> = if self.options.shortlist == 0 {
+            Vec::new()
         } else {
-            (0..self.base.checkpoints.len()).map(run).collect()
+            self.stage1(q, &all)
+                .into_iter()
+                .enumerate()
+                .map(|(index, (offset_px, _))| CheckpointDistances {
+                    index,
+                    distances: PerMethod::from_fn(|m| {
+                        if self.base.params.methods.contains(&m) {
+                            f64::INFINITY
+                        } else {
+                            f64::NAN
+                        }
+                    }),
+                    offset_px,
+                })
+                .collect()
+        };
+        let run = |&(i, (offset, _)): &(usize, ((i32, i32), f64))| self.distances_at(q, i, offset);
+        let list = self.shortlisted(q, &all);
+        let full: Vec<CheckpointDistances> = if self.options.parallel {
+            list.par_iter().map(run).collect()
+        } else {
+            list.iter().map(run).collect()
+        };
+        if rows.is_empty() {
+            return full;
         }
+        for row in full {
+            let i = row.index;
+            rows[i] = row;
+        }
+        rows
     }
 
-    /// Brute-force distances of one checkpoint.
+    /// Brute-force distances of one checkpoint (its own guide, as if it
+    /// were on the shortlist).
     pub fn checkpoint_distances(&self, q: &Query, index: usize) -> CheckpointDistances {
-        let (offset, _) = self.guide(q, index);
+        let (offset, _) = self.guide_of(q, index);
+        self.distances_at(q, index, offset)
+    }
+
+    /// Every method's distance to checkpoint `index` over the nine windows
+    /// around the guide's `offset`.
+    fn distances_at(&self, q: &Query, index: usize, offset: (i32, i32)) -> CheckpointDistances {
         let windows = self.neighbourhood(index, offset);
         let mut distances = PerMethod::from_fn(|_| f64::NAN);
         for (mi, &m) in self.base.params.methods.iter().enumerate() {
@@ -502,14 +683,16 @@ impl Recognizer {
     /// [`Recognizer::recognize`] over the checkpoints `among` (indices; the
     /// gate of sequential localisation). An empty gate gives no candidates.
     pub fn recognize_among(&self, q: &Query, among: &[usize]) -> Recognition {
+        let list = self.shortlisted(q, among);
         if self.options.pruning {
-            self.recognize_pruned(q, among)
+            self.recognize_pruned(q, &list, among.len())
         } else {
-            let run = |&i: &usize| self.checkpoint_distances(q, i);
+            let run =
+                |&(i, (offset, _)): &(usize, ((i32, i32), f64))| self.distances_at(q, i, offset);
             let table: Vec<CheckpointDistances> = if self.options.parallel {
-                among.par_iter().map(run).collect()
+                list.par_iter().map(run).collect()
             } else {
-                among.iter().map(run).collect()
+                list.iter().map(run).collect()
             };
             let mut cands: Vec<Candidate> = table
                 .iter()
@@ -525,7 +708,8 @@ impl Recognizer {
                 &mut cands,
                 self.options.top_k,
                 SearchStats {
-                    checkpoints: table.len(),
+                    checkpoints: among.len(),
+                    shortlisted: table.len(),
                     ..SearchStats::default()
                 },
             )
@@ -541,32 +725,33 @@ impl Recognizer {
         }
     }
 
-    fn recognize_pruned(&self, q: &Query, among: &[usize]) -> Recognition {
-        let k_total = among.len();
-        let guides: Vec<((i32, i32), f64)> = if self.options.parallel {
-            among.par_iter().map(|&i| self.guide(q, i)).collect()
-        } else {
-            among.iter().map(|&i| self.guide(q, i)).collect()
-        };
-        let mut order: Vec<usize> = (0..k_total).collect();
+    fn recognize_pruned(
+        &self,
+        q: &Query,
+        list: &[(usize, ((i32, i32), f64))],
+        considered: usize,
+    ) -> Recognition {
+        let mut order: Vec<usize> = (0..list.len()).collect();
         order.sort_by(|&a, &b| {
-            guides[a]
+            list[a]
                 .1
-                .total_cmp(&guides[b].1)
-                .then(among[a].cmp(&among[b]))
+                .1
+                .total_cmp(&list[b].1.1)
+                .then(list[a].0.cmp(&list[b].0))
         });
         let methods = &self.base.params.methods;
         let band = self.base.params.method_config.dtw_band_fraction;
         let dtw = crate::method::Dtw::new(band);
         let mut scratch = DtwScratch::new();
         let mut stats = SearchStats {
-            checkpoints: k_total,
+            checkpoints: considered,
+            shortlisted: list.len(),
             ..SearchStats::default()
         };
         let top_k = self.options.top_k;
         let mut best: Vec<Candidate> = Vec::with_capacity(top_k + 1);
         for &slot in &order {
-            let i = among[slot];
+            let i = list[slot].0;
             // Widened by a relative 1e-12: the partial sums run in another
             // order than D_A's, so rounding must not prune a tie.
             let tau = if best.len() >= top_k {
@@ -574,7 +759,7 @@ impl Recognizer {
             } else {
                 f64::INFINITY
             };
-            let offset = guides[slot].0;
+            let offset = list[slot].1.0;
             let windows = self.neighbourhood(i, offset);
             let w = &self.weights[i];
             let mut partial = 0.0;
@@ -1168,4 +1353,171 @@ impl Localizer {
         }
         Ok((fix, rec))
     }
+}
+
+/// The coarse pyramid level of stage 1 (module docs): every checkpoint's
+/// structural image downsampled once by `factor` (f×f block means, aligned
+/// so that the centred window's blocks are whole), and for every coarse
+/// offset the mean and 1/σ of its window, so a query costs one dot product
+/// per offset.
+#[derive(Clone, Debug)]
+struct CoarseLevel {
+    /// Downsampling factor f (2; 1 for N < 8).
+    factor: usize,
+    /// Coarse window side N_c = ⌊N/f⌋.
+    nc: usize,
+    /// Coarse search radius h = ⌊R/f⌋; coarse offset o maps to f·o.
+    h: usize,
+    /// Coarse image side.
+    mc: usize,
+    /// Per checkpoint: the coarse image (mc × mc).
+    images: Vec<Vec<f32>>,
+    /// Per checkpoint, per offset (row-major over (2h+1)²): (μ, 1/σ) of the
+    /// window; 1/σ = 0 for a flat window.
+    stats: Vec<Vec<(f64, f64)>>,
+}
+
+impl CoarseLevel {
+    fn new(base: &ReferenceBase) -> CoarseLevel {
+        let p = &base.params;
+        let n = p.window_px();
+        let r = p.search_radius_px();
+        let factor = if n >= 8 { 2 } else { 1 };
+        let nc = n / factor;
+        let h = r / factor;
+        let start = r % factor;
+        let m = p.structural_px();
+        let mc = (m - start) / factor;
+        let span = 2 * h + 1;
+        let mut images = Vec::with_capacity(base.checkpoints.len());
+        let mut stats = Vec::with_capacity(base.checkpoints.len());
+        for c in &base.checkpoints {
+            let img = downsample(&c.structural, start, factor, mc);
+            let mut st = Vec::with_capacity(span * span);
+            for oy in 0..span {
+                for ox in 0..span {
+                    let (mut s, mut s2) = (0.0f64, 0.0f64);
+                    for y in 0..nc {
+                        for &v in &img[(oy + y) * mc + ox..(oy + y) * mc + ox + nc] {
+                            let v = f64::from(v);
+                            s += v;
+                            s2 += v * v;
+                        }
+                    }
+                    let len = (nc * nc) as f64;
+                    let mean = s / len;
+                    let var = s2 / len - mean * mean;
+                    let inv = if var.is_finite() && var.sqrt() > 1e-6 {
+                        1.0 / var.sqrt()
+                    } else {
+                        0.0
+                    };
+                    st.push((mean, inv));
+                }
+            }
+            images.push(img);
+            stats.push(st);
+        }
+        CoarseLevel {
+            factor,
+            nc,
+            h,
+            mc,
+            images,
+            stats,
+        }
+    }
+
+    /// The query's coarse window: f×f block means of its N×N structural
+    /// image, z-scored (all zeros when flat).
+    fn query(&self, structural: &GrayImage) -> Vec<f32> {
+        let mut v = downsample(structural, 0, self.factor, self.nc);
+        let len = v.len().max(1) as f64;
+        let mean = v.iter().map(|&x| f64::from(x)).sum::<f64>() / len;
+        let var = v
+            .iter()
+            .map(|&x| (f64::from(x) - mean).powi(2))
+            .sum::<f64>()
+            / len;
+        let inv = if var.sqrt() > 1e-9 {
+            1.0 / var.sqrt()
+        } else {
+            0.0
+        };
+        for x in &mut v {
+            *x = ((f64::from(*x) - mean) * inv) as f32;
+        }
+        v
+    }
+
+    /// Stage 1 for checkpoint `index`: the best coarse offset, mapped to
+    /// structural pixels (f·o), and its AM (RMS of the z-scored windows).
+    fn best(&self, index: usize, q: &[f32], q_sum: f64, q_sq: f64) -> ((i32, i32), f64) {
+        let (nc, mc) = (self.nc, self.mc);
+        let span = 2 * self.h + 1;
+        let img = &self.images[index];
+        let st = &self.stats[index];
+        let len = (nc * nc) as f64;
+        let mut best = (0usize, f64::INFINITY);
+        for oy in 0..span {
+            for ox in 0..span {
+                let (mean, inv) = st[oy * span + ox];
+                if inv == 0.0 {
+                    continue;
+                }
+                let dot = f64::from(dot_window(img, mc, ox, oy, q, nc));
+                let sum = q_sq - 2.0 * (dot - mean * q_sum) * inv + len;
+                let d = (sum.max(0.0) / len).sqrt();
+                // Row-major scan, strict improvement: ties keep the first.
+                if d < best.1 {
+                    best = (oy * span + ox, d);
+                }
+            }
+        }
+        let f = self.factor as i32;
+        let h = self.h as i32;
+        let (ox, oy) = ((best.0 % span) as i32 - h, (best.0 / span) as i32 - h);
+        ((f * ox, f * oy), best.1)
+    }
+}
+
+/// f×f block means of `img` from (start, start), `side` × `side` blocks.
+fn downsample(img: &GrayImage, start: usize, f: usize, side: usize) -> Vec<f32> {
+    let w = img.width();
+    let px = img.pixels();
+    let inv = 1.0 / (f * f) as f64;
+    let mut out = Vec::with_capacity(side * side);
+    for by in 0..side {
+        for bx in 0..side {
+            let mut s = 0.0f64;
+            for y in 0..f {
+                let row = (start + by * f + y) * w + start + bx * f;
+                s += px[row..row + f].iter().map(|&v| f64::from(v)).sum::<f64>();
+            }
+            out.push((s * inv) as f32);
+        }
+    }
+    out
+}
+
+/// Σ q·w over the n×n window of `img` (row stride `stride`) at (x0, y0):
+/// eight f32 lanes (vectorised by the compiler), summed in a fixed order.
+fn dot_window(img: &[f32], stride: usize, x0: usize, y0: usize, q: &[f32], n: usize) -> f32 {
+    let mut acc = [0.0f32; 8];
+    let mut tail = 0.0f32;
+    for y in 0..n {
+        let row = &img[(y0 + y) * stride + x0..(y0 + y) * stride + x0 + n];
+        let qr = &q[y * n..(y + 1) * n];
+        let mut a = row.chunks_exact(8);
+        let mut b = qr.chunks_exact(8);
+        for (ra, rb) in (&mut a).zip(&mut b) {
+            for k in 0..8 {
+                acc[k] += ra[k] * rb[k];
+            }
+        }
+        for (x, y) in a.remainder().iter().zip(b.remainder()) {
+            tail += x * y;
+        }
+    }
+    acc.iter().sum::<f32>() + tail
 }

@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 
 use anyhow::{Context, bail};
-use terranav::io::base::{BaseParams, ReferenceBase};
+use terranav::io::base::{BaseParams, Profile, ReferenceBase};
 use terranav::io::map::Map;
 use terranav::io::route::Route;
 
@@ -190,12 +190,37 @@ fn info(args: InfoArgs) -> anyhow::Result<()> {
         p.search_radius_px() as f64 * p.window_pixel_m()
     );
     let global = base.global()?;
-    println!("method  weight  scale");
+    let profiles: Vec<Profile> = base
+        .checkpoints
+        .iter()
+        .map(|c| Profile::from_json(&c.profile))
+        .collect::<Result<_, _>>()?;
+    let assessed = profiles.iter().filter(|p| p.assessed).count();
+    println!(
+        "adequacy    global weights from the mean Φ of {assessed} of {} checkpoint profiles (project α, C5); per checkpoint: min / median / max weight, times selected M*",
+        profiles.len()
+    );
+    println!("method  global  Φ       min     median  max     M*     scale");
     for m in &p.methods {
+        let w: Vec<f64> = profiles.iter().map(|q| *q.weights.get(*m)).collect();
+        let (lo, hi) = w
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
+        let selected = profiles.iter().filter(|q| q.selected == Some(*m)).count();
+        let phi = global
+            .phi
+            .as_ref()
+            .and_then(|f| *f.get(*m))
+            .map_or("-".to_string(), |v| format!("{v:.4}"));
         println!(
-            "{:<6}  {:.4}  {:.4}",
+            "{:<6}  {:.4}  {:<6}  {:.4}  {:.4}  {:.4}  {:<5}  {:.4}",
             m.label(),
             global.weights.get(*m),
+            phi,
+            lo,
+            terranav::recognition::median(&w),
+            hi,
+            selected,
             base.scales.get(*m)
         );
     }

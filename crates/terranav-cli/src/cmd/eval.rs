@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use terranav::eval::{EvalConfig, Perturbation, evaluate};
 use terranav::io::base::ReferenceBase;
 use terranav::io::map::Map;
-use terranav::localization::{Recognizer, SearchOptions};
+use terranav::localization::{Recognizer, SearchOptions, Weighting};
 
 /// Evaluate a base: cut perturbed query frames from the map near
 /// checkpoints (shift, heading error, scale error, brightness, sensor noise)
@@ -29,9 +29,10 @@ pub struct Args {
     /// Seed.
     #[arg(long, value_name = "S", default_value_t = 1)]
     pub seed: u64,
-    /// Shift, ± fraction of the footprint.
+    /// Shift of the frame centre from its checkpoint, ± this fraction of
+    /// the footprint's shorter side in each axis (0.2 = ±20 %).
     #[arg(long, value_name = "F", default_value_t = 0.2)]
-    pub shift_m: f64,
+    pub shift_frac: f64,
     /// Heading error, ± degrees.
     #[arg(long, value_name = "D", default_value_t = 3.0)]
     pub heading_err_deg: f64,
@@ -50,9 +51,34 @@ pub struct Args {
     /// Reliability threshold.
     #[arg(long, value_name = "K", default_value_t = 0.1)]
     pub min_reliability: f64,
+    /// Weights of eq. (5) for the ensemble: the base's global adequacy
+    /// profile or each checkpoint's own.
+    #[arg(long, value_enum, default_value_t = WeightingArg::Global)]
+    pub weighting: WeightingArg,
+    /// Shortlist size S of the two-stage search (0 = one stage).
+    #[arg(long, value_name = "S", default_value_t = terranav::localization::DEFAULT_SHORTLIST)]
+    pub shortlist: usize,
     /// Print JSON.
     #[arg(long)]
     pub json: bool,
+}
+
+/// `--weighting` of `locate` and `eval`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum WeightingArg {
+    /// The base's global adequacy profile.
+    Global,
+    /// Each checkpoint's own adequacy profile.
+    PerCheckpoint,
+}
+
+impl From<WeightingArg> for Weighting {
+    fn from(w: WeightingArg) -> Weighting {
+        match w {
+            WeightingArg::Global => Weighting::Global,
+            WeightingArg::PerCheckpoint => Weighting::PerCheckpoint,
+        }
+    }
 }
 
 /// Runs `terranav eval`.
@@ -63,6 +89,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         base,
         SearchOptions {
             min_reliability: args.min_reliability,
+            weighting: args.weighting.into(),
+            shortlist: args.shortlist,
             ..SearchOptions::default()
         },
     )?;
@@ -71,7 +99,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         seed: args.seed,
         negative_fraction: args.negatives,
         perturbation: Perturbation {
-            shift_fraction: args.shift_m,
+            shift_fraction: args.shift_frac,
             heading_err_deg: args.heading_err_deg,
             scale_err: args.scale_err,
             brightness: args.brightness,
@@ -107,7 +135,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         );
     }
     println!(
-        "ensemble search pruned {:.1} % of checkpoints before DTW (single-method times are the shared brute-force table)",
+        "ensemble search: stage 1 kept {:.1} % of the checkpoints (shortlist {}), the lower bounds pruned {:.1} % of those before DTW (single-method times are the shared brute-force table)",
+        100.0 * report.shortlisted_fraction,
+        args.shortlist,
         100.0 * report.pruned_fraction
     );
     Ok(())

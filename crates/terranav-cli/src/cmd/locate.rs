@@ -38,6 +38,13 @@ pub struct Args {
     /// Number of candidates listed.
     #[arg(long, value_name = "K", default_value_t = 5)]
     pub top_k: usize,
+    /// Weights of eq. (5): the base's global adequacy profile or each
+    /// checkpoint's own.
+    #[arg(long, value_enum, default_value_t = super::eval::WeightingArg::Global)]
+    pub weighting: super::eval::WeightingArg,
+    /// Shortlist size S of the two-stage search (0 = one stage).
+    #[arg(long, value_name = "S", default_value_t = terranav::localization::DEFAULT_SHORTLIST)]
+    pub shortlist: usize,
     /// Also run the NCC baseline.
     #[arg(long)]
     pub ncc: bool,
@@ -101,6 +108,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             min_reliability: args.min_reliability,
             top_k: args.top_k.max(2),
             parallel: true,
+            weighting: args.weighting.into(),
+            shortlist: args.shortlist,
             ..SearchOptions::default()
         },
     )?;

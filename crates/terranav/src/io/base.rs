@@ -42,6 +42,7 @@ use std::path::{Path, PathBuf};
 use rusqlite::{Connection, OpenFlags, params};
 use serde::{Deserialize, Serialize};
 
+use crate::adequacy::{AdequacyConfig, AdequacyProfile, Alpha};
 use crate::error::{Error, Result};
 use crate::imagery::{AreaShape, GrayImage, Normalization, SignalConfig, structural_image};
 use crate::io::footprint::Camera;
@@ -51,7 +52,10 @@ use crate::method::{Features, Method, MethodConfig, Methods, PerMethod};
 use crate::signal::Signal;
 
 /// Schema version this library writes and reads.
-pub const SCHEMA_VERSION: i64 = 1;
+///
+/// Version 2: per-checkpoint and global adequacy profiles measured at build
+/// time (version 1 stored equal-weight placeholders and is refused).
+pub const SCHEMA_VERSION: i64 = 2;
 
 /// The tables every base has.
 pub const TABLES: [&str; 5] = ["meta", "checkpoints", "images", "features", "scales"];
@@ -226,21 +230,51 @@ pub struct ReferenceCheckpoint {
     pub profile: String,
 }
 
-/// The adequacy profile stored per checkpoint and globally: the weights w_k
-/// of eq. (5). Stored as JSON text, so issue 3's richer profile type can
-/// replace it without a schema change.
+/// The adequacy profile stored per checkpoint and globally (JSON text): the
+/// weights w_k of eq. (5), with the integral scores Φ_k (eq. 3) and M*
+/// (eq. 4) they came from.
+///
+/// A checkpoint's profile comes from its own artificial families
+/// ([`assess_checkpoint`]: [`crate::adequacy::assess`] on its reference
+/// image with [`adequacy_config`], the project's α, C5 against decoy windows
+/// of the same image); the global profile has w = eq. (6) of the mean Φ_k
+/// over the assessed checkpoints ([`global_profile`]).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Profile {
     /// Weight of each method (0 for methods not used).
     pub weights: PerMethod<f64>,
+    /// Φ_k of each method (`None` for methods not used); absent for equal
+    /// weights.
+    #[serde(default)]
+    pub phi: Option<PerMethod<Option<f64>>>,
+    /// M* = argmin Φ_k; absent for equal weights.
+    #[serde(default)]
+    pub selected: Option<Method>,
+    /// Whether the weights were measured (`false`: equal weights, e.g. the
+    /// assessment failed on a degenerate family).
+    #[serde(default)]
+    pub assessed: bool,
 }
 
 impl Profile {
-    /// Equal weights over `methods`.
+    /// Equal weights over `methods` (not assessed).
     pub fn equal(methods: &[Method]) -> Profile {
         let w = 1.0 / methods.len().max(1) as f64;
         Profile {
             weights: PerMethod::from_fn(|m| if methods.contains(&m) { w } else { 0.0 }),
+            phi: None,
+            selected: None,
+            assessed: false,
+        }
+    }
+
+    /// The profile of an assessment: w_k and Φ_k of its rows.
+    pub fn from_adequacy(a: &AdequacyProfile) -> Profile {
+        Profile {
+            weights: PerMethod::from_fn(|m| a.row(m).map_or(0.0, |r| r.weight)),
+            phi: Some(PerMethod::from_fn(|m| a.row(m).map(|r| r.phi))),
+            selected: Some(a.selected),
+            assessed: true,
         }
     }
 
@@ -256,6 +290,70 @@ impl Profile {
     pub fn from_json(text: &str) -> Result<Profile> {
         serde_json::from_str(text)
             .map_err(|e| Error::invalid("profile", text, format!("not a profile: {e}")))
+    }
+}
+
+/// The adequacy settings of a base's profiles: the project's defaults
+/// ([`AdequacyConfig::default`]: shift families along x with steps 2 and
+/// 4 px and n = 5 at the base GSD, α = [`Alpha::PROJECT`], C5 against
+/// decoy windows) over the base's methods.
+pub fn adequacy_config(params: &BaseParams) -> AdequacyConfig {
+    AdequacyConfig {
+        methods: params.methods.clone(),
+        alpha: Alpha::PROJECT,
+        ..AdequacyConfig::default()
+    }
+}
+
+/// A checkpoint's own adequacy profile: [`crate::adequacy::assess`] of its
+/// reference image (the landscape at the checkpoint, base GSD) through the
+/// base's pipeline (its working area and N, no geometric correction) with
+/// [`adequacy_config`]. A landscape whose family is degenerate (the
+/// assessment fails) gets equal weights, marked not assessed.
+pub fn assess_checkpoint(reference: &GrayImage, params: &BaseParams, methods: &Methods) -> Profile {
+    let signal = SignalConfig {
+        gsd_m: None,
+        ..params.signal.clone()
+    };
+    match crate::adequacy::assess(reference, &signal, methods, &adequacy_config(params)) {
+        Ok(a) => Profile::from_adequacy(&a),
+        Err(_) => Profile::equal(&params.methods),
+    }
+}
+
+/// The global profile of a base: w = eq. (6) of the mean Φ_k over the
+/// assessed checkpoint profiles (as `terranav identify`'s global weights);
+/// equal weights when none is assessed.
+pub fn global_profile(params: &BaseParams, profiles: &[Profile]) -> Profile {
+    let assessed: Vec<&PerMethod<Option<f64>>> = profiles
+        .iter()
+        .filter(|p| p.assessed)
+        .filter_map(|p| p.phi.as_ref())
+        .collect();
+    if assessed.is_empty() {
+        return Profile::equal(&params.methods);
+    }
+    let mean: Vec<f64> = params
+        .methods
+        .iter()
+        .map(|&m| {
+            assessed
+                .iter()
+                .map(|phi| phi.get(m).unwrap_or(f64::NAN))
+                .sum::<f64>()
+                / assessed.len() as f64
+        })
+        .collect();
+    let Ok(w) = crate::adequacy::weights(&mean, crate::adequacy::DEFAULT_EPSILON) else {
+        return Profile::equal(&params.methods);
+    };
+    let selected = crate::adequacy::select(&mean).map(|k| params.methods[k]);
+    let at = |v: &[f64], m: Method| params.methods.iter().position(|&x| x == m).map(|k| v[k]);
+    Profile {
+        weights: PerMethod::from_fn(|m| at(&w, m).unwrap_or(0.0)),
+        phi: Some(PerMethod::from_fn(|m| at(&mean, m))),
+        selected,
+        assessed: true,
     }
 }
 
@@ -318,10 +416,11 @@ pub fn window(image: &GrayImage, x0: usize, y0: usize, n: usize) -> Option<GrayI
 
 impl ReferenceBase {
     /// Builds a base in memory from `map` at `checkpoints`: for each, the
-    /// north-up reference image at the base GSD, its structural image and
-    /// the centred window's features; then the per-method scales and equal
-    /// weight profiles. `progress(done, total)` is called after each
-    /// checkpoint.
+    /// north-up reference image at the base GSD, its structural image, the
+    /// centred window's features and its own adequacy profile
+    /// ([`assess_checkpoint`], in parallel over checkpoints); then the
+    /// per-method scales and the global profile ([`global_profile`]).
+    /// `progress(done, total)` is called after each block of checkpoints.
     ///
     /// # Errors
     /// Invalid `params`; [`Error::InvalidParameter`] for no checkpoints;
@@ -340,14 +439,21 @@ impl ReferenceBase {
         let methods = Methods::new(&params.method_config)?;
         let side_px = params.reference_px();
         let side_m = side_px as f64 * params.gsd_m();
+        use rayon::prelude::*;
         let mut out = Vec::with_capacity(checkpoints.len());
-        for (i, cp) in checkpoints.iter().enumerate() {
-            let reference =
-                map.cut_north_up((cp.x_m, cp.y_m), (side_m, side_m), (side_px, side_px))?;
-            out.push(Self::reference_checkpoint(
-                *cp, reference, params, &methods,
-            )?);
-            progress(i + 1, checkpoints.len());
+        for block in checkpoints.chunks(32) {
+            let made: Vec<ReferenceCheckpoint> = block
+                .par_iter()
+                .map(|cp| {
+                    let reference =
+                        map.cut_north_up((cp.x_m, cp.y_m), (side_m, side_m), (side_px, side_px))?;
+                    let mut rc = Self::reference_checkpoint(*cp, reference, params, &methods)?;
+                    rc.profile = assess_checkpoint(&rc.reference, params, &methods).to_json();
+                    Ok(rc)
+                })
+                .collect::<Result<_>>()?;
+            out.extend(made);
+            progress(out.len(), checkpoints.len());
         }
         Self::from_checkpoints(params.clone(), out, &methods)
     }
@@ -404,7 +510,8 @@ impl ReferenceBase {
 
     /// Assembles a base and computes its per-method scales: the median of
     /// D_k between the centred windows of checkpoints i and i + ⌈K/2⌉ (a
-    /// deterministic set of K distinct pairs); 1 where undefined.
+    /// deterministic set of K distinct pairs); 1 where undefined. The global
+    /// profile is [`global_profile`] of the checkpoints' profiles.
     ///
     /// # Errors
     /// [`Error::InvalidParameter`] for no checkpoints.
@@ -438,7 +545,11 @@ impl ReferenceBase {
                 *scales.get_mut(m) = med;
             }
         }
-        let global_profile = Profile::equal(&params.methods).to_json();
+        let profiles: Vec<Profile> = checkpoints
+            .iter()
+            .map(|c| Profile::from_json(&c.profile))
+            .collect::<Result<_>>()?;
+        let global_profile = global_profile(&params, &profiles).to_json();
         Ok(ReferenceBase {
             params,
             checkpoints,
