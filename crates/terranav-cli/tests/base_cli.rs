@@ -163,6 +163,8 @@ fn bad_inputs_give_clear_errors_and_leave_no_file() {
         out_s,
     ];
     expect(terranav(&args), "--spacing-m");
+    args[7] = "-5";
+    expect(terranav(&args), "--spacing-m");
     // A route outside the map.
     let far = dir.join("far.csv");
     std::fs::write(&far, "x_m,y_m,z_m\n0,0,50\n5000,0,50\n").unwrap();
@@ -224,4 +226,190 @@ fn eval_prints_a_row_per_method_the_ensemble_and_ncc() {
     for row in ["| AM |", "| DM |", "| ensemble |", "| NCC |"] {
         assert!(o.contains(row), "{o}");
     }
+    // The shift is a fraction of the footprint: --shift-frac; the old
+    // --shift-m (which never was metres) is refused.
+    let eval = |extra: &[&str]| {
+        let mut a = vec![
+            "eval",
+            "--base",
+            base.to_str().unwrap(),
+            "--map",
+            ATLANTA,
+            "--trials",
+            "4",
+            "--json",
+        ];
+        a.extend_from_slice(extra);
+        terranav(&a)
+    };
+    let out = eval(&["--shift-frac", "0.1", "--weighting", "per-checkpoint"]);
+    let (o, e) = text(&out);
+    assert!(out.status.success(), "{e}");
+    let v: serde_json::Value = serde_json::from_str(&o).unwrap();
+    assert!(v["shortlisted_fraction"].as_f64().unwrap() > 0.0, "{o}");
+    let out = eval(&["--shift-m", "0.1"]);
+    assert!(!out.status.success());
+    assert!(text(&out).1.contains("--shift-m"), "{}", text(&out).1);
+    let out = eval(&["--weighting", "sideways"]);
+    assert!(!out.status.success());
+}
+
+#[test]
+fn base_info_shows_global_and_per_checkpoint_adequacy() {
+    let dir = temp_dir("info");
+    let base = dir.join("atl.tnav");
+    let out = build(base.to_str().unwrap(), &[]);
+    assert!(out.status.success(), "{}", text(&out).1);
+    let out = terranav(&["base", "info", base.to_str().unwrap()]);
+    let (o, e) = text(&out);
+    assert!(out.status.success(), "{e}");
+    let b = terranav::io::base::ReferenceBase::open(&base, None).unwrap();
+    let n = b.checkpoints.len();
+    assert!(o.contains(&format!("of {n} checkpoint profiles")), "{o}");
+    let global = b.global().unwrap();
+    assert!(global.assessed, "{global:?}");
+    // Measured weights, not the equal placeholder of schema 1.
+    let w: Vec<f64> = terranav::Method::ALL
+        .iter()
+        .map(|&m| *global.weights.get(m))
+        .collect();
+    assert!(w.iter().any(|&x| (x - 1.0 / 6.0).abs() > 1e-3), "{w:?}");
+    assert!((w.iter().sum::<f64>() - 1.0).abs() < 1e-9, "{w:?}");
+    for m in terranav::Method::ALL {
+        assert!(
+            o.contains(&format!("{:<6}  {:.4}", m.label(), global.weights.get(m))),
+            "{o}"
+        );
+    }
+}
+
+#[test]
+fn a_frame_of_another_size_is_resampled_with_a_note() {
+    let dir = temp_dir("resample");
+    let base = dir.join("atl.tnav");
+    let base_s = base.to_str().unwrap();
+    let out = build(base_s, &["--methods", "am,ft"]);
+    assert!(out.status.success(), "{}", text(&out).1);
+    let b = terranav::io::base::ReferenceBase::open(&base, None).unwrap();
+    let c = b.checkpoints[3].checkpoint;
+    let map = terranav::io::map::Map::open(std::path::Path::new(ATLANTA), None).unwrap();
+    // The same ground with a camera of 3/4 the resolution.
+    let (w, h) = (
+        b.params.frame_width_px * 3 / 4,
+        b.params.frame_height_px * 3 / 4,
+    );
+    let camera = terranav::io::footprint::Camera::new(60.0, w, h).unwrap();
+    let frame = map.camera_view(&camera, c.x_m, c.y_m, 50.0, 0.0).unwrap();
+    let bytes: Vec<u8> = frame
+        .pixels()
+        .iter()
+        .map(|&v| (v.clamp(0.0, 1.0) * 255.0) as u8)
+        .collect();
+    let png = dir.join("small.png");
+    image::GrayImage::from_raw(w as u32, h as u32, bytes)
+        .unwrap()
+        .save(&png)
+        .unwrap();
+    let out = terranav(&[
+        "locate",
+        base_s,
+        png.to_str().unwrap(),
+        "--heading-deg",
+        "0",
+        "--altitude-m",
+        "50",
+        "--json",
+    ]);
+    let (o, e) = text(&out);
+    assert!(out.status.success(), "{e}");
+    assert!(e.contains(&format!("frame is {w}×{h} px")) && e.contains("resampled"), "{e}");
+    let v: serde_json::Value = serde_json::from_str(&o).unwrap();
+    assert_eq!(v["fix"]["seq"], c.seq, "{o}");
+    assert!(v["note"].as_str().unwrap().contains("resampled"), "{o}");
+}
+
+/// Files of `dir` other than hidden temporaries of a killed build.
+fn visible_files(dir: &std::path::Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    v.sort();
+    v
+}
+
+#[cfg(unix)]
+#[test]
+fn a_build_killed_by_sigkill_leaves_the_previous_base_intact_and_no_stray_files() {
+    let dir = temp_dir("sigkill");
+    let base = dir.join("atl.tnav");
+    let base_s = base.to_str().unwrap();
+    // The previous base: every 60 m.
+    let out = build(base_s, &["--methods", "am"]);
+    assert!(out.status.success(), "{}", text(&out).1);
+    let before = std::fs::read(&base).unwrap();
+    let mut killed_while_writing = 0;
+    for attempt in 0..6 {
+        // A larger build (every 20 m) over the same file, killed with
+        // SIGKILL (Child::kill on Unix) as soon as its temporary file
+        // appears, or after a delay that grows with the attempt.
+        let mut child = Command::new(env!("CARGO_BIN_EXE_terranav"))
+            .args([
+                "base",
+                "build",
+                "--map",
+                ATLANTA,
+                "--route",
+                ROUTE,
+                "--spacing-m",
+                "20",
+                "--altitude-m",
+                "50",
+                "--out",
+                base_s,
+            ])
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .unwrap();
+        let started = std::time::Instant::now();
+        let limit = std::time::Duration::from_millis(200 * (attempt + 1));
+        loop {
+            let tmp_seen = visible_files(&dir).iter().any(|f| f.ends_with(".tmp"));
+            if tmp_seen || started.elapsed() > limit {
+                killed_while_writing += usize::from(tmp_seen);
+                break;
+            }
+            if child.try_wait().unwrap().is_some() {
+                break;
+            }
+            std::thread::sleep(std::time::Duration::from_micros(200));
+        }
+        let _ = child.kill();
+        let status = child.wait().unwrap();
+        // Either the build was killed — the previous base is byte for byte
+        // intact and opens — or it had finished and the new base opens.
+        let opened = terranav::io::base::ReferenceBase::open(&base, None)
+            .expect("the base opens after the kill");
+        if !status.success() {
+            assert_eq!(std::fs::read(&base).unwrap(), before);
+            assert!(opened.checkpoints.len() < 40);
+        }
+        // Only the base and (if killed while writing) its hidden temporary.
+        for f in visible_files(&dir) {
+            assert!(
+                f == "atl.tnav" || (f.starts_with(".atl.tnav.") && f.contains(".tmp")),
+                "stray file {f}"
+            );
+        }
+        if killed_while_writing > 0 {
+            break;
+        }
+    }
+    eprintln!("killed while writing: {killed_while_writing}");
+    // A later build is not tripped by the leftovers and removes them.
+    let out = build(base_s, &["--methods", "am"]);
+    assert!(out.status.success(), "{}", text(&out).1);
+    assert_eq!(visible_files(&dir), vec!["atl.tnav".to_string()]);
+    assert_eq!(std::fs::read(&base).unwrap(), before);
 }

@@ -13,31 +13,73 @@ use terranav::io::base::{BaseParams, ReferenceBase};
 use terranav::io::route::Checkpoint;
 use terranav::localization::{Recognizer, SearchOptions};
 
-/// Smooth random texture: white noise box-blurred twice.
-fn texture(side: usize, rng: &mut ChaCha8Rng) -> GrayImage {
+/// A smooth random texture of `side` pixels: white noise box-blurred (5×5,
+/// separable) twice.
+fn texture(side: usize, rng: &mut ChaCha8Rng) -> Vec<f32> {
     let mut v: Vec<f32> = (0..side * side)
         .map(|_| rng.random_range(0.0..1.0))
         .collect();
+    let mut tmp = vec![0.0f32; side * side];
     for _ in 0..2 {
-        let src = v.clone();
-        for y in 0..side {
-            for x in 0..side {
-                let mut s = 0.0;
-                let mut n = 0.0;
-                for dy in -2i64..=2 {
-                    for dx in -2i64..=2 {
-                        let (xx, yy) = (x as i64 + dx, y as i64 + dy);
-                        if xx >= 0 && yy >= 0 && (xx as usize) < side && (yy as usize) < side {
-                            s += src[yy as usize * side + xx as usize];
-                            n += 1.0;
-                        }
-                    }
+        blur(&v, &mut tmp, side, true);
+        blur(&tmp, &mut v, side, false);
+    }
+    v
+}
+
+/// One pass of a 5-tap box blur along x or y (clamped at the borders).
+fn blur(src: &[f32], dst: &mut [f32], side: usize, horizontal: bool) {
+    for y in 0..side {
+        for x in 0..side {
+            let mut s = 0.0;
+            let mut n = 0.0;
+            for d in -2i64..=2 {
+                let (xx, yy) = if horizontal {
+                    (x as i64 + d, y as i64)
+                } else {
+                    (x as i64, y as i64 + d)
+                };
+                if xx >= 0 && yy >= 0 && (xx as usize) < side && (yy as usize) < side {
+                    s += src[yy as usize * side + xx as usize];
+                    n += 1.0;
                 }
-                v[y * side + x] = s / n;
             }
+            dst[y * side + x] = s / n;
         }
     }
-    GrayImage::new(side, side, v).unwrap()
+}
+
+/// `count` distinct reference images: crops of one large texture on a grid
+/// 40 px apart (beyond the search range of ±25 px at the base GSD), each
+/// under one of the 8 flips/rotations of the square, so no two checkpoints
+/// show the same ground at a reachable offset.
+fn references(count: usize, side: usize, rng: &mut ChaCha8Rng) -> Vec<GrayImage> {
+    let step = 40;
+    let positions = (count.div_ceil(8) as f64).sqrt().ceil() as usize;
+    let big = positions * step + side;
+    let tex = texture(big, rng);
+    (0..count)
+        .map(|i| {
+            let (cell, t) = (i / 8, i % 8);
+            let (x0, y0) = ((cell % positions) * step, (cell / positions) * step);
+            let px: Vec<f32> = (0..side * side)
+                .map(|k| {
+                    let (mut x, mut y) = (k % side, k / side);
+                    if t & 1 == 1 {
+                        x = side - 1 - x;
+                    }
+                    if t & 2 == 2 {
+                        y = side - 1 - y;
+                    }
+                    if t & 4 == 4 {
+                        std::mem::swap(&mut x, &mut y);
+                    }
+                    tex[(y0 + y) * big + x0 + x]
+                })
+                .collect();
+            GrayImage::new(side, side, px).unwrap()
+        })
+        .collect()
 }
 
 fn base(count: usize) -> (ReferenceBase, GrayImage, GrayImage) {
@@ -45,11 +87,8 @@ fn base(count: usize) -> (ReferenceBase, GrayImage, GrayImage) {
     let methods = Methods::new(&params.method_config).unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(7);
     let side = params.reference_px();
-    // A pool of textures reused across checkpoints keeps memory bounded; the
-    // search does the same work whatever the images.
-    let pool: Vec<GrayImage> = (0..50).map(|_| texture(side, &mut rng)).collect();
     let mut cps = Vec::with_capacity(count);
-    for i in 0..count {
+    for (i, img) in references(count, side, &mut rng).into_iter().enumerate() {
         let cp = Checkpoint {
             seq: i,
             x_m: i as f64 * 30.0,
@@ -58,25 +97,6 @@ fn base(count: usize) -> (ReferenceBase, GrayImage, GrayImage) {
             heading_deg: 90.0,
             distance_m: i as f64 * 30.0,
         };
-        let mut img = pool[i % pool.len()].clone();
-        if i >= pool.len() {
-            // Make repeats distinct: a different flip per round.
-            let (w, px) = (img.width(), img.pixels().to_vec());
-            let round = i / pool.len();
-            let flipped: Vec<f32> = (0..w * w)
-                .map(|k| {
-                    let (x, y) = (k % w, k / w);
-                    let (x, y) = match round % 4 {
-                        1 => (w - 1 - x, y),
-                        2 => (x, w - 1 - y),
-                        3 => (y, x),
-                        _ => (x, y),
-                    };
-                    px[y * w + x] + 0.01 * (round as f32)
-                })
-                .collect();
-            img = GrayImage::new(w, w, flipped).unwrap();
-        }
         cps.push(ReferenceBase::reference_checkpoint(cp, img, &params, &methods).unwrap());
     }
     let query = cps[count / 2].structural.clone();

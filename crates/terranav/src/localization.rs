@@ -1521,3 +1521,146 @@ fn dot_window(img: &[f32], stride: usize, x0: usize, y0: usize, q: &[f32], n: us
     }
     acc.iter().sum::<f32>() + tail
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::io::route::Checkpoint;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// A base of `count` random (unsmoothed) references.
+    fn random_base(count: usize, seed: u64) -> ReferenceBase {
+        let mut params = crate::io::base::BaseParams::new(60.0, (64, 64), 40.0).unwrap();
+        params.signal.size = 16;
+        let methods = Methods::new(&params.method_config).unwrap();
+        let side = params.reference_px();
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let cps = (0..count)
+            .map(|i| {
+                let px = (0..side * side).map(|_| rng.random_range(0.0..1.0)).collect();
+                let cp = Checkpoint {
+                    seq: i,
+                    x_m: 10.0 * i as f64,
+                    y_m: 0.0,
+                    z_m: 40.0,
+                    heading_deg: 0.0,
+                    distance_m: 10.0 * i as f64,
+                };
+                ReferenceBase::reference_checkpoint(
+                    cp,
+                    GrayImage::new(side, side, px).unwrap(),
+                    &params,
+                    &methods,
+                )
+                .unwrap()
+            })
+            .collect();
+        ReferenceBase::from_checkpoints(params, cps, &methods).unwrap()
+    }
+
+    /// Naive stage 1: block means by explicit loops, every window z-scored
+    /// on its own, RMS against the z-scored coarse query, minimum over all
+    /// coarse offsets (first in row-major order on ties).
+    fn naive_stage1(base: &ReferenceBase, index: usize, q: &GrayImage) -> ((i32, i32), f64) {
+        let p = &base.params;
+        let (n, r) = (p.window_px(), p.search_radius_px());
+        let (nc, h, start) = (n / 2, r / 2, r % 2);
+        let img = &base.checkpoints[index].structural;
+        let block = |im: &GrayImage, x0: usize, y0: usize| {
+            (im.get(x0, y0) as f64
+                + im.get(x0 + 1, y0) as f64
+                + im.get(x0, y0 + 1) as f64
+                + im.get(x0 + 1, y0 + 1) as f64)
+                / 4.0
+        };
+        let zscore = |v: Vec<f64>| {
+            let m = v.iter().sum::<f64>() / v.len() as f64;
+            let sd = (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / v.len() as f64).sqrt();
+            v.into_iter().map(|x| (x - m) / sd).collect::<Vec<f64>>()
+        };
+        let mut qc = Vec::new();
+        for y in 0..nc {
+            for x in 0..nc {
+                qc.push(block(q, 2 * x, 2 * y));
+            }
+        }
+        let qc = zscore(qc);
+        let mut best = ((0, 0), f64::INFINITY);
+        for oy in -(h as i32)..=h as i32 {
+            for ox in -(h as i32)..=h as i32 {
+                let mut w = Vec::new();
+                for y in 0..nc {
+                    for x in 0..nc {
+                        let bx = start + 2 * ((h as i32 + ox) as usize + x);
+                        let by = start + 2 * ((h as i32 + oy) as usize + y);
+                        w.push(block(img, bx, by));
+                    }
+                }
+                let w = zscore(w);
+                let d = (qc.iter().zip(&w).map(|(a, b)| (a - b).powi(2)).sum::<f64>()
+                    / qc.len() as f64)
+                    .sqrt();
+                if d < best.1 {
+                    best = ((2 * ox, 2 * oy), d);
+                }
+            }
+        }
+        best
+    }
+
+    #[test]
+    fn stage_one_equals_a_naive_coarse_search() {
+        let base = random_base(6, 3);
+        assert_eq!(base.params.search_radius_px(), 5, "odd R: aligned crop");
+        let rec = Recognizer::new(base.clone(), SearchOptions::default()).unwrap();
+        let r = base.params.search_radius_px();
+        let n = base.params.window_px();
+        let mut rng = ChaCha8Rng::seed_from_u64(4);
+        for _ in 0..5 {
+            let from = rng.random_range(0..base.checkpoints.len());
+            let (ox, oy) = (rng.random_range(0..=2 * r), rng.random_range(0..=2 * r));
+            let q = window(&base.checkpoints[from].structural, ox, oy, n).unwrap();
+            let query = rec.query_from_structural(q.clone()).unwrap();
+            for i in 0..base.checkpoints.len() {
+                let (off, d) = rec
+                    .coarse
+                    .best(i, &query.coarse.0, query.coarse.1, query.coarse.2);
+                let (off_n, d_n) = naive_stage1(&base, i, &q);
+                // AM² to f32 rounding of the dot products (AM itself is a
+                // square root, steep near 0).
+                assert!((d * d - d_n * d_n).abs() < 1e-5, "{d} vs naive {d_n}");
+                if i == from {
+                    assert_eq!(off, off_n);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_coarse_level_of_a_window_at_an_even_offset_matches_it_exactly() {
+        // A query cut at an even offset from the centre of checkpoint i is
+        // found by stage 1 at that offset with AM ≈ 0.
+        let base = random_base(4, 8);
+        let rec = Recognizer::new(base.clone(), SearchOptions::default()).unwrap();
+        let (r, n) = (base.params.search_radius_px(), base.params.window_px());
+        for (dx, dy) in [(0i32, 0i32), (2, -4), (-4, 2)] {
+            let q = window(
+                &base.checkpoints[2].structural,
+                (r as i32 + dx) as usize,
+                (r as i32 + dy) as usize,
+                n,
+            )
+            .unwrap();
+            let query = rec.query_from_structural(q).unwrap();
+            let (off, d) = rec
+                .coarse
+                .best(2, &query.coarse.0, query.coarse.1, query.coarse.2);
+            assert_eq!(off, (dx, dy));
+            assert!(d < 1e-3, "{d}");
+            let rec2 = rec.recognize(&query);
+            assert_eq!(rec2.candidates[0].index, 2);
+            assert_eq!(rec2.candidates[0].offset_px, (dx, dy));
+        }
+    }
+}

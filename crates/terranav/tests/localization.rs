@@ -11,41 +11,133 @@ use terranav::localization::{Recognizer, SearchOptions};
 
 #[test]
 fn pruned_search_returns_the_brute_force_top_k_on_seeded_random_bases() {
+    // Within the same search (the same shortlist of stage 1, or none), the
+    // pruned top-k equals brute force, for the default shortlist (smaller
+    // than the base), a short one, and the one-stage search.
     let mut total_pruned = 0;
     for seed in 0..3u64 {
         let (map, base) = common::small_base(10 + seed);
+        assert!(base.checkpoints.len() > 16, "{}", base.checkpoints.len());
         let p = base.params.clone();
         let camera = Camera::new(p.hfov_deg, p.frame_width_px, p.frame_height_px).unwrap();
-        let brute = Recognizer::new(
-            base.clone(),
-            SearchOptions {
-                pruning: false,
+        for shortlist in [SearchOptions::default().shortlist, 5, 0] {
+            let options = SearchOptions {
+                shortlist,
                 ..SearchOptions::default()
-            },
-        )
-        .unwrap();
-        let pruned = Recognizer::new(base.clone(), SearchOptions::default()).unwrap();
-        let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        for _ in 0..6 {
-            let c = &base.checkpoints[rng.random_range(0..base.checkpoints.len())].checkpoint;
-            let (x, y) = (
-                c.x_m + rng.random_range(-5.0..5.0),
-                c.y_m + rng.random_range(-5.0..5.0),
-            );
-            let heading = rng.random_range(0.0..360.0);
-            let frame = map
-                .camera_view(&camera, x, y, p.altitude_m, heading)
-                .unwrap();
-            let view = ViewGeometry::level(heading, p.altitude_m, p.hfov_deg);
-            let q = brute.query(&frame, &view).unwrap();
-            let a = brute.recognize(&q);
-            let b = pruned.recognize(&q);
-            assert_eq!(a.candidates, b.candidates);
-            assert_eq!(a.reliability, b.reliability);
-            total_pruned += b.stats.pruned + b.stats.abandoned;
+            };
+            let brute = Recognizer::new(
+                base.clone(),
+                SearchOptions {
+                    pruning: false,
+                    ..options.clone()
+                },
+            )
+            .unwrap();
+            let pruned = Recognizer::new(base.clone(), options.clone()).unwrap();
+            let parallel = Recognizer::new(
+                base.clone(),
+                SearchOptions {
+                    parallel: true,
+                    ..options
+                },
+            )
+            .unwrap();
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            for _ in 0..6 {
+                let c = &base.checkpoints[rng.random_range(0..base.checkpoints.len())].checkpoint;
+                let (x, y) = (
+                    c.x_m + rng.random_range(-5.0..5.0),
+                    c.y_m + rng.random_range(-5.0..5.0),
+                );
+                let heading = rng.random_range(0.0..360.0);
+                let frame = map
+                    .camera_view(&camera, x, y, p.altitude_m, heading)
+                    .unwrap();
+                let view = ViewGeometry::level(heading, p.altitude_m, p.hfov_deg);
+                let q = brute.query(&frame, &view).unwrap();
+                let a = brute.recognize(&q);
+                let b = pruned.recognize(&q);
+                assert_eq!(a.candidates, b.candidates, "shortlist {shortlist}");
+                assert_eq!(a.reliability, b.reliability);
+                assert_eq!(parallel.recognize(&q).candidates, b.candidates);
+                let expected = if shortlist == 0 {
+                    base.checkpoints.len()
+                } else {
+                    shortlist.min(base.checkpoints.len())
+                };
+                assert_eq!(b.stats.shortlisted, expected);
+                assert_eq!(b.stats.checkpoints, base.checkpoints.len());
+                // The brute-force table agrees: its D_A ranking over the
+                // shortlisted rows is the top-k, the other rows are ∞.
+                let table = brute.table(&q);
+                assert_eq!(table.len(), base.checkpoints.len());
+                let finite = table
+                    .iter()
+                    .filter(|r| r.distances.am.is_finite())
+                    .count();
+                assert_eq!(finite, expected);
+                let mut ranked: Vec<(f64, usize)> = table
+                    .iter()
+                    .filter(|r| r.distances.am.is_finite())
+                    .map(|r| (brute.integral_metric(r.index, &r.distances), r.index))
+                    .collect();
+                ranked.sort_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)));
+                let top: Vec<usize> = b.candidates.iter().map(|c| c.index).collect();
+                let want: Vec<usize> = ranked.iter().take(top.len()).map(|r| r.1).collect();
+                assert_eq!(top, want);
+                total_pruned += b.stats.pruned + b.stats.abandoned;
+            }
         }
     }
     assert!(total_pruned > 0, "pruning never pruned anything");
+}
+
+#[test]
+fn the_two_stage_search_finds_what_the_one_stage_search_finds() {
+    // Accuracy of the shortlist on the synthetic map: frames near
+    // checkpoints, perturbed in heading; the default shortlist recognises
+    // the same checkpoint as the full one-stage search.
+    let (map, base) = common::small_base(31);
+    let p = base.params.clone();
+    let camera = Camera::new(p.hfov_deg, p.frame_width_px, p.frame_height_px).unwrap();
+    let two = Recognizer::new(base.clone(), SearchOptions::default()).unwrap();
+    let one = Recognizer::new(
+        base.clone(),
+        SearchOptions {
+            shortlist: 0,
+            ..SearchOptions::default()
+        },
+    )
+    .unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    let (mut same, mut right, mut right_one) = (0, 0, 0);
+    let trials = 12;
+    for _ in 0..trials {
+        let i = rng.random_range(0..base.checkpoints.len());
+        let c = base.checkpoints[i].checkpoint;
+        let (x, y) = (
+            c.x_m + rng.random_range(-4.0..4.0),
+            c.y_m + rng.random_range(-4.0..4.0),
+        );
+        let heading = rng.random_range(0.0..360.0);
+        let frame = map
+            .camera_view(&camera, x, y, p.altitude_m, heading + rng.random_range(-3.0..3.0))
+            .unwrap();
+        let q = two
+            .query(
+                &frame,
+                &ViewGeometry::level(heading, p.altitude_m, p.hfov_deg),
+            )
+            .unwrap();
+        let a = two.recognize(&q).candidates[0].index;
+        let b = one.recognize(&q).candidates[0].index;
+        same += usize::from(a == b);
+        right += usize::from(a == i);
+        right_one += usize::from(b == i);
+    }
+    assert!(same >= trials - 1, "{same} of {trials} agree");
+    assert!(right >= right_one, "two-stage {right}, one-stage {right_one} right");
+    assert!(right >= trials / 2, "{right} of {trials} right");
 }
 
 #[test]

@@ -35,7 +35,10 @@
 //! [`ReferenceBase::write`] writes into a temporary file in the destination's
 //! folder inside one transaction, closes it and renames it over the
 //! destination: an interrupted build leaves the previous base (or none),
-//! never a half-written one.
+//! never a half-written one. A build killed by a signal cannot remove its
+//! temporary file (`.NAME.PID.tmp`, hidden, never opened as a base); the
+//! next write of the same base removes such files of processes that no
+//! longer run (tested by SIGKILL-ing `terranav base build`).
 
 use std::path::{Path, PathBuf};
 
@@ -580,6 +583,7 @@ impl ReferenceBase {
             .unwrap_or_else(|| "base".into());
         let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
         let _ = std::fs::remove_file(&tmp);
+        remove_stale_temporaries(&dir, &name);
         let result = self.write_tmp(&tmp, &mut hook).and_then(|()| {
             std::fs::rename(&tmp, path).map_err(|source| Error::Io {
                 path: path.to_path_buf(),
@@ -920,6 +924,42 @@ impl ReferenceBase {
     /// [`Error::InvalidParameter`] when it is not a profile.
     pub fn global(&self) -> Result<Profile> {
         Profile::from_json(&self.global_profile)
+    }
+}
+
+/// Removes the temporary files (`.NAME.PID.tmp` and its `-journal`) that a
+/// write of `name` killed by a signal left in `dir`: those whose process
+/// no longer runs (Linux: no `/proc/PID`; elsewhere they are kept, and they
+/// never clash with a new write, which uses its own PID).
+fn remove_stale_temporaries(dir: &Path, name: &str) {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
+    let prefix = format!(".{name}.");
+    for entry in entries.flatten() {
+        let file = entry.file_name().to_string_lossy().into_owned();
+        let Some(rest) = file.strip_prefix(&prefix) else {
+            continue;
+        };
+        let Some(pid) = rest
+            .strip_suffix(".tmp")
+            .or_else(|| rest.strip_suffix(".tmp-journal"))
+            .and_then(|p| p.parse::<u32>().ok())
+        else {
+            continue;
+        };
+        if pid != std::process::id() && !process_alive(pid) {
+            let _ = std::fs::remove_file(entry.path());
+        }
+    }
+}
+
+/// Whether process `pid` runs (Linux: `/proc/PID` exists; elsewhere assumed).
+fn process_alive(pid: u32) -> bool {
+    if cfg!(target_os = "linux") {
+        Path::new(&format!("/proc/{pid}")).exists()
+    } else {
+        true
     }
 }
 
