@@ -322,7 +322,10 @@ fn a_frame_of_another_size_is_resampled_with_a_note() {
     ]);
     let (o, e) = text(&out);
     assert!(out.status.success(), "{e}");
-    assert!(e.contains(&format!("frame is {w}×{h} px")) && e.contains("resampled"), "{e}");
+    assert!(
+        e.contains(&format!("frame is {w}×{h} px")) && e.contains("resampled"),
+        "{e}"
+    );
     let v: serde_json::Value = serde_json::from_str(&o).unwrap();
     assert_eq!(v["fix"]["seq"], c.seq, "{o}");
     assert!(v["note"].as_str().unwrap().contains("resampled"), "{o}");

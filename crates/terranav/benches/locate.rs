@@ -156,7 +156,11 @@ fn bench(c: &mut Criterion) {
         // they would take ~2.8 GB, so only at 1,000.
         if count <= 1_000 {
             let ncc = pruned.locate_ncc(&query).unwrap();
-            eprintln!("{count} checkpoints: NCC P* = {} (truth {})", ncc.index, count / 2);
+            eprintln!(
+                "{count} checkpoints: NCC P* = {} (truth {})",
+                ncc.index,
+                count / 2
+            );
             g.bench_function("ncc", |bch| bch.iter(|| pruned.locate_ncc(&query)));
         }
         g.finish();

@@ -56,6 +56,9 @@ use crate::method::dtw::{DtwScratch, Envelope, envelope, lb_keogh, lb_kim};
 use crate::method::{Features, Method, Methods, PerMethod};
 use crate::signal::Signal;
 
+/// A shortlisted checkpoint: (index, (guide offset, guide AM)).
+type Guided = (usize, ((i32, i32), f64));
+
 /// Where the weights w_k of eq. (5) come from.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum Weighting {
@@ -73,7 +76,8 @@ pub const DEFAULT_SHORTLIST: usize = 16;
 /// Options of one search.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SearchOptions {
-    /// Side of the coarse offset grid of the guide (≥ 2).
+    /// Side of the coarse offset grid of the one-stage guide (≥ 2; used
+    /// when [`SearchOptions::shortlist`] is 0).
     pub coarse_steps: usize,
     /// How many candidates to report (≥ 2, so κ is defined).
     pub top_k: usize,
@@ -485,8 +489,7 @@ impl Recognizer {
             for dy in [-1, 0, 1] {
                 for dx in [-1, 0, 1] {
                     let (x, y) = (bx + dx, by + dy);
-                    if (dx, dy) == (0, 0) || x.abs() > r || y.abs() > r || seen.contains(&(x, y))
-                    {
+                    if (dx, dy) == (0, 0) || x.abs() > r || y.abs() > r || seen.contains(&(x, y)) {
                         continue;
                     }
                     seen.push((x, y));
@@ -519,7 +522,7 @@ impl Recognizer {
     /// (offset, AM): with a shortlist, the S best of `among` by stage-1 AM
     /// (ties by index) refined at full resolution; without one, every
     /// candidate with the one-stage guide. In `among` order.
-    fn shortlisted(&self, q: &Query, among: &[usize]) -> Vec<(usize, ((i32, i32), f64))> {
+    fn shortlisted(&self, q: &Query, among: &[usize]) -> Vec<Guided> {
         let s = self.options.shortlist;
         let refine = |&(i, start): &(usize, (i32, i32))| (i, self.refine_guide(q, i, start));
         if s == 0 {
@@ -558,7 +561,10 @@ impl Recognizer {
         if self.options.shortlist == 0 {
             return self.guide(q, index);
         }
-        let start = self.coarse.best(index, &q.coarse.0, q.coarse.1, q.coarse.2).0;
+        let start = self
+            .coarse
+            .best(index, &q.coarse.0, q.coarse.1, q.coarse.2)
+            .0;
         self.refine_guide(q, index, start)
     }
 
@@ -608,7 +614,7 @@ impl Recognizer {
                 })
                 .collect()
         };
-        let run = |&(i, (offset, _)): &(usize, ((i32, i32), f64))| self.distances_at(q, i, offset);
+        let run = |&(i, (offset, _)): &Guided| self.distances_at(q, i, offset);
         let list = self.shortlisted(q, &all);
         let full: Vec<CheckpointDistances> = if self.options.parallel {
             list.par_iter().map(run).collect()
@@ -687,8 +693,7 @@ impl Recognizer {
         if self.options.pruning {
             self.recognize_pruned(q, &list, among.len())
         } else {
-            let run =
-                |&(i, (offset, _)): &(usize, ((i32, i32), f64))| self.distances_at(q, i, offset);
+            let run = |&(i, (offset, _)): &Guided| self.distances_at(q, i, offset);
             let table: Vec<CheckpointDistances> = if self.options.parallel {
                 list.par_iter().map(run).collect()
             } else {
@@ -725,12 +730,7 @@ impl Recognizer {
         }
     }
 
-    fn recognize_pruned(
-        &self,
-        q: &Query,
-        list: &[(usize, ((i32, i32), f64))],
-        considered: usize,
-    ) -> Recognition {
+    fn recognize_pruned(&self, q: &Query, list: &[Guided], considered: usize) -> Recognition {
         let mut order: Vec<usize> = (0..list.len()).collect();
         order.sort_by(|&a, &b| {
             list[a]
@@ -1538,7 +1538,9 @@ mod tests {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let cps = (0..count)
             .map(|i| {
-                let px = (0..side * side).map(|_| rng.random_range(0.0..1.0)).collect();
+                let px = (0..side * side)
+                    .map(|_| rng.random_range(0.0..1.0))
+                    .collect();
                 let cp = Checkpoint {
                     seq: i,
                     x_m: 10.0 * i as f64,

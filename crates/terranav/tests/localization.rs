@@ -71,10 +71,7 @@ fn pruned_search_returns_the_brute_force_top_k_on_seeded_random_bases() {
                 // shortlisted rows is the top-k, the other rows are ∞.
                 let table = brute.table(&q);
                 assert_eq!(table.len(), base.checkpoints.len());
-                let finite = table
-                    .iter()
-                    .filter(|r| r.distances.am.is_finite())
-                    .count();
+                let finite = table.iter().filter(|r| r.distances.am.is_finite()).count();
                 assert_eq!(finite, expected);
                 let mut ranked: Vec<(f64, usize)> = table
                     .iter()
@@ -121,7 +118,13 @@ fn the_two_stage_search_finds_what_the_one_stage_search_finds() {
         );
         let heading = rng.random_range(0.0..360.0);
         let frame = map
-            .camera_view(&camera, x, y, p.altitude_m, heading + rng.random_range(-3.0..3.0))
+            .camera_view(
+                &camera,
+                x,
+                y,
+                p.altitude_m,
+                heading + rng.random_range(-3.0..3.0),
+            )
             .unwrap();
         let q = two
             .query(
@@ -136,7 +139,10 @@ fn the_two_stage_search_finds_what_the_one_stage_search_finds() {
         right_one += usize::from(b == i);
     }
     assert!(same >= trials - 1, "{same} of {trials} agree");
-    assert!(right >= right_one, "two-stage {right}, one-stage {right_one} right");
+    assert!(
+        right >= right_one,
+        "two-stage {right}, one-stage {right_one} right"
+    );
     assert!(right >= trials / 2, "{right} of {trials} right");
 }
 

@@ -205,7 +205,9 @@ fn info(args: InfoArgs) -> anyhow::Result<()> {
         let w: Vec<f64> = profiles.iter().map(|q| *q.weights.get(*m)).collect();
         let (lo, hi) = w
             .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
+                (a.min(v), b.max(v))
+            });
         let selected = profiles.iter().filter(|q| q.selected == Some(*m)).count();
         let phi = global
             .phi
