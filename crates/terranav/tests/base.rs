@@ -180,3 +180,101 @@ fn an_empty_route_and_a_reference_outside_the_map_are_errors() {
     let err = ReferenceBase::build(&map, &[cp], &small_params(), |_, _| {}).unwrap_err();
     assert!(matches!(err, Error::OutsideMap { .. }), "{err}");
 }
+
+#[test]
+fn a_schema_1_base_with_placeholder_profiles_is_refused_with_a_rebuild_hint() {
+    let (_, base) = small_base(9);
+    let path = temp_dir("schema1").join("b.tnav");
+    base.write(&path).unwrap();
+    sql(
+        &path,
+        "UPDATE meta SET value = '1' WHERE key = 'schema_version';",
+    );
+    let err = ReferenceBase::open(&path, None).unwrap_err();
+    let text = err.to_string();
+    assert!(
+        text.contains("schema version 1") && text.contains("rebuild"),
+        "{text}"
+    );
+}
+
+#[test]
+fn a_built_base_carries_each_checkpoints_own_profile_and_the_global_one() {
+    use terranav::SignalConfig;
+    use terranav::io::base::{Profile, adequacy_config};
+    let (_, base) = small_base(12);
+    let p = &base.params;
+    let methods = terranav::Methods::new(&p.method_config).unwrap();
+    let profiles: Vec<Profile> = base
+        .checkpoints
+        .iter()
+        .map(|c| Profile::from_json(&c.profile).unwrap())
+        .collect();
+    assert!(profiles.iter().all(|q| q.assessed));
+    // Each is the adequacy assessment of the checkpoint's own reference
+    // image, straight from the adequacy module.
+    let signal = SignalConfig {
+        gsd_m: None,
+        ..p.signal.clone()
+    };
+    for (c, q) in base.checkpoints.iter().zip(&profiles).take(3) {
+        let a = terranav::adequacy::assess(&c.reference, &signal, &methods, &adequacy_config(p))
+            .unwrap();
+        for &m in &p.methods {
+            // JSON text round trip: to the last bit or so.
+            let (x, y) = (*q.weights.get(m), a.row(m).unwrap().weight);
+            assert!(
+                (x - y).abs() <= 1e-12 * y.abs().max(1e-300),
+                "{m}: {x} vs {y}"
+            );
+        }
+        assert_eq!(q.selected, Some(a.selected));
+    }
+    // The landscapes differ, so the profiles do.
+    assert!(
+        profiles.windows(2).any(|w| w[0].weights != w[1].weights),
+        "all per-checkpoint profiles are equal"
+    );
+    // The global one: eq. (6) of the mean Φ over the checkpoints.
+    let mean: Vec<f64> = p
+        .methods
+        .iter()
+        .map(|&m| {
+            profiles
+                .iter()
+                .map(|q| q.phi.as_ref().unwrap().get(m).unwrap())
+                .sum::<f64>()
+                / profiles.len() as f64
+        })
+        .collect();
+    let w = terranav::adequacy::weights(&mean, terranav::adequacy::DEFAULT_EPSILON).unwrap();
+    let g = base.global().unwrap();
+    for (k, &m) in p.methods.iter().enumerate() {
+        assert!((g.weights.get(m) - w[k]).abs() < 1e-12, "{m}");
+    }
+    // Per-checkpoint weighting uses them.
+    let rec = terranav::localization::Recognizer::new(
+        base.clone(),
+        terranav::localization::SearchOptions {
+            weighting: terranav::localization::Weighting::PerCheckpoint,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let (i, j) = (0..profiles.len() - 1)
+        .find(|&i| profiles[i].weights != profiles[i + 1].weights)
+        .map(|i| (i, i + 1))
+        .unwrap();
+    let d = terranav::method::PerMethod::from_fn(|m| 1.0 + m.index() as f64);
+    let expect = |q: &Profile| -> f64 {
+        p.methods
+            .iter()
+            .map(|&m| q.weights.get(m) * d.get(m) / base.scales.get(m))
+            .sum::<f64>()
+            / p.methods.iter().map(|&m| q.weights.get(m)).sum::<f64>()
+    };
+    for k in [i, j] {
+        let got = rec.integral_metric(k, &d);
+        assert!((got - expect(&profiles[k])).abs() < 1e-9, "{got}");
+    }
+}
