@@ -390,13 +390,15 @@ fn a_build_killed_by_sigkill_leaves_the_previous_base_intact_and_no_stray_files(
         }
         let _ = child.kill();
         let status = child.wait().unwrap();
-        // Either the build was killed — the previous base is byte for byte
-        // intact and opens — or it had finished and the new base opens.
         let opened = terranav::io::base::ReferenceBase::open(&base, None)
             .expect("the base opens after the kill");
-        if !status.success() {
-            assert_eq!(std::fs::read(&base).unwrap(), before);
-            assert!(opened.checkpoints.len() < 40);
+        // Killed before the rename: the previous base, byte for byte; killed
+        // after it (or finished): the whole new base. Never anything else.
+        if std::fs::read(&base).unwrap() != before {
+            assert!(
+                opened.checkpoints.len() > 40,
+                "neither the previous nor the new base ({status:?})"
+            );
         }
         // Only the base and (if killed while writing) its hidden temporary.
         for f in visible_files(&dir) {
