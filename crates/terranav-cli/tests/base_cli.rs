@@ -352,10 +352,10 @@ fn a_build_killed_by_sigkill_leaves_the_previous_base_intact_and_no_stray_files(
     assert!(out.status.success(), "{}", text(&out).1);
     let before = std::fs::read(&base).unwrap();
     let mut killed_while_writing = 0;
-    for attempt in 0..6 {
+    for _attempt in 0..4 {
         // A larger build (every 20 m) over the same file, killed with
         // SIGKILL (Child::kill on Unix) as soon as its temporary file
-        // appears, or after a delay that grows with the attempt.
+        // appears, i.e. while it writes.
         let mut child = Command::new(env!("CARGO_BIN_EXE_terranav"))
             .args([
                 "base",
@@ -376,17 +376,17 @@ fn a_build_killed_by_sigkill_leaves_the_previous_base_intact_and_no_stray_files(
             .spawn()
             .unwrap();
         let started = std::time::Instant::now();
-        let limit = std::time::Duration::from_millis(200 * (attempt + 1));
         loop {
-            let tmp_seen = visible_files(&dir).iter().any(|f| f.ends_with(".tmp"));
-            if tmp_seen || started.elapsed() > limit {
-                killed_while_writing += usize::from(tmp_seen);
+            if visible_files(&dir).iter().any(|f| f.ends_with(".tmp")) {
+                killed_while_writing += 1;
                 break;
             }
-            if child.try_wait().unwrap().is_some() {
+            if child.try_wait().unwrap().is_some()
+                || started.elapsed() > std::time::Duration::from_secs(600)
+            {
                 break;
             }
-            std::thread::sleep(std::time::Duration::from_micros(200));
+            std::thread::sleep(std::time::Duration::from_micros(100));
         }
         let _ = child.kill();
         let status = child.wait().unwrap();
@@ -411,7 +411,10 @@ fn a_build_killed_by_sigkill_leaves_the_previous_base_intact_and_no_stray_files(
             break;
         }
     }
-    eprintln!("killed while writing: {killed_while_writing}");
+    assert!(
+        killed_while_writing > 0,
+        "the build was never caught while writing"
+    );
     // A later build is not tripped by the leftovers and removes them.
     let out = build(base_s, &["--methods", "am"]);
     assert!(out.status.success(), "{}", text(&out).1);
