@@ -1458,6 +1458,12 @@ impl CoarseLevel {
         let img = &self.images[index];
         let st = &self.stats[index];
         let len = (nc * nc) as f64;
+        let dot: DotFn = match nc {
+            16 => dot_window_fixed::<16>,
+            8 => dot_window_fixed::<8>,
+            _ => dot_window,
+        };
+        // The residual Σ(q − w̃)² (AM² · len), minimised; AM at the end.
         let mut best = (0usize, f64::INFINITY);
         for oy in 0..span {
             for ox in 0..span {
@@ -1465,15 +1471,15 @@ impl CoarseLevel {
                 if inv == 0.0 {
                     continue;
                 }
-                let dot = f64::from(dot_window(img, mc, ox, oy, q, nc));
-                let sum = q_sq - 2.0 * (dot - mean * q_sum) * inv + len;
-                let d = (sum.max(0.0) / len).sqrt();
+                let d = f64::from(dot(img, mc, ox, oy, q, nc));
+                let sum = (q_sq - 2.0 * (d - mean * q_sum) * inv + len).max(0.0);
                 // Row-major scan, strict improvement: ties keep the first.
-                if d < best.1 {
-                    best = (oy * span + ox, d);
+                if sum < best.1 {
+                    best = (oy * span + ox, sum);
                 }
             }
         }
+        let best = (best.0, (best.1 / len).sqrt());
         let f = self.factor as i32;
         let h = self.h as i32;
         let (ox, oy) = ((best.0 % span) as i32 - h, (best.0 / span) as i32 - h);
@@ -1500,26 +1506,68 @@ fn downsample(img: &GrayImage, start: usize, f: usize, side: usize) -> Vec<f32> 
     out
 }
 
+/// A window dot product: (image, stride, x0, y0, query, n) → Σ q·w.
+type DotFn = fn(&[f32], usize, usize, usize, &[f32], usize) -> f32;
+
+/// [`dot_window`] for a window side known at compile time (`n` = N): the
+/// rows are fixed-size arrays, so the loops unroll without per-row
+/// iterator bookkeeping; N accumulator lanes.
+fn dot_window_fixed<const N: usize>(
+    img: &[f32],
+    stride: usize,
+    x0: usize,
+    y0: usize,
+    q: &[f32],
+    n: usize,
+) -> f32 {
+    debug_assert_eq!(n, N);
+    let mut acc = [0.0f32; N];
+    for (y, qr) in q.chunks_exact(N).take(N).enumerate() {
+        let start = (y0 + y) * stride + x0;
+        let (Some(row), Ok(qr)) = (
+            img.get(start..start + N)
+                .and_then(|r| <&[f32; N]>::try_from(r).ok()),
+            <&[f32; N]>::try_from(qr),
+        ) else {
+            return f32::NAN;
+        };
+        for k in 0..N {
+            acc[k] += row[k] * qr[k];
+        }
+    }
+    acc.iter().sum()
+}
+
 /// Σ q·w over the n×n window of `img` (row stride `stride`) at (x0, y0):
-/// eight f32 lanes (vectorised by the compiler), summed in a fixed order.
+/// sixteen f32 lanes (vectorised by the compiler; four independent chains
+/// of additions per row), then eight, then a scalar tail, summed in a fixed
+/// order.
 fn dot_window(img: &[f32], stride: usize, x0: usize, y0: usize, q: &[f32], n: usize) -> f32 {
-    let mut acc = [0.0f32; 8];
+    let mut acc = [0.0f32; 16];
+    let mut acc8 = [0.0f32; 8];
     let mut tail = 0.0f32;
     for y in 0..n {
         let row = &img[(y0 + y) * stride + x0..(y0 + y) * stride + x0 + n];
         let qr = &q[y * n..(y + 1) * n];
-        let mut a = row.chunks_exact(8);
-        let mut b = qr.chunks_exact(8);
+        let mut a = row.chunks_exact(16);
+        let mut b = qr.chunks_exact(16);
         for (ra, rb) in (&mut a).zip(&mut b) {
-            for k in 0..8 {
+            for k in 0..16 {
                 acc[k] += ra[k] * rb[k];
             }
         }
-        for (x, y) in a.remainder().iter().zip(b.remainder()) {
+        let mut a8 = a.remainder().chunks_exact(8);
+        let mut b8 = b.remainder().chunks_exact(8);
+        for (ra, rb) in (&mut a8).zip(&mut b8) {
+            for k in 0..8 {
+                acc8[k] += ra[k] * rb[k];
+            }
+        }
+        for (x, y) in a8.remainder().iter().zip(b8.remainder()) {
             tail += x * y;
         }
     }
-    acc.iter().sum::<f32>() + tail
+    acc.iter().sum::<f32>() + acc8.iter().sum::<f32>() + tail
 }
 
 #[cfg(test)]
@@ -1529,10 +1577,10 @@ mod tests {
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 
-    /// A base of `count` random (unsmoothed) references.
-    fn random_base(count: usize, seed: u64) -> ReferenceBase {
-        let mut params = crate::io::base::BaseParams::new(60.0, (64, 64), 40.0).unwrap();
-        params.signal.size = 16;
+    /// A base of `count` random (unsmoothed) references, window side `n`.
+    fn random_base(count: usize, seed: u64, n: usize) -> ReferenceBase {
+        let mut params = crate::io::base::BaseParams::new(60.0, (4 * n, 4 * n), 40.0).unwrap();
+        params.signal.size = n;
         let methods = Methods::new(&params.method_config).unwrap();
         let side = params.reference_px();
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
@@ -1613,8 +1661,16 @@ mod tests {
 
     #[test]
     fn stage_one_equals_a_naive_coarse_search() {
-        let base = random_base(6, 3);
-        assert_eq!(base.params.search_radius_px(), 5, "odd R: aligned crop");
+        // N = 16 (odd R = 5: the aligned crop; 8-lane kernel), N = 32 (the
+        // default, 16-lane kernel), N = 20 (the generic kernel).
+        for (n, radius) in [(16, 5), (32, 10), (20, 6)] {
+            let base = random_base(6, 3, n);
+            assert_eq!(base.params.search_radius_px(), radius);
+            check_stage_one(&base);
+        }
+    }
+
+    fn check_stage_one(base: &ReferenceBase) {
         let rec = Recognizer::new(base.clone(), SearchOptions::default()).unwrap();
         let r = base.params.search_radius_px();
         let n = base.params.window_px();
@@ -1628,7 +1684,7 @@ mod tests {
                 let (off, d) = rec
                     .coarse
                     .best(i, &query.coarse.0, query.coarse.1, query.coarse.2);
-                let (off_n, d_n) = naive_stage1(&base, i, &q);
+                let (off_n, d_n) = naive_stage1(base, i, &q);
                 // AM² to f32 rounding of the dot products (AM itself is a
                 // square root, steep near 0).
                 assert!((d * d - d_n * d_n).abs() < 1e-5, "{d} vs naive {d_n}");
@@ -1643,7 +1699,7 @@ mod tests {
     fn the_coarse_level_of_a_window_at_an_even_offset_matches_it_exactly() {
         // A query cut at an even offset from the centre of checkpoint i is
         // found by stage 1 at that offset with AM ≈ 0.
-        let base = random_base(4, 8);
+        let base = random_base(4, 8, 16);
         let rec = Recognizer::new(base.clone(), SearchOptions::default()).unwrap();
         let (r, n) = (base.params.search_radius_px(), base.params.window_px());
         for (dx, dy) in [(0i32, 0i32), (2, -4), (-4, 2)] {
