@@ -76,5 +76,6 @@ fn default_scenario() -> PathBuf {
     if local.is_file() {
         return local.to_path_buf();
     }
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/scenarios/atlanta.toml")
+    let bundled = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/scenarios/atlanta.toml");
+    bundled.canonicalize().unwrap_or(bundled)
 }
