@@ -33,6 +33,7 @@ enum Command {
     Paper(cmd::paper::Args),
     Identify(cmd::identify::Args),
     Demo(cmd::demo::Args),
+    Run(cmd::run::Args),
 }
 
 fn main() -> ExitCode {
@@ -48,6 +49,7 @@ fn main() -> ExitCode {
         Command::Paper(args) => cmd::paper::run(args),
         Command::Identify(args) => cmd::identify::run(args),
         Command::Demo(args) => cmd::demo::run(args),
+        Command::Run(args) => cmd::run::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

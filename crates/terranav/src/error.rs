@@ -285,6 +285,15 @@ pub enum Error {
         /// What SQLite said.
         message: String,
     },
+    /// A MAVLink link (socket or serial port) could not be opened or used.
+    #[error("MAVLink link {address}: {source}")]
+    Link {
+        /// The connection string, e.g. `udpin:127.0.0.1:14550`.
+        address: String,
+        /// What the operating system said.
+        #[source]
+        source: std::io::Error,
+    },
 }
 
 impl Error {

@@ -17,6 +17,7 @@ pub mod geometry;
 pub mod identify;
 pub mod locate;
 pub mod paper;
+pub mod run;
 pub mod signal;
 
 /// Reads a frame and runs §3.2 on it: the scaled working area C_s.

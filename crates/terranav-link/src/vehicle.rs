@@ -1,0 +1,176 @@
+//! What terranav knows about the vehicle from the autopilot's messages:
+//! who the autopilot is (HEARTBEAT), the attitude for geometric correction
+//! (ATTITUDE), the altitude above ground (DISTANCE_SENSOR facing down, else
+//! GLOBAL_POSITION_INT's altitude relative to home, i.e. flat terrain), and
+//! whether GNSS is available (GPS_RAW_INT fix type, SYS_STATUS GPS health).
+
+use std::time::{Duration, Instant};
+
+use mavlink::dialects::common::{
+    MavAutopilot, MavMessage, MavSensorOrientation, MavSysStatusSensor, MavType,
+};
+use serde::Serialize;
+
+use crate::rx::Received;
+
+/// Readings older than this are not used for a frame.
+pub const FRESH: Duration = Duration::from_secs(1);
+
+/// The autopilot terranav talks to.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Autopilot {
+    /// Its kind (PX4, ArduPilot, …).
+    pub kind: MavAutopilot,
+    /// System id.
+    pub system_id: u8,
+    /// Component id.
+    pub component_id: u8,
+}
+
+/// Where the altitude above ground came from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+pub enum AltitudeSource {
+    /// A downward DISTANCE_SENSOR.
+    Rangefinder,
+    /// GLOBAL_POSITION_INT.relative_alt (height above home; flat terrain).
+    RelativeAltitude,
+}
+
+/// Counts of what was heard.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+pub struct VehicleCounts {
+    /// HEARTBEATs from the autopilot.
+    pub heartbeats: u64,
+    /// ATTITUDE messages.
+    pub attitudes: u64,
+    /// Downward DISTANCE_SENSOR readings in range.
+    pub rangefinder: u64,
+    /// GLOBAL_POSITION_INT messages.
+    pub global_positions: u64,
+    /// Messages from other systems or of other kinds (ignored).
+    pub ignored: u64,
+    /// Transitions from GNSS available to lost.
+    pub gnss_lost_events: u64,
+}
+
+/// The vehicle state.
+#[derive(Clone, Debug, Default)]
+pub struct Vehicle {
+    /// The autopilot, once its HEARTBEAT was heard.
+    pub autopilot: Option<Autopilot>,
+    /// (time, roll, pitch, yaw) in rad, yaw = heading clockwise from north.
+    pub attitude: Option<(Instant, f64, f64, f64)>,
+    rangefinder_m: Option<(Instant, f64)>,
+    relative_alt_m: Option<(Instant, f64)>,
+    /// Altitude above mean sea level, metres (GLOBAL_POSITION_INT.alt).
+    pub alt_msl_m: Option<f64>,
+    /// Altitude of home above mean sea level, metres (alt − relative_alt).
+    pub home_alt_msl_m: Option<f64>,
+    /// `Some(true)` while GNSS has a 3D fix and is healthy.
+    pub gnss_ok: Option<bool>,
+    /// When anything was last heard from the autopilot.
+    pub last_heard: Option<Instant>,
+    /// Counters.
+    pub counts: VehicleCounts,
+}
+
+impl Vehicle {
+    /// Takes one received message at `now`.
+    pub fn update(&mut self, m: &Received, now: Instant) {
+        if let MavMessage::HEARTBEAT(h) = &m.message {
+            let is_autopilot = h.autopilot != MavAutopilot::MAV_AUTOPILOT_INVALID
+                && h.mavtype != MavType::MAV_TYPE_GCS
+                && h.mavtype != MavType::MAV_TYPE_ONBOARD_CONTROLLER;
+            if is_autopilot && self.autopilot.is_none() {
+                self.autopilot = Some(Autopilot {
+                    kind: h.autopilot,
+                    system_id: m.system_id,
+                    component_id: m.component_id,
+                });
+            }
+        }
+        if let Some(a) = self.autopilot
+            && a.system_id != m.system_id
+        {
+            self.counts.ignored += 1;
+            return;
+        }
+        self.last_heard = Some(now);
+        match &m.message {
+            MavMessage::HEARTBEAT(_) => self.counts.heartbeats += 1,
+            MavMessage::ATTITUDE(a) => {
+                let finite = a.roll.is_finite() && a.pitch.is_finite() && a.yaw.is_finite();
+                if finite {
+                    self.counts.attitudes += 1;
+                    self.attitude =
+                        Some((now, f64::from(a.roll), f64::from(a.pitch), f64::from(a.yaw)));
+                } else {
+                    self.counts.ignored += 1;
+                }
+            }
+            MavMessage::DISTANCE_SENSOR(d) => {
+                let down = d.orientation == MavSensorOrientation::MAV_SENSOR_ROTATION_PITCH_270;
+                let in_range = d.current_distance >= d.min_distance
+                    && d.current_distance <= d.max_distance
+                    && d.current_distance > 0;
+                if down && in_range {
+                    self.counts.rangefinder += 1;
+                    self.rangefinder_m = Some((now, f64::from(d.current_distance) / 100.0));
+                } else {
+                    self.counts.ignored += 1;
+                }
+            }
+            MavMessage::GLOBAL_POSITION_INT(g) => {
+                self.counts.global_positions += 1;
+                let rel = f64::from(g.relative_alt) / 1000.0;
+                let msl = f64::from(g.alt) / 1000.0;
+                self.relative_alt_m = Some((now, rel));
+                self.alt_msl_m = Some(msl);
+                self.home_alt_msl_m = Some(msl - rel);
+            }
+            MavMessage::GPS_RAW_INT(g) => {
+                self.set_gnss(g.fix_type as u8 >= 3);
+            }
+            MavMessage::SYS_STATUS(s) => {
+                let gps = MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_GPS;
+                if s.onboard_control_sensors_present.contains(gps) {
+                    let healthy = s.onboard_control_sensors_health.contains(gps);
+                    if !healthy {
+                        self.set_gnss(false);
+                    }
+                }
+            }
+            _ => self.counts.ignored += 1,
+        }
+    }
+
+    fn set_gnss(&mut self, ok: bool) {
+        if !ok && self.gnss_ok != Some(false) {
+            self.counts.gnss_lost_events += 1;
+        }
+        self.gnss_ok = Some(ok);
+    }
+
+    /// Fresh altitude above ground (metres) and its source: the rangefinder
+    /// when fresh, else the relative altitude.
+    pub fn altitude_m(&self, now: Instant) -> Option<(f64, AltitudeSource)> {
+        let fresh = |t: Instant| now.saturating_duration_since(t) <= FRESH;
+        match (self.rangefinder_m, self.relative_alt_m) {
+            (Some((t, h)), _) if fresh(t) => Some((h, AltitudeSource::Rangefinder)),
+            (_, Some((t, h))) if fresh(t) => Some((h, AltitudeSource::RelativeAltitude)),
+            _ => None,
+        }
+    }
+
+    /// Fresh (roll, pitch, yaw) in rad.
+    pub fn attitude_rad(&self, now: Instant) -> Option<(f64, f64, f64)> {
+        let (t, r, p, y) = self.attitude?;
+        (now.saturating_duration_since(t) <= FRESH).then_some((r, p, y))
+    }
+
+    /// `true` when a frame can be corrected now: fresh attitude and an
+    /// altitude above 1 m.
+    pub fn ready(&self, now: Instant) -> bool {
+        self.attitude_rad(now).is_some() && self.altitude_m(now).is_some_and(|(h, _)| h > 1.0)
+    }
+}
