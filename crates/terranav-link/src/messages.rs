@@ -158,7 +158,8 @@ pub fn quaternion(roll: f64, pitch: f64, yaw: f64) -> [f32; 4] {
 /// angular rates unknown (NaN), covariances from the σ's, `quality` and
 /// `reset_counter` (MAVLink 2 extension fields), estimator type VISION.
 pub fn odometry(p: &Pose) -> MavMessage {
-    let (vn, ve, vd) = (p.vy_mps, p.vx_mps, -p.vz_mps);
+    // `0.0 − v`, not `−v`: a zero stays +0.0 on the wire.
+    let (vn, ve, vd) = (p.vy_mps, p.vx_mps, 0.0 - p.vz_mps);
     let (s, c) = p.yaw_rad.sin_cos();
     let v_forward = vn * c + ve * s;
     let v_right = -vn * s + ve * c;
@@ -168,7 +169,7 @@ pub fn odometry(p: &Pose) -> MavMessage {
         time_usec: p.time_usec,
         x: p.y_m as f32,
         y: p.x_m as f32,
-        z: -p.z_m as f32,
+        z: (0.0 - p.z_m) as f32,
         q: quaternion(p.roll_rad, p.pitch_rad, p.yaw_rad),
         vx: v_forward as f32,
         vy: v_right as f32,
@@ -194,7 +195,7 @@ pub fn vision_position_estimate(p: &Pose) -> MavMessage {
         usec: p.time_usec,
         x: p.y_m as f32,
         y: p.x_m as f32,
-        z: -p.z_m as f32,
+        z: (0.0 - p.z_m) as f32,
         roll: p.roll_rad as f32,
         pitch: p.pitch_rad as f32,
         yaw: p.yaw_rad as f32,
