@@ -525,7 +525,14 @@ pub fn run(
                 ));
                 emit = Some(e);
             }
-            if !origin_sent && let Some(m) = &map {
+            // The origin's altitude is home's (GLOBAL_POSITION_INT alt −
+            // relative_alt); without it after 3 s, 0 m.
+            let home_known = vehicle.home_alt_msl_m.is_some()
+                || now.duration_since(started).as_secs_f64() > 3.0;
+            if !origin_sent
+                && home_known
+                && let Some(m) = &map
+            {
                 if let Ok((lat, lon)) = m.lat_lon_from_local(0.0, 0.0) {
                     let alt = vehicle.home_alt_msl_m.unwrap_or(0.0);
                     let msg = messages::set_gps_global_origin(ap.system_id, lat, lon, alt, 0);

@@ -1,0 +1,286 @@
+#!/usr/bin/env python3
+"""pymavlink playing the autopilot for `terranav run` over UDP on 127.0.0.1.
+
+It sends what an autopilot sends (HEARTBEAT, ATTITUDE, DISTANCE_SENSOR,
+GLOBAL_POSITION_INT, GPS_RAW_INT with GNSS lost, SYS_STATUS) plus a burst of
+bad input (noise, a bad CRC, an unknown message id, a truncated frame),
+receives terranav's messages with pymavlink's own parser, and checks them
+against the expected fixes that the Rust test computed with the library:
+
+- message types, CRC validity (no bad data, no receive errors), sequence
+  numbers without gaps or repeats;
+- rates within ±20 %: HEARTBEAT 1 Hz, ODOMETRY and VISION_POSITION_ESTIMATE
+  at --rate-hz, GPS_INPUT at --gps-rate-hz;
+- fields: positions against the ground truth at each message's time_usec,
+  quality and covariance against the fixes, the external fixes one by one,
+  the global origin.
+
+Usage: autopilot.py --port P --expect expected.json --report report.json
+Exit status 0 when every check passes; the failed checks are printed.
+"""
+import argparse
+import json
+import math
+import os
+import socket
+import struct
+import sys
+import time
+
+os.environ["MAVLINK20"] = "1"
+from pymavlink import mavutil  # noqa: E402
+from pymavlink.dialects.v20 import common as mav  # noqa: E402
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--port", type=int, required=True)
+    ap.add_argument("--expect", required=True)
+    ap.add_argument("--report", required=True)
+    ap.add_argument("--max-s", type=float, default=90.0)
+    ap.add_argument("--quiet-s", type=float, default=2.5,
+                    help="stop this long after terranav's last message")
+    args = ap.parse_args()
+    exp = json.load(open(args.expect))
+
+    conn = mavutil.mavlink_connection(
+        f"udpout:127.0.0.1:{args.port}", source_system=1, source_component=1,
+        dialect="common")
+    m = conn.mav
+    yaw = exp["heading_rad"]
+    alt_cm = int(round(exp["altitude_m"] * 100))
+    home_msl_mm = int(round(exp["home_alt_msl_m"] * 1000))
+
+    start = time.monotonic()
+    next_at = {"hb": start, "att": start, "dist": start, "gpi": start, "gps": start}
+    periods = {"hb": 1.0, "att": 0.02, "dist": 0.05, "gpi": 0.1, "gps": 1.0}
+    injected = False
+    got = []           # (arrival s, msg)
+    bad = 0
+    last_rx = None
+    while True:
+        now = time.monotonic()
+        if now - start > args.max_s:
+            break
+        if last_rx is not None and now - last_rx > args.quiet_s:
+            break
+        boot_ms = int((now - start) * 1000)
+        if now >= next_at["hb"]:
+            m.heartbeat_send(mav.MAV_TYPE_QUADROTOR, exp["autopilot"], 0, 0,
+                             mav.MAV_STATE_ACTIVE)
+            m.sys_status_send(mav.MAV_SYS_STATUS_SENSOR_GPS, mav.MAV_SYS_STATUS_SENSOR_GPS,
+                              0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0)
+        if now >= next_at["att"]:
+            m.attitude_send(boot_ms, 0.0, 0.0, yaw, 0.0, 0.0, 0.0)
+        if now >= next_at["dist"]:
+            m.distance_sensor_send(boot_ms, 20, 10000, alt_cm,
+                                   mav.MAV_DISTANCE_SENSOR_LASER, 0,
+                                   mav.MAV_SENSOR_ROTATION_PITCH_270, 0)
+        if now >= next_at["gpi"]:
+            m.global_position_int_send(boot_ms, 0, 0, home_msl_mm + alt_cm * 10,
+                                       alt_cm * 10, 0, 0, 0, 65535)
+        if now >= next_at["gps"]:
+            m.gps_raw_int_send(int(now * 1e6), 0, 0, 0, 0, 65535, 65535, 65535, 65535, 0)
+        for k, p in periods.items():
+            if now >= next_at[k]:
+                next_at[k] += p
+        if not injected and now - start > 0.3:
+            injected = True
+            inject(conn)
+        while True:
+            msg = conn.recv_match(blocking=False)
+            if msg is None:
+                break
+            t = time.monotonic()
+            last_rx = t
+            if msg.get_type() == "BAD_DATA":
+                bad += 1
+                continue
+            got.append((t, msg))
+        time.sleep(0.002)
+
+    failures = check(exp, got, bad, m)
+    report = {
+        "received": len(got),
+        "bad_data": bad,
+        "receive_errors": m.total_receive_errors,
+        "by_type": count_types(got),
+        "failures": failures,
+    }
+    json.dump(report, open(args.report, "w"), indent=1)
+    for f in failures:
+        print("FAIL:", f)
+    print(f"autopilot.py: {len(got)} messages from terranav, {len(failures)} failed checks")
+    sys.exit(1 if failures else 0)
+
+
+def inject(conn):
+    """Bad input, in separate datagrams: noise, a bad CRC, an unknown id,
+    a truncated frame."""
+    sock = conn.port
+    addr = conn.destination_addr
+    sock.sendto(bytes(range(0x20, 0x80)), addr)                  # noise
+    good = mav.MAVLink_heartbeat_message(6, 3, 0, 0, 4, 3).pack(mav.MAVLink(None, 1, 1))
+    corrupt = bytearray(good)
+    corrupt[-1] ^= 0xFF
+    sock.sendto(bytes(corrupt), addr)                            # bad CRC
+    unknown = bytes([0xFD, 3, 0, 0, 0, 1, 1, 0xEF, 0xCD, 0xAB, 1, 2, 3, 0x55, 0xAA])
+    sock.sendto(unknown, addr)                                   # unknown id
+    sock.sendto(bytes(good[:-4]), addr)                          # truncated
+
+
+def count_types(got):
+    out = {}
+    for _, msg in got:
+        out[msg.get_type()] = out.get(msg.get_type(), 0) + 1
+    return out
+
+
+def rate_ok(name, times, want_hz, failures, tol=0.2):
+    if len(times) < 3:
+        failures.append(f"{name}: only {len(times)} messages")
+        return
+    hz = (len(times) - 1) / (times[-1] - times[0])
+    if abs(hz - want_hz) > tol * want_hz:
+        failures.append(f"{name}: {hz:.2f} Hz, expected {want_hz} Hz ± {tol:.0%}")
+
+
+def check(exp, got, bad, m):
+    failures = []
+    types = count_types(got)
+    for name in exp["expect_types"]:
+        if types.get(name, 0) == 0:
+            failures.append(f"no {name} received")
+    if bad or m.total_receive_errors:
+        failures.append(f"{bad} bad frames, {m.total_receive_errors} receive errors")
+    # Sequence numbers of terranav's frames: consecutive modulo 256.
+    seqs = [msg.get_seq() for _, msg in got]
+    for a, b in zip(seqs, seqs[1:]):
+        if (b - a) % 256 != 1:
+            failures.append(f"sequence {a} followed by {b}")
+            break
+    src = {(msg.get_srcSystem(), msg.get_srcComponent()) for _, msg in got}
+    if src != {(exp["system_id"], exp["component_id"])}:
+        failures.append(f"senders {src}")
+
+    by = lambda name: [(t, msg) for t, msg in got if msg.get_type() == name]  # noqa: E731
+    rate_ok("HEARTBEAT", [t for t, _ in by("HEARTBEAT")], 1.0, failures)
+    rate_ok("ODOMETRY", [t for t, _ in by("ODOMETRY")], exp["rate_hz"], failures)
+    rate_ok("GPS_INPUT", [t for t, _ in by("GPS_INPUT")], exp["gps_rate_hz"], failures)
+    vision = by("VISION_POSITION_ESTIMATE")
+    if exp["expect_vision_rate"]:
+        rate_ok("VISION_POSITION_ESTIMATE", [t for t, _ in vision], exp["rate_hz"], failures)
+
+    fixes = exp["fixes"]
+    qualities = {f["quality"] for f in fixes}
+    min_var = min(f["sigma_m"] for f in fixes) ** 2
+    tr = exp["truth"]
+
+    def truth(t_usec):
+        dt = (t_usec - tr["t0_us"]) * 1e-6
+        return tr["x0_m"] + tr["vx_mps"] * dt, tr["y0_m"] + tr["vy_mps"] * dt
+
+    tol = exp["position_tolerance_m"]
+    last_reset = 0
+    n_good = 0
+    for _, o in by("ODOMETRY"):
+        if o.frame_id != mav.MAV_FRAME_LOCAL_FRD or o.child_frame_id != mav.MAV_FRAME_BODY_FRD:
+            failures.append(f"ODOMETRY frames {o.frame_id}/{o.child_frame_id}")
+            break
+        if o.estimator_type != mav.MAV_ESTIMATOR_TYPE_VISION:
+            failures.append(f"ODOMETRY estimator_type {o.estimator_type}")
+            break
+        if o.quality != -1 and o.quality not in qualities:
+            failures.append(f"ODOMETRY quality {o.quality} is no fix's ({sorted(qualities)})")
+            break
+        if o.reset_counter < last_reset:
+            failures.append("ODOMETRY reset_counter decreased")
+        last_reset = o.reset_counter
+        c = o.pose_covariance
+        if not (c[0] == c[6] and c[0] >= min_var * (1 - 1e-6) and c[11] > 0):
+            failures.append(f"ODOMETRY covariance {c[0]}, {c[6]}, {c[11]} (σ_min² = {min_var})")
+            break
+        if o.quality > 0:
+            n_good += 1
+            east, north = truth(o.time_usec)
+            err = math.hypot(o.x - north, o.y - east)
+            # The error must lie within the reported 3σ (+ tol for the
+            # fix's own error): the covariance is honest.
+            bound = 3.0 * math.sqrt(c[0]) + tol
+            if err > bound:
+                failures.append(
+                    f"ODOMETRY at t = {o.time_usec} µs: ({o.y:.2f} E, {o.x:.2f} N), "
+                    f"truth ({east:.2f}, {north:.2f}): {err:.2f} m > 3σ + {tol} = {bound:.2f} m")
+                break
+            if abs(o.z + exp["altitude_m"]) > 1e-3:
+                failures.append(f"ODOMETRY z {o.z}")
+                break
+    if n_good == 0:
+        failures.append("no ODOMETRY with quality > 0")
+    odo = by("ODOMETRY")
+    if odo and odo[-1][1].quality != fixes[-1]["quality"]:
+        failures.append(
+            f"last ODOMETRY quality {odo[-1][1].quality}, last fix {fixes[-1]['quality']}")
+
+    for _, v in vision:
+        east, north = truth(v.usec)
+        if math.hypot(v.x - north, v.y - east) > 3.0 * math.sqrt(v.covariance[0]) + tol:
+            failures.append(f"VISION_POSITION_ESTIMATE at {v.usec}: ({v.y}, {v.x}) vs ({east}, {north})")
+            break
+        if not (v.covariance[0] >= min_var * (1 - 1e-6)) or abs(v.yaw - exp["heading_rad"]) > 1e-6:
+            failures.append(f"VISION_POSITION_ESTIMATE covariance {v.covariance[0]} or yaw {v.yaw}")
+            break
+
+    lat0, lon0 = exp["truth_lat_lon_t0"]
+    lat1, lon1 = exp["truth_lat_lon_t1"]
+    span = exp["truth_t1_us"] - tr["t0_us"]
+    deg_per_m = 1.0 / 111_000.0 / math.cos(math.radians(lat0))
+    for _, g in by("GPS_INPUT"):
+        if g.fix_type != mav.GPS_FIX_TYPE_3D_FIX:
+            continue
+        w = (g.time_usec - tr["t0_us"]) / span
+        lat, lon = lat0 + w * (lat1 - lat0), lon0 + w * (lon1 - lon0)
+        deg_tol = (3.0 * g.horiz_accuracy + tol) * deg_per_m
+        if abs(g.lat * 1e-7 - lat) > deg_tol or abs(g.lon * 1e-7 - lon) > deg_tol:
+            failures.append(f"GPS_INPUT at {g.time_usec}: {g.lat}, {g.lon} vs {lat}, {lon}")
+            break
+        if g.satellites_visible != 10 or not (g.horiz_accuracy ** 2 >= min_var * (1 - 1e-5)):
+            failures.append(f"GPS_INPUT satellites {g.satellites_visible}, accuracy {g.horiz_accuracy}")
+            break
+        vtol = 3.0 * g.speed_accuracy + 1.0
+        if abs(g.ve - tr["vx_mps"]) > vtol or abs(g.vn - tr["vy_mps"]) > vtol:
+            failures.append(f"GPS_INPUT velocity ({g.ve}, {g.vn})")
+            break
+        if g.ignore_flags & mav.GPS_INPUT_IGNORE_FLAG_ALT:
+            failures.append("GPS_INPUT ignores the altitude although GLOBAL_POSITION_INT gave it")
+            break
+
+    ext = [c for _, c in by("COMMAND_INT") if c.command == mav.MAV_CMD_EXTERNAL_POSITION_ESTIMATE]
+    if len(ext) != len(fixes):
+        failures.append(f"{len(ext)} external position estimates for {len(fixes)} accepted fixes")
+    for c, f in zip(ext, fixes):
+        if abs(c.x - f["lat_e7"]) > 1 or abs(c.y - f["lon_e7"]) > 1:
+            failures.append(f"external fix {c.x}, {c.y} vs {f['lat_e7']}, {f['lon_e7']}")
+            break
+        if abs(c.param3 - f["sigma_m"]) > 1e-4 * f["sigma_m"] or c.frame != mav.MAV_FRAME_GLOBAL:
+            failures.append(f"external fix accuracy {c.param3} vs {f['sigma_m']}")
+            break
+        if not (0.0 <= c.param2 < 10.0) or not math.isnan(c.z):
+            failures.append(f"external fix processing time {c.param2}, z {c.z}")
+            break
+
+    origin = by("SET_GPS_GLOBAL_ORIGIN")
+    if origin:
+        o = origin[0][1]
+        if (abs(o.latitude - exp["origin_lat_e7"]) > 1 or abs(o.longitude - exp["origin_lon_e7"]) > 1
+                or o.altitude != home_alt_mm(exp)):
+            failures.append(f"origin {o.latitude}, {o.longitude}, {o.altitude}")
+    return failures
+
+
+def home_alt_mm(exp):
+    return int(round(exp["home_alt_msl_m"] * 1000))
+
+
+if __name__ == "__main__":
+    main()
