@@ -359,7 +359,10 @@ fn bad_arguments_name_the_value() {
     };
     let f = frames.to_str().unwrap();
     let e = run(&["--mavlink", "udp:127.0.0.1:1", "--frames", f]);
-    assert!(e.contains("udp:127.0.0.1:1") && e.contains("unknown scheme"), "{e}");
+    assert!(
+        e.contains("udp:127.0.0.1:1") && e.contains("unknown scheme"),
+        "{e}"
+    );
     let e = run(&["--mavlink", "udpin:127.0.0.1:14550", "--frames", f]);
     assert!(e.contains("no frame named"), "{e}");
     let e = run(&[

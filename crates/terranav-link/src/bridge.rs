@@ -271,7 +271,7 @@ pub fn sigma_from_reliability(kappa: f64, gsd_m: f64, fix_sigma_px: f64) -> f64 
 }
 
 /// Counts of frames.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
 pub struct FrameCounts {
     /// Frames in the sequence.
     pub total: u64,
@@ -287,6 +287,11 @@ pub struct FrameCounts {
     pub without_attitude: u64,
     /// Jumps that incremented `reset_counter`.
     pub resets: u64,
+    /// Mean time from a frame's due time to its fix, milliseconds (the
+    /// latency to set as EKF2_EV_DELAY / VISO_DELAY_MS).
+    pub latency_ms_mean: f64,
+    /// Largest such time, milliseconds.
+    pub latency_ms_max: f64,
 }
 
 /// Counts of messages sent.
@@ -471,6 +476,7 @@ pub fn run(
     let mut silent = false;
     let mut waiting_note = started + Duration::from_secs(5);
     let mut tick: u32 = 0;
+    let mut latency_sum_ms = 0.0;
 
     let mut send = |msg: &mavlink::dialects::common::MavMessage, link: &Link| {
         link.send(enc.encode(msg));
@@ -486,22 +492,19 @@ pub fn run(
             vehicle.update(&m, now);
         }
         let heard = vehicle.last_heard;
-        match heard {
-            Some(t) if now.duration_since(t).as_secs_f64() > config.silence_s => {
-                if !silent {
-                    silent = true;
-                    s.silences += 1;
-                    log(&format!(
-                        "the autopilot has been silent for {:.1} s",
-                        config.silence_s
-                    ));
-                }
-            }
-            Some(_) if silent => {
+        if let Some(t) = heard {
+            let quiet = now.duration_since(t).as_secs_f64() > config.silence_s;
+            if quiet && !silent {
+                silent = true;
+                s.silences += 1;
+                log(&format!(
+                    "the autopilot has been silent for {:.1} s",
+                    config.silence_s
+                ));
+            } else if !quiet && silent {
                 silent = false;
                 log("the autopilot is heard again");
             }
-            _ => {}
         }
         if now >= next_heartbeat {
             send(&messages::heartbeat(), &link);
@@ -527,8 +530,8 @@ pub fn run(
             }
             // The origin's altitude is home's (GLOBAL_POSITION_INT alt −
             // relative_alt); without it after 3 s, 0 m.
-            let home_known = vehicle.home_alt_msl_m.is_some()
-                || now.duration_since(started).as_secs_f64() > 3.0;
+            let home_known =
+                vehicle.home_alt_msl_m.is_some() || now.duration_since(started).as_secs_f64() > 3.0;
             if !origin_sent
                 && home_known
                 && let Some(m) = &map
@@ -587,6 +590,9 @@ pub fn run(
         for d in done_rx.try_iter() {
             in_flight = in_flight.saturating_sub(1);
             s.frames.processed += 1;
+            let latency_ms = now.duration_since(d.dispatched).as_secs_f64() * 1e3;
+            latency_sum_ms += latency_ms;
+            s.frames.latency_ms_max = s.frames.latency_ms_max.max(latency_ms);
             last_done = Some(now);
             match d.outcome {
                 Outcome::Accepted { x_m, y_m, kappa } => {
@@ -713,8 +719,10 @@ pub fn run(
             tick = (now.duration_since(started).as_secs_f64() / period.as_secs_f64()) as u32;
         }
     }
-    drop(send);
     drop(job_tx);
+    if s.frames.processed > 0 {
+        s.frames.latency_ms_mean = latency_sum_ms / s.frames.processed as f64;
+    }
     s.sent.frames = enc.frames();
     s.emit = emit.map(|e| e.names()).unwrap_or_default();
     s.vehicle = vehicle.counts;

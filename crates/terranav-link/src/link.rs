@@ -7,7 +7,7 @@
 use std::io::{ErrorKind, Read, Write};
 use std::net::{SocketAddr, TcpListener, TcpStream, UdpSocket};
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::mpsc::{self, Receiver as ChannelRx, Sender, TryRecvError};
+use std::sync::mpsc::{self, Receiver as ChannelRx, Sender};
 use std::sync::{Arc, Mutex, PoisonError};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
@@ -214,11 +214,8 @@ impl Worker {
         loop {
             let stopping = self.stop.load(Ordering::SeqCst);
             self.connect();
-            loop {
-                match self.outgoing.try_recv() {
-                    Ok(frame) => self.write(&frame),
-                    Err(TryRecvError::Empty) | Err(TryRecvError::Disconnected) => break,
-                }
+            while let Ok(frame) = self.outgoing.try_recv() {
+                self.write(&frame);
             }
             if stopping {
                 self.publish();
@@ -426,9 +423,6 @@ mod tests {
 
     #[test]
     fn udp_in_replies_to_the_peer_that_spoke_last() {
-        let link = Link::open(&Address::UdpIn("127.0.0.1:0".parse().unwrap())).unwrap();
-        // The bound port is not exposed; use a fixed-range probe instead.
-        drop(link);
         let peer = UdpSocket::bind("127.0.0.1:0").unwrap();
         let probe = UdpSocket::bind("127.0.0.1:0").unwrap();
         let port = probe.local_addr().unwrap().port();

@@ -133,8 +133,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     );
     let f = &s.frames;
     println!(
-        "frames      {} total, {} processed: {} accepted, {} rejected, {} failed, {} without attitude; {} resets",
-        f.total, f.processed, f.accepted, f.rejected, f.failed, f.without_attitude, f.resets
+        "frames      {} total, {} processed: {} accepted, {} rejected, {} failed, {} without attitude; {} resets; latency {:.1} ms mean, {:.1} ms max",
+        f.total,
+        f.processed,
+        f.accepted,
+        f.rejected,
+        f.failed,
+        f.without_attitude,
+        f.resets,
+        f.latency_ms_mean,
+        f.latency_ms_max
     );
     let t = &s.sent;
     println!(
