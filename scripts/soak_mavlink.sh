@@ -19,7 +19,8 @@ ROUTE=data/routes/atlanta_lawnmower.csv
 
 if [ ! -x .venv/bin/python ]; then python3 -m venv .venv; fi
 .venv/bin/pip install --quiet --disable-pip-version-check -r scripts/interop/requirements.txt
-cargo build --release --locked -p terranav-cli -p terranav-link --example cut_frames
+cargo build --release --locked -p terranav-cli
+cargo build --release --locked -p terranav-link --example cut_frames
 BIN=target/release/terranav
 
 "$BIN" base build --map "$MAP" --route "$ROUTE" --spacing-m 30 --altitude-m 50 \

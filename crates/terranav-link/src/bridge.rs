@@ -488,8 +488,16 @@ pub fn run(
             s.interrupted = true;
             break;
         }
+        let gnss_before = vehicle.gnss_ok;
         for m in link.drain() {
             vehicle.update(&m, now);
+        }
+        if vehicle.gnss_ok != gnss_before {
+            match vehicle.gnss_ok {
+                Some(false) => log("the autopilot reports GNSS lost"),
+                Some(true) if gnss_before.is_some() => log("the autopilot reports GNSS back"),
+                _ => {}
+            }
         }
         let heard = vehicle.last_heard;
         if let Some(t) = heard {
@@ -730,4 +738,95 @@ pub fn run(
     let _ = worker.join();
     s.duration_s = started.elapsed().as_secs_f64();
     Ok(s)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn emit_lists_parse_and_print_back() {
+        let e = Emit::parse("odometry, gps-input").unwrap();
+        assert!(e.odometry && e.gps_input && !e.vision && !e.external_fix);
+        assert_eq!(e.names(), "odometry,gps-input");
+        let err = Emit::parse("odometry,").unwrap_err().to_string();
+        assert!(err.contains("emit"), "{err}");
+        assert!(Emit::parse("ODOMETRY").is_err());
+        assert!(Emit::for_autopilot(MavAutopilot::MAV_AUTOPILOT_PX4).odometry);
+    }
+
+    #[test]
+    fn quality_and_sigma_follow_the_reliability() {
+        assert_eq!(quality_from_reliability(0.0), 1);
+        assert_eq!(quality_from_reliability(0.104), 10);
+        assert_eq!(quality_from_reliability(0.5), 50);
+        assert_eq!(quality_from_reliability(1.7), 100);
+        assert!((sigma_from_reliability(0.5, 0.5, 1.0) - 1.0).abs() < 1e-12);
+        assert!((sigma_from_reliability(0.0, 0.5, 1.0) - 50.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn frames_are_listed_in_time_order_and_others_ignored() {
+        let dir = std::env::temp_dir().join(format!("terranav-link-frames-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        for name in [
+            "300.png",
+            "20.jpg",
+            "1000.tif",
+            "notes.txt",
+            "abc.png",
+            "truth.csv",
+        ] {
+            std::fs::write(dir.join(name), b"x").unwrap();
+        }
+        let f = list_frames(&dir).unwrap();
+        let times: Vec<u64> = f.iter().map(|f| f.time_us).collect();
+        assert_eq!(times, [20, 300, 1000]);
+        std::fs::write(dir.join("300.jpg"), b"x").unwrap();
+        let err = list_frames(&dir).unwrap_err().to_string();
+        assert!(err.contains("two frames with time 300"), "{err}");
+        let empty = dir.join("empty");
+        std::fs::create_dir_all(&empty).unwrap();
+        assert!(list_frames(&empty).is_err());
+        assert!(list_frames(&dir.join("missing")).is_err());
+    }
+
+    #[test]
+    fn configurations_are_validated_by_name() {
+        assert!(BridgeConfig::default().validate().is_ok());
+        for (c, field) in [
+            (
+                BridgeConfig {
+                    rate_hz: 0.0,
+                    ..BridgeConfig::default()
+                },
+                "rate-hz",
+            ),
+            (
+                BridgeConfig {
+                    rate_hz: f64::NAN,
+                    ..BridgeConfig::default()
+                },
+                "rate-hz",
+            ),
+            (
+                BridgeConfig {
+                    linger_s: -1.0,
+                    ..BridgeConfig::default()
+                },
+                "linger-s",
+            ),
+            (
+                BridgeConfig {
+                    min_reliability: 1.0,
+                    ..BridgeConfig::default()
+                },
+                "min-reliability",
+            ),
+        ] {
+            let e = c.validate().unwrap_err().to_string();
+            assert!(e.contains(field), "{e}");
+        }
+    }
 }

@@ -388,6 +388,41 @@ mod tests {
     }
 
     #[test]
+    fn odometry_is_ned_with_the_velocity_in_the_body_frame() {
+        let p = Pose {
+            time_usec: 0,
+            x_m: 3.0,
+            y_m: 4.0,
+            z_m: 50.0,
+            vx_mps: 2.0,
+            vy_mps: 0.0,
+            vz_mps: 0.0,
+            roll_rad: 0.0,
+            pitch_rad: 0.0,
+            yaw_rad: std::f64::consts::FRAC_PI_2,
+            sigma_xy_m: 1.0,
+            sigma_z_m: 10.0,
+            sigma_v_mps: 1.0,
+            sigma_vz_mps: 10.0,
+            quality: 50,
+            reset_counter: 0,
+        };
+        let MavMessage::ODOMETRY(o) = odometry(&p) else {
+            panic!("not ODOMETRY")
+        };
+        assert_eq!((o.x, o.y, o.z), (4.0, 3.0, -50.0));
+        // Flying east at heading 90°: all of it is forward.
+        assert!(
+            (o.vx - 2.0).abs() < 1e-6 && o.vy.abs() < 1e-6,
+            "{} {}",
+            o.vx,
+            o.vy
+        );
+        assert_eq!(o.pose_covariance[0], 1.0);
+        assert_eq!(o.pose_covariance[11], 100.0);
+    }
+
+    #[test]
     fn the_encoder_numbers_its_frames() {
         let mut e = Encoder::new(1, DEFAULT_COMPONENT_ID);
         for i in 0..300u32 {

@@ -174,3 +174,109 @@ impl Vehicle {
         self.attitude_rad(now).is_some() && self.altitude_m(now).is_some_and(|(h, _)| h > 1.0)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use mavlink::MavlinkVersion;
+    use mavlink::dialects::common::{
+        ATTITUDE_DATA, DISTANCE_SENSOR_DATA, GLOBAL_POSITION_INT_DATA, GPS_RAW_INT_DATA,
+        GpsFixType, HEARTBEAT_DATA,
+    };
+
+    fn from(system_id: u8, message: MavMessage) -> Received {
+        Received {
+            system_id,
+            component_id: 1,
+            sequence: 0,
+            version: MavlinkVersion::V2,
+            message,
+        }
+    }
+
+    fn heartbeat(mavtype: MavType, autopilot: MavAutopilot) -> MavMessage {
+        MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+            mavtype,
+            autopilot,
+            ..HEARTBEAT_DATA::default()
+        })
+    }
+
+    #[test]
+    fn the_autopilot_is_the_first_non_gcs_heartbeat_and_others_are_ignored() {
+        let mut v = Vehicle::default();
+        let t = Instant::now();
+        let gcs = heartbeat(MavType::MAV_TYPE_GCS, MavAutopilot::MAV_AUTOPILOT_INVALID);
+        v.update(&from(255, gcs), t);
+        assert!(v.autopilot.is_none());
+        let ap = heartbeat(MavType::MAV_TYPE_QUADROTOR, MavAutopilot::MAV_AUTOPILOT_PX4);
+        v.update(&from(1, ap), t);
+        assert_eq!(v.autopilot.unwrap().kind, MavAutopilot::MAV_AUTOPILOT_PX4);
+        let att = MavMessage::ATTITUDE(ATTITUDE_DATA {
+            yaw: 1.0,
+            ..ATTITUDE_DATA::default()
+        });
+        v.update(&from(2, att.clone()), t);
+        assert!(v.attitude_rad(t).is_none());
+        v.update(&from(1, att), t);
+        assert_eq!(v.attitude_rad(t), Some((0.0, 0.0, 1.0)));
+        assert!(v.attitude_rad(t + Duration::from_millis(1500)).is_none());
+    }
+
+    #[test]
+    fn a_fresh_downward_rangefinder_wins_over_the_relative_altitude() {
+        let mut v = Vehicle::default();
+        let t = Instant::now();
+        let gpi = MavMessage::GLOBAL_POSITION_INT(GLOBAL_POSITION_INT_DATA {
+            alt: 350_000,
+            relative_alt: 50_000,
+            ..GLOBAL_POSITION_INT_DATA::default()
+        });
+        v.update(&from(1, gpi), t);
+        assert_eq!(
+            v.altitude_m(t),
+            Some((50.0, AltitudeSource::RelativeAltitude))
+        );
+        assert_eq!(v.home_alt_msl_m, Some(300.0));
+        let sideways = MavMessage::DISTANCE_SENSOR(DISTANCE_SENSOR_DATA {
+            current_distance: 4000,
+            max_distance: 10_000,
+            ..DISTANCE_SENSOR_DATA::default()
+        });
+        v.update(&from(1, sideways), t);
+        assert_eq!(v.altitude_m(t).unwrap().1, AltitudeSource::RelativeAltitude);
+        let down = MavMessage::DISTANCE_SENSOR(DISTANCE_SENSOR_DATA {
+            current_distance: 4000,
+            max_distance: 10_000,
+            orientation: MavSensorOrientation::MAV_SENSOR_ROTATION_PITCH_270,
+            ..DISTANCE_SENSOR_DATA::default()
+        });
+        v.update(&from(1, down), t);
+        assert_eq!(v.altitude_m(t), Some((40.0, AltitudeSource::Rangefinder)));
+        assert!(v.altitude_m(t + Duration::from_secs(2)).is_none());
+    }
+
+    #[test]
+    fn gnss_losses_are_counted_once_per_loss() {
+        let mut v = Vehicle::default();
+        let t = Instant::now();
+        let gps = |fix| {
+            from(
+                1,
+                MavMessage::GPS_RAW_INT(GPS_RAW_INT_DATA {
+                    fix_type: fix,
+                    ..GPS_RAW_INT_DATA::default()
+                }),
+            )
+        };
+        v.update(&gps(GpsFixType::GPS_FIX_TYPE_3D_FIX), t);
+        assert_eq!(v.counts.gnss_lost_events, 0);
+        v.update(&gps(GpsFixType::GPS_FIX_TYPE_NO_FIX), t);
+        v.update(&gps(GpsFixType::GPS_FIX_TYPE_NO_GPS), t);
+        assert_eq!(v.counts.gnss_lost_events, 1);
+        v.update(&gps(GpsFixType::GPS_FIX_TYPE_3D_FIX), t);
+        v.update(&gps(GpsFixType::GPS_FIX_TYPE_2D_FIX), t);
+        assert_eq!(v.counts.gnss_lost_events, 2);
+        assert_eq!(v.gnss_ok, Some(false));
+    }
+}
