@@ -26,6 +26,16 @@ const AUTOPILOT_PY: &str = concat!(
     "/../../scripts/interop/autopilot.py"
 );
 
+/// The tests of this file run one at a time: the interop test measures
+/// message rates, which a concurrent base build would disturb.
+static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn serial() -> std::sync::MutexGuard<'static, ()> {
+    SERIAL
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
 fn terranav() -> Command {
     Command::new(env!("CARGO_BIN_EXE_terranav"))
 }
@@ -125,6 +135,7 @@ fn heading_deg() -> f64 {
 
 #[test]
 fn pymavlink_autopilot_receives_the_expected_fixes_at_the_expected_rates() {
+    let _serial = serial();
     let Some(python) = std::env::var_os("TERRANAV_INTEROP_PYTHON") else {
         eprintln!(
             "note: TERRANAV_INTEROP_PYTHON is not set: the pymavlink interop test is skipped \
@@ -308,6 +319,7 @@ fn pymavlink_autopilot_receives_the_expected_fixes_at_the_expected_rates() {
 
 #[test]
 fn sigint_stops_cleanly_with_a_summary() {
+    let _serial = serial();
     let dir = temp_dir("sigint");
     let base_path = build_base(&dir);
     let base = ReferenceBase::open(&base_path, None).unwrap();
@@ -343,6 +355,7 @@ fn sigint_stops_cleanly_with_a_summary() {
 
 #[test]
 fn bad_arguments_name_the_value() {
+    let _serial = serial();
     let dir = temp_dir("bad");
     let base_path = build_base(&dir);
     let frames = dir.join("empty");
