@@ -45,7 +45,7 @@ use crate::address::Address;
 use crate::estimate::{EstimateSource, FixSample};
 use crate::link::{Link, LinkStats};
 use crate::messages::{self, Encoder, ExternalFix, GpsInput, Pose};
-use crate::vehicle::{AltitudeSource, Vehicle, VehicleCounts};
+use crate::vehicle::{Vehicle, VehicleCounts};
 
 /// Which messages are sent.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
@@ -92,8 +92,7 @@ impl Emit {
     /// The default for an autopilot: ODOMETRY for PX4 (EKF2 external
     /// vision) and for ArduPilot (VISO_TYPE = 1 reads its quality), and for
     /// anything else.
-    pub fn for_autopilot(kind: MavAutopilot) -> Emit {
-        let _ = kind;
+    pub fn for_autopilot(_kind: MavAutopilot) -> Emit {
         Emit {
             odometry: true,
             ..Emit::default()
@@ -567,16 +566,13 @@ pub fn run(
             while next_frame < frames.len() && frames[next_frame].time_us as f64 * 1e-6 <= t {
                 let f = &frames[next_frame];
                 let view = match (vehicle.attitude_rad(now), vehicle.altitude_m(now)) {
-                    (Some((roll, pitch, yaw)), Some((alt, _src))) => {
-                        let _: AltitudeSource = _src;
-                        Some(ViewGeometry {
-                            heading_deg: yaw.to_degrees().rem_euclid(360.0),
-                            altitude_m: alt,
-                            hfov_deg,
-                            roll_deg: roll.to_degrees(),
-                            pitch_deg: pitch.to_degrees(),
-                        })
-                    }
+                    (Some((roll, pitch, yaw)), Some((alt, _))) => Some(ViewGeometry {
+                        heading_deg: yaw.to_degrees().rem_euclid(360.0),
+                        altitude_m: alt,
+                        hfov_deg,
+                        roll_deg: roll.to_degrees(),
+                        pitch_deg: pitch.to_degrees(),
+                    }),
                     _ => None,
                 };
                 if view.is_none() {
