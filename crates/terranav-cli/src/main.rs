@@ -34,6 +34,7 @@ enum Command {
     Identify(cmd::identify::Args),
     Demo(cmd::demo::Args),
     Simulate(cmd::simulate::Args),
+    Run(cmd::run::Args),
 }
 
 fn main() -> ExitCode {
@@ -50,6 +51,7 @@ fn main() -> ExitCode {
         Command::Identify(args) => cmd::identify::run(args),
         Command::Demo(args) => cmd::demo::run(args),
         Command::Simulate(args) => cmd::simulate::run(args),
+        Command::Run(args) => cmd::run::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
