@@ -14,14 +14,17 @@
 pub mod address;
 pub mod bridge;
 pub mod estimate;
+pub mod kalman;
 pub mod link;
 pub mod messages;
 pub mod rx;
+pub mod simlink;
 pub mod vehicle;
 
 pub use address::Address;
 pub use bridge::{BridgeConfig, Emit, Summary};
 pub use estimate::{ConstantVelocity, Estimate, EstimateSource, FixSample};
+pub use kalman::Kalman;
 pub use link::{Link, LinkStats};
 pub use rx::{Received, Receiver, RxStats};
 pub use vehicle::Vehicle;

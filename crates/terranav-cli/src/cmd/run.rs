@@ -1,15 +1,27 @@
 //! `terranav run`: the onboard process between the camera and the
 //! autopilot (DESIGN.md §9; issue 6).
 
-use std::path::PathBuf;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use anyhow::{Context, bail};
-use terranav::io::base::ReferenceBase;
+use terranav::io::base::{BaseParams, ReferenceBase};
 use terranav::io::map::Map;
+use terranav::sim::Mission;
 use terranav_link::bridge::{self, BridgeConfig, Emit};
-use terranav_link::{Address, ConstantVelocity};
+use terranav_link::simlink::{self, AutopilotLog, Playback};
+use terranav_link::{Address, ConstantVelocity, EstimateSource, Kalman};
+
+/// The estimator streamed between fixes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum EstimatorKind {
+    /// `terranav::nav::Estimator`, a constant-velocity Kalman filter.
+    Kalman,
+    /// Extrapolation from the last two fixes.
+    ConstantVelocity,
+}
 
 /// Run onboard: listen to the autopilot over MAVLink 2 (HEARTBEAT, ATTITUDE,
 /// DISTANCE_SENSOR / GLOBAL_POSITION_INT, GPS_RAW_INT / SYS_STATUS),
@@ -19,17 +31,36 @@ use terranav_link::{Address, ConstantVelocity};
 /// dead-reckoned between fixes. Ctrl-C stops cleanly with a summary.
 #[derive(clap::Args)]
 pub struct Args {
-    /// The reference base file.
+    /// The reference base file (with --frames-from-sim, default: built
+    /// from the scenario's map and route).
     #[arg(long, value_name = "BASE")]
-    pub base: PathBuf,
+    pub base: Option<PathBuf>,
     /// The link: udpin:HOST:PORT, udpout:HOST:PORT, tcpout:HOST:PORT,
     /// tcpin:HOST:PORT or serial:DEVICE:BAUD.
     #[arg(long, value_name = "ADDRESS")]
     pub mavlink: String,
     /// Directory of frames named <time_us>.png, played at their own times
     /// from the moment attitude and altitude arrive.
+    #[arg(long, value_name = "DIR", required_unless_present = "frames_from_sim")]
+    pub frames: Option<PathBuf>,
+    /// Run the scenario in the simulator and play it: frames rendered for
+    /// its true trajectory, and the autopilot's sensor side (HEARTBEAT,
+    /// ATTITUDE, GLOBAL_POSITION_INT, GPS_RAW_INT) sent over the link in
+    /// real time (UDP links only).
+    #[arg(long, value_name = "SCENARIO", conflicts_with = "frames")]
+    pub frames_from_sim: Option<PathBuf>,
+    /// With --frames-from-sim: seconds of flight played, from the moment
+    /// the cruise height is reached (default: all).
+    #[arg(long, value_name = "S")]
+    pub sim_duration_s: Option<f64>,
+    /// With --frames-from-sim: write frames/, truth.csv (the replayed true
+    /// trajectory) and odometry.csv (the ODOMETRY the simulated autopilot
+    /// received) into this directory.
     #[arg(long, value_name = "DIR")]
-    pub frames: PathBuf,
+    pub sim_out: Option<PathBuf>,
+    /// The estimate streamed between fixes.
+    #[arg(long, value_enum, default_value_t = EstimatorKind::Kalman)]
+    pub estimator: EstimatorKind,
     /// The georeferenced map the base was built from (GeoTIFF): lat/lon for
     /// GPS_INPUT, the external fixes and SET_GPS_GLOBAL_ORIGIN.
     #[arg(long, value_name = "MAP")]
@@ -81,7 +112,20 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         ..BridgeConfig::default()
     };
     config.validate()?;
-    let base = ReferenceBase::open(&args.base, None)?;
+    let mut sim = match &args.frames_from_sim {
+        None => None,
+        Some(path) => Some(prepare_sim(&args, path)?),
+    };
+    let base = match (&args.base, sim.as_mut().and_then(|s| s.base.take())) {
+        (Some(p), _) => ReferenceBase::open(p, None)?,
+        (None, Some(base)) => base,
+        (None, None) => bail!("--base is required with --frames"),
+    };
+    let frames_dir = match (&args.frames, &sim) {
+        (Some(dir), _) => dir.clone(),
+        (None, Some(sim)) => sim.playback.frames_dir.clone(),
+        (None, None) => bail!("one of --frames and --frames-from-sim is required"),
+    };
     let map = match &args.map {
         None => None,
         Some(p) => {
@@ -102,16 +146,35 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         ctrlc::set_handler(move || stop.store(true, Ordering::SeqCst))
             .context("installing the SIGINT handler")?;
     }
-    let mut estimator = ConstantVelocity::new();
-    let s = bridge::run(
+    let mut estimator: Box<dyn EstimateSource> = match args.estimator {
+        EstimatorKind::Kalman => Box::new(Kalman::new()),
+        EstimatorKind::ConstantVelocity => Box::new(ConstantVelocity::new()),
+    };
+    let sim_stop = Arc::new(AtomicBool::new(false));
+    let autopilot = match &sim {
+        None => None,
+        Some(sim) => Some(simlink::spawn_autopilot(
+            &address,
+            sim.playback.samples.clone(),
+            Some(sim.map.clone()),
+            Arc::clone(&sim_stop),
+        )?),
+    };
+    let result = bridge::run(
         &config,
         &address,
         base,
         map,
-        &args.frames,
-        &mut estimator,
+        &frames_dir,
+        estimator.as_mut(),
         stop,
-    )?;
+    );
+    sim_stop.store(true, Ordering::SeqCst);
+    let log = autopilot.map(|h| h.join().unwrap_or_default());
+    if let Some(sim) = &sim {
+        finish_sim(&args, sim, log.as_ref().unwrap_or(&AutopilotLog::default()))?;
+    }
+    let s = result?;
     println!(
         "terranav run {}: {:.1} s{}",
         s.address,
@@ -181,6 +244,128 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if let Some(path) = &args.summary {
         let json = serde_json::to_string_pretty(&s)?;
         terranav::io::write_atomic(path, json.as_bytes())?;
+    }
+    Ok(())
+}
+
+/// A prepared simulator playback.
+struct Sim {
+    playback: Playback,
+    /// Built from the scenario when --base is not given.
+    base: Option<ReferenceBase>,
+    map: Map,
+    /// The frames directory is a temporary one (removed at the end).
+    temporary: bool,
+}
+
+/// Runs the scenario's mission, renders its frames and builds the base
+/// (unless --base is given), as the mission itself builds it.
+fn prepare_sim(args: &Args, path: &Path) -> anyhow::Result<Sim> {
+    if let Some(d) = args.sim_duration_s
+        && !(d.is_finite() && d > 0.0)
+    {
+        bail!("--sim-duration-s {d}: must be positive");
+    }
+    let mission = Mission::load(path)?;
+    let seed = mission.scenario.sim.seed;
+    eprintln!("terranav run: simulating {} (seed {seed})", path.display());
+    let run = mission.run(seed)?;
+    let (frames_dir, temporary) = match &args.sim_out {
+        Some(dir) => (dir.join("frames"), false),
+        None => (
+            std::env::temp_dir().join(format!("terranav-run-sim-{}", std::process::id())),
+            true,
+        ),
+    };
+    if frames_dir.exists() {
+        std::fs::remove_dir_all(&frames_dir)
+            .with_context(|| format!("clearing {}", frames_dir.display()))?;
+    }
+    let playback = simlink::prepare(&mission, &run, args.sim_duration_s, &frames_dir, seed)?;
+    eprintln!(
+        "terranav run: {} frames rendered ({} off the map), {:.1} s of flight from t = {:.1} s",
+        playback.frames,
+        playback.frames_off_map,
+        playback.samples.last().map_or(0.0, |s| s.t_s)
+            - playback.samples.first().map_or(0.0, |s| s.t_s),
+        playback.samples.first().map_or(0.0, |s| s.t_s)
+    );
+    let base = if args.base.is_some() {
+        None
+    } else {
+        let c = &mission.scenario.camera;
+        let cruise = mission.route().waypoints()[0].z_m;
+        let mut params = BaseParams::new(c.hfov_deg, (c.resolution_px, c.resolution_px), cruise)?;
+        params.spacing_m = mission.scenario.route.spacing_m;
+        Some(ReferenceBase::build(
+            mission.map(),
+            mission.checkpoints(),
+            &params,
+            |_, _| {},
+        )?)
+    };
+    Ok(Sim {
+        playback,
+        base,
+        map: mission.map().clone(),
+        temporary,
+    })
+}
+
+/// Writes truth.csv and odometry.csv (with --sim-out), prints how far the
+/// received ODOMETRY was from the truth, and removes temporary frames.
+fn finish_sim(args: &Args, sim: &Sim, log: &AutopilotLog) -> anyhow::Result<()> {
+    let samples = &sim.playback.samples;
+    let mut errors: Vec<f64> = log
+        .odometry
+        .iter()
+        .filter(|o| o.quality > 0)
+        .filter_map(|o| {
+            // Only within the replayed trace (after it, the truth is not known).
+            let t_s = o.time_usec as f64 * 1e-6;
+            if t_s > samples.last()?.t_s {
+                return None;
+            }
+            let t = simlink::interpolate(samples, t_s)?;
+            Some((o.x_m - t.x_m).hypot(o.y_m - t.y_m))
+        })
+        .collect();
+    errors.sort_by(f64::total_cmp);
+    let median = errors.get(errors.len() / 2).copied().unwrap_or(f64::NAN);
+    let max = errors.last().copied().unwrap_or(f64::NAN);
+    println!(
+        "simulator   {} rows sent; the autopilot side received {} ODOMETRY ({} with quality > 0 within the trace; error to the truth {median:.2} m median, {max:.2} m max)",
+        log.samples_sent,
+        log.odometry.len(),
+        errors.len()
+    );
+    if let Some(dir) = &args.sim_out {
+        let mut truth = String::from("t_s,x_m,y_m,z_m,heading_deg,gnss\n");
+        for s in samples {
+            let _ = writeln!(
+                truth,
+                "{:.3},{:.3},{:.3},{:.3},{:.2},{}",
+                s.t_s,
+                s.x_m,
+                s.y_m,
+                s.z_m,
+                s.heading_deg,
+                u8::from(s.gnss)
+            );
+        }
+        terranav::io::write_atomic(&dir.join("truth.csv"), truth.as_bytes())?;
+        let mut odo = String::from("time_usec,x_m,y_m,quality\n");
+        for o in &log.odometry {
+            let _ = writeln!(
+                odo,
+                "{},{:.3},{:.3},{}",
+                o.time_usec, o.x_m, o.y_m, o.quality
+            );
+        }
+        terranav::io::write_atomic(&dir.join("odometry.csv"), odo.as_bytes())?;
+    }
+    if sim.temporary {
+        let _ = std::fs::remove_dir_all(&sim.playback.frames_dir);
     }
     Ok(())
 }
