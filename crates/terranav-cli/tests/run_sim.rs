@@ -59,7 +59,10 @@ fn csv(path: &Path) -> Vec<Vec<f64>> {
 fn truth_at(rows: &[Vec<f64>], t: f64) -> Option<(f64, f64)> {
     let i = rows.iter().position(|r| r[0] >= t)?;
     if i == 0 {
-        return (rows[0][0] - t).abs().lt(&1e-6).then(|| (rows[0][1], rows[0][2]));
+        return (rows[0][0] - t)
+            .abs()
+            .lt(&1e-6)
+            .then(|| (rows[0][1], rows[0][2]));
     }
     let (a, b) = (&rows[i - 1], &rows[i]);
     let f = (t - a[0]) / (b[0] - a[0]);
@@ -97,7 +100,10 @@ fn check(truth: &[Vec<f64>], odometry: &[Vec<f64>], stdout: &str, tolerance_m: f
     // leg, at cruise height, GNSS lost (t > 8 s), ~5 s of it.
     assert!(truth.len() >= 40, "{} truth rows", truth.len());
     for r in truth {
-        assert!((r[2] + 170.0).abs() < 6.0 && (-175.0..5.0).contains(&r[1]), "{r:?}");
+        assert!(
+            (r[2] + 170.0).abs() < 6.0 && (-175.0..5.0).contains(&r[1]),
+            "{r:?}"
+        );
         assert!(r[3] > 45.0 && r[0] > 8.0 && r[5] == 0.0, "{r:?}");
     }
     let t_first = truth[0][0];
@@ -112,7 +118,11 @@ fn check(truth: &[Vec<f64>], odometry: &[Vec<f64>], stdout: &str, tolerance_m: f
         })
         .collect();
     // ~30 Hz for ~4 s (no timing assertion: a loose lower bound).
-    assert!(within.len() >= 40, "{} ODOMETRY within the trace\n{stdout}", within.len());
+    assert!(
+        within.len() >= 40,
+        "{} ODOMETRY within the trace\n{stdout}",
+        within.len()
+    );
     let mut worst: f64 = 0.0;
     for o in &within {
         assert!(o[3] > 0.0, "quality {} at {} µs", o[3], o[0]);
@@ -143,5 +153,11 @@ fn check(truth: &[Vec<f64>], odometry: &[Vec<f64>], stdout: &str, tolerance_m: f
 #[test]
 fn frames_from_sim_streams_odometry_close_to_the_true_trajectory() {
     let (truth, odometry, stdout) = run_sim("kalman", "kalman");
+    check(&truth, &odometry, &stdout, 5.0);
+}
+
+#[test]
+fn frames_from_sim_with_the_constant_velocity_estimator() {
+    let (truth, odometry, stdout) = run_sim("cv", "constant-velocity");
     check(&truth, &odometry, &stdout, 5.0);
 }

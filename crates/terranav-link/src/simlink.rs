@@ -170,7 +170,7 @@ pub fn prepare(
             gnss: r.gnss,
         })
         .collect();
-    if !s.camera.enabled || !(s.camera.rate_hz > 0.0) {
+    if !s.camera.enabled || s.camera.rate_hz.is_nan() || s.camera.rate_hz <= 0.0 {
         return Err(Error::invalid(
             "frames-from-sim",
             s.camera.rate_hz,
