@@ -266,6 +266,10 @@ fn pymavlink_autopilot_receives_the_expected_fixes_at_the_expected_rates() {
         .args(["--emit", "odometry,vision,gps-input,external-fix"])
         .args(["--rate-hz", "30", "--linger-s", "1.5", "--summary"])
         .arg(&summary_path)
+        // autopilot.py's σ checks (σ never below the last fix's) are those
+        // of the constant-velocity extrapolation; the Kalman filter averages
+        // fixes below it (its own test is in terranav-link's kalman.rs).
+        .args(["--estimator", "constant-velocity"])
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
