@@ -114,7 +114,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     config.validate()?;
     let mut sim = match &args.frames_from_sim {
         None => None,
-        Some(path) => Some(prepare_sim(&args, path)?),
+        Some(path) => {
+            // A link the simulated autopilot cannot mirror fails before the mission runs.
+            simlink::mirror(&address)?;
+            Some(prepare_sim(&args, path)?)
+        }
     };
     let base = match (&args.base, sim.as_mut().and_then(|s| s.base.take())) {
         (Some(p), _) => ReferenceBase::open(p, None)?,
