@@ -181,15 +181,7 @@ pub fn prepare(
         path: frames_dir.to_path_buf(),
         source,
     })?;
-    let model = CameraModel {
-        hfov_deg: s.camera.hfov_deg,
-        resolution_px: s.camera.resolution_px,
-        blur_sigma_px: s.camera.blur_sigma_px,
-        noise_sigma: s.camera.noise_sigma,
-        brightness_drift: s.camera.brightness_drift,
-        contrast_drift: s.camera.contrast_drift,
-        drift_tau_s: 30.0,
-    };
+    let model = CameraModel::from_scenario(&s.camera);
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut drift = Drift::default();
     let dt = 1.0 / s.camera.rate_hz;

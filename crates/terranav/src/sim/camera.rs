@@ -38,6 +38,22 @@ pub struct CameraModel {
     pub drift_tau_s: f64,
 }
 
+impl CameraModel {
+    /// The model of a scenario's `[camera]` section (drift correlation time
+    /// 30 s).
+    pub fn from_scenario(c: &crate::sim::scenario::CameraSection) -> CameraModel {
+        CameraModel {
+            hfov_deg: c.hfov_deg,
+            resolution_px: c.resolution_px,
+            blur_sigma_px: c.blur_sigma_px,
+            noise_sigma: c.noise_sigma,
+            brightness_drift: c.brightness_drift,
+            contrast_drift: c.contrast_drift,
+            drift_tau_s: 30.0,
+        }
+    }
+}
+
 /// Brightness and contrast drift state (Gauss–Markov, one per run).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Drift {

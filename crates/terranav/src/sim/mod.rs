@@ -309,15 +309,7 @@ impl<'a> Runner<'a> {
             floor(s.magnetometer.sigma_deg + s.magnetometer.bias_sigma_deg),
         );
         let mut ins = tan.clone();
-        let model = CameraModel {
-            hfov_deg: s.camera.hfov_deg,
-            resolution_px: s.camera.resolution_px,
-            blur_sigma_px: s.camera.blur_sigma_px,
-            noise_sigma: s.camera.noise_sigma,
-            brightness_drift: s.camera.brightness_drift,
-            contrast_drift: s.camera.contrast_drift,
-            drift_tau_s: 30.0,
-        };
+        let model = CameraModel::from_scenario(&s.camera);
         let mut drift = Drift::default();
         let search_radius = m.search_radius_m();
         let nav = &s.navigation;
