@@ -55,7 +55,7 @@ pub struct Args {
     pub sim_duration_s: Option<f64>,
     /// With --frames-from-sim: write frames/, truth.csv (the replayed true
     /// trajectory) and odometry.csv (the ODOMETRY the simulated autopilot
-    /// received) into this directory.
+    /// received) into this directory (a frames/ already there is replaced).
     #[arg(long, value_name = "DIR")]
     pub sim_out: Option<PathBuf>,
     /// The estimate streamed between fixes.
