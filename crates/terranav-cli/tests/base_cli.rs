@@ -84,16 +84,8 @@ fn build_info_and_locate_a_frame_cut_from_the_map() {
     let frame = map
         .camera_view(&camera, c.x_m + 4.0, c.y_m, 50.0, 30.0)
         .unwrap();
-    let bytes: Vec<u8> = frame
-        .pixels()
-        .iter()
-        .map(|&v| (v.clamp(0.0, 1.0) * 255.0) as u8)
-        .collect();
     let png = dir.join("frame.png");
-    image::GrayImage::from_raw(frame.width() as u32, frame.height() as u32, bytes)
-        .unwrap()
-        .save(&png)
-        .unwrap();
+    terranav::io::frame::write_gray_png(&png, &frame).unwrap();
     let out = terranav(&[
         "locate",
         base_s,
@@ -300,16 +292,8 @@ fn a_frame_of_another_size_is_resampled_with_a_note() {
     );
     let camera = terranav::io::footprint::Camera::new(60.0, w, h).unwrap();
     let frame = map.camera_view(&camera, c.x_m, c.y_m, 50.0, 0.0).unwrap();
-    let bytes: Vec<u8> = frame
-        .pixels()
-        .iter()
-        .map(|&v| (v.clamp(0.0, 1.0) * 255.0) as u8)
-        .collect();
     let png = dir.join("small.png");
-    image::GrayImage::from_raw(w as u32, h as u32, bytes)
-        .unwrap()
-        .save(&png)
-        .unwrap();
+    terranav::io::frame::write_gray_png(&png, &frame).unwrap();
     let out = terranav(&[
         "locate",
         base_s,

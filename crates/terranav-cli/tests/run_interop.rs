@@ -113,15 +113,7 @@ fn write_frames(dir: &Path, base: &ReferenceBase) -> (PathBuf, Vec<PathBuf>) {
             std::fs::write(&path, b"\x89PNG but not really").unwrap();
         } else {
             let img = map.camera_view(&camera, x, Y0_M, 50.0, 90.0).unwrap();
-            let bytes: Vec<u8> = img
-                .pixels()
-                .iter()
-                .map(|&v| (v.clamp(0.0, 1.0) * 255.0) as u8)
-                .collect();
-            image::GrayImage::from_raw(img.width() as u32, img.height() as u32, bytes)
-                .unwrap()
-                .save(&path)
-                .unwrap();
+            terranav::io::frame::write_gray_png(&path, &img).unwrap();
         }
         paths.push(path);
     }

@@ -60,15 +60,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         };
         let heading = dx.atan2(dy).to_degrees().rem_euclid(360.0);
         let img = map.camera_view(&camera, x, y, altitude, heading)?;
-        let bytes: Vec<u8> = img
-            .pixels()
-            .iter()
-            .map(|&v| (v.clamp(0.0, 1.0) * 255.0) as u8)
-            .collect();
         let t_us = 1_000_000 + (t * 1e6).round() as u64;
-        image::GrayImage::from_raw(img.width() as u32, img.height() as u32, bytes)
-            .ok_or("frame buffer")?
-            .save(out.join(format!("{t_us}.png")))?;
+        terranav::io::frame::write_gray_png(&out.join(format!("{t_us}.png")), &img)?;
         truth.push_str(&format!("{t_us},{x:.3},{y:.3},{heading:.3}\n"));
     }
     std::fs::write(out.join("truth.csv"), truth)?;

@@ -213,22 +213,8 @@ pub fn prepare(
                 continue;
             }
         };
-        let bytes: Vec<u8> = img
-            .pixels()
-            .iter()
-            .map(|&v| (f64::from(v).clamp(0.0, 1.0) * 255.0).round() as u8)
-            .collect();
         let path = frames_dir.join(format!("{}.png", (t * 1e6).round() as u64));
-        let io = |e: String| Error::Io {
-            path: path.clone(),
-            source: std::io::Error::other(e),
-        };
-        let gray = image::GrayImage::from_raw(img.width() as u32, img.height() as u32, bytes)
-            .ok_or_else(|| io("frame buffer size".into()))?;
-        let mut png = Vec::new();
-        gray.write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
-            .map_err(|e| io(e.to_string()))?;
-        terranav::io::write_atomic(&path, &png)?;
+        terranav::io::frame::write_gray_png(&path, &img)?;
         frames += 1;
     }
     Ok(Playback {

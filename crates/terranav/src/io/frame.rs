@@ -73,3 +73,28 @@ pub fn read_image(path: &Path) -> Result<DynamicImage> {
     }
     Ok(image)
 }
+
+/// Writes `frame` (grey levels in [0, 1], clamped) as an 8-bit grayscale PNG,
+/// atomically ([`crate::io::write_atomic`]): the inverse of [`read_gray`] up
+/// to 8-bit rounding.
+///
+/// # Errors
+/// [`crate::Error::Io`] when the file cannot be written (no partial file is
+/// left).
+pub fn write_gray_png(path: &Path, frame: &GrayImage) -> Result<()> {
+    let bytes: Vec<u8> = frame
+        .pixels()
+        .iter()
+        .map(|&v| (f64::from(v).clamp(0.0, 1.0) * 255.0).round() as u8)
+        .collect();
+    let io = |e: String| Error::Io {
+        path: path.to_path_buf(),
+        source: std::io::Error::other(e),
+    };
+    let gray = image::GrayImage::from_raw(frame.width() as u32, frame.height() as u32, bytes)
+        .ok_or_else(|| io("frame buffer size".into()))?;
+    let mut png = Vec::new();
+    gray.write_to(&mut Cursor::new(&mut png), image::ImageFormat::Png)
+        .map_err(|e| io(e.to_string()))?;
+    crate::io::write_atomic(path, &png)
+}

@@ -80,7 +80,12 @@ fn finite_range(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
 }
 
 fn encode_png(path: &Path, buffer: Vec<u8>) -> Result<()> {
-    let img = image::RgbImage::from_raw(WIDTH, HEIGHT, buffer)
+    encode_png_sized(path, (WIDTH, HEIGHT), buffer)
+}
+
+/// Encodes an RGB `buffer` of `size` pixels as PNG and writes it atomically.
+fn encode_png_sized(path: &Path, size: (u32, u32), buffer: Vec<u8>) -> Result<()> {
+    let img = image::RgbImage::from_raw(size.0, size.1, buffer)
         .ok_or_else(|| plot_error(path, "buffer size"))?;
     let mut png = Vec::new();
     img.write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
@@ -361,12 +366,7 @@ pub fn trajectory_map(
             .map_err(|e| plot_error(path, e))?;
         root.present().map_err(|e| plot_error(path, e))?;
     }
-    let img = image::RgbImage::from_raw(side, side, buffer)
-        .ok_or_else(|| plot_error(path, "buffer size"))?;
-    let mut png = Vec::new();
-    img.write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
-        .map_err(|e| plot_error(path, e))?;
-    super::write_atomic(path, &png)
+    encode_png_sized(path, (side, side), buffer)
 }
 
 /// Draws named point sets (x, y) as a scatter chart PNG at `path`
