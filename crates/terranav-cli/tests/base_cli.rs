@@ -157,6 +157,12 @@ fn bad_inputs_give_clear_errors_and_leave_no_file() {
     expect(terranav(&args), "--spacing-m");
     args[7] = "-5";
     expect(terranav(&args), "--spacing-m");
+    args[7] = "50";
+    for bad in ["-1", "nan"] {
+        let mut with = args.clone();
+        with.extend(["--min-separation-m", bad]);
+        expect(terranav(&with), "--min-separation-m");
+    }
     // A route outside the map.
     let far = dir.join("far.csv");
     std::fs::write(&far, "x_m,y_m,z_m\n0,0,50\n5000,0,50\n").unwrap();

@@ -3,8 +3,10 @@
 //! localised by each single method, the adaptive ensemble D_A (eq. 5, 7) and
 //! the NCC baseline.
 //!
-//! A positive trial is correct when the recognised checkpoint is the one the
-//! frame was cut near; a **false fix** is an accepted fix (κ ≥ threshold)
+//! A positive trial is cut near checkpoint i: its centre within ±the shift
+//! of c_i in each axis and nearer to c_i than to any other checkpoint
+//! (drawn again otherwise). It is correct when the recognised checkpoint is
+//! i; a **false fix** is an accepted fix (κ ≥ threshold)
 //! that is wrong: a negative, another checkpoint, or a position more than a
 //! quarter of the footprint off.
 
@@ -178,11 +180,20 @@ pub fn evaluate(
                 let i = rng.random_range(0..base.checkpoints.len());
                 let c = &base.checkpoints[i].checkpoint;
                 let s = pert.shift_fraction * footprint;
-                (
-                    Some(i),
-                    c.x_m + rng.random_range(-1.0..=1.0) * s,
-                    c.y_m + rng.random_range(-1.0..=1.0) * s,
-                )
+                let x = c.x_m + rng.random_range(-1.0..=1.0) * s;
+                let y = c.y_m + rng.random_range(-1.0..=1.0) * s;
+                // "Near checkpoint i" also means nearer to it than to any
+                // other: a frame drawn past the midpoint towards a
+                // neighbour is that neighbour's, whatever it was drawn near.
+                let own = (c.x_m - x).hypot(c.y_m - y);
+                let nearest = base
+                    .checkpoints
+                    .iter()
+                    .all(|o| (o.checkpoint.x_m - x).hypot(o.checkpoint.y_m - y) >= own);
+                if !nearest {
+                    continue;
+                }
+                (Some(i), x, y)
             };
             let heading = rng.random_range(0.0..360.0);
             let z = p.altitude_m * (1.0 + rng.random_range(-1.0..=1.0) * pert.scale_err);

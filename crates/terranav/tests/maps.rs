@@ -8,7 +8,7 @@ use terranav::io::footprint::Camera;
 use terranav::io::map::{
     Crs, Map, transverse_mercator, utm_from_lat_lon, web_mercator_from_lat_lon,
 };
-use terranav::io::route::{Route, Waypoint, read_preliminary_flight};
+use terranav::io::route::{Checkpoint, Route, Waypoint, read_preliminary_flight};
 
 fn aerial(name: &str) -> PathBuf {
     Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../../data/aerial")).join(name)
@@ -385,6 +385,13 @@ fn checkpoints_are_spaced_along_the_route_with_headings() {
     assert_eq!(cps[3].heading_deg, 90.0);
     assert_eq!((cps[4].x_m, cps[4].y_m, cps[4].z_m), (100.0, 250.0, 200.0));
     assert_eq!(cps[4].heading_deg, 90.0);
+    // With a minimum separation of 90 m the regular checkpoint 50 m before
+    // the end is skipped; the end is kept and renumbered.
+    let thinned = route.checkpoints_separated(100.0, 90.0).unwrap();
+    let d: Vec<f64> = thinned.iter().map(|c| c.distance_m).collect();
+    assert_eq!(d, vec![0.0, 100.0, 200.0, 350.0]);
+    assert_eq!(thinned[3].seq, 3);
+    assert_eq!(thinned[3], Checkpoint { seq: 3, ..cps[4] });
     // An exact multiple: no duplicate end checkpoint.
     assert_eq!(route.checkpoints(50.0).unwrap().len(), 8);
     // Spacing longer than the route: start and end.
@@ -392,6 +399,79 @@ fn checkpoints_are_spaced_along_the_route_with_headings() {
     for bad in [0.0, -5.0, f64::NAN, f64::INFINITY] {
         let err = route.checkpoints(bad).unwrap_err();
         assert!(matches!(err, Error::InvalidParameter { .. }), "{err}");
+    }
+}
+
+#[test]
+fn checkpoints_closer_than_the_minimum_separation_are_skipped() {
+    let wp = |x_m, y_m| Waypoint {
+        x_m,
+        y_m,
+        z_m: 50.0,
+    };
+    // A lawnmower turn: 330 m east, 45 m north, 315 m back west (690 m, a
+    // multiple of the spacing). At 30 m spacing the checkpoints 360 m and
+    // 390 m along it are (330, 30) and (315, 45): 21.2 m apart.
+    let route = Route::new(vec![
+        wp(0.0, 0.0),
+        wp(330.0, 0.0),
+        wp(330.0, 45.0),
+        wp(15.0, 45.0),
+    ])
+    .unwrap();
+    let every = route.checkpoints(30.0).unwrap();
+    assert_eq!(every, route.checkpoints_separated(30.0, 0.0).unwrap());
+    let at = |c: &[Checkpoint], x: f64, y: f64| {
+        c.iter()
+            .any(|p| close(p.x_m, x, 1e-9) && close(p.y_m, y, 1e-9))
+    };
+    assert!(at(&every, 330.0, 30.0) && at(&every, 315.0, 45.0));
+    let min_gap = |c: &[Checkpoint]| {
+        let mut m = f64::INFINITY;
+        for (i, a) in c.iter().enumerate() {
+            for b in &c[i + 1..] {
+                m = m.min((a.x_m - b.x_m).hypot(a.y_m - b.y_m));
+            }
+        }
+        m
+    };
+    assert!(
+        close(min_gap(&every), 450f64.sqrt(), 1e-9),
+        "{}",
+        min_gap(&every)
+    );
+    let thinned = route.checkpoints_separated(30.0, 27.0).unwrap();
+    assert_eq!(thinned.len(), every.len() - 1);
+    assert!(at(&thinned, 330.0, 30.0) && !at(&thinned, 315.0, 45.0));
+    assert!(min_gap(&thinned) >= 27.0, "{}", min_gap(&thinned));
+    assert_eq!(
+        thinned.iter().map(|c| c.seq).collect::<Vec<_>>(),
+        (0..thinned.len()).collect::<Vec<_>>()
+    );
+    assert!(
+        thinned
+            .windows(2)
+            .all(|w| w[0].distance_m < w[1].distance_m)
+    );
+    // A closed loop ends on its start: the end duplicates it and is skipped.
+    let square = Route::new(vec![
+        wp(0.0, 0.0),
+        wp(90.0, 0.0),
+        wp(90.0, 90.0),
+        wp(0.0, 90.0),
+        wp(0.0, 0.0),
+    ])
+    .unwrap();
+    assert_eq!(square.checkpoints(30.0).unwrap().len(), 13);
+    assert_eq!(square.checkpoints_separated(30.0, 27.0).unwrap().len(), 12);
+    // A larger minimum thins a straight leg too; a bad one is refused.
+    assert_eq!(
+        route.checkpoints_separated(30.0, 61.0).unwrap()[1].distance_m,
+        90.0
+    );
+    for bad in [-1.0, f64::NAN, f64::INFINITY] {
+        let err = route.checkpoints_separated(30.0, bad).unwrap_err();
+        assert!(err.to_string().contains("separation"), "{err}");
     }
 }
 

@@ -23,9 +23,10 @@ enum Command {
     Info(InfoArgs),
 }
 
-/// Build a reference base: checkpoints every --spacing-m along the route,
-/// each with its north-up reference image cut from the map, structural image
-/// and prepared features, in one SQLite file written atomically.
+/// Build a reference base: checkpoints every --spacing-m along the route
+/// (none closer than --min-separation-m to another), each with its north-up
+/// reference image cut from the map, structural image and prepared
+/// features, in one SQLite file written atomically.
 #[derive(clap::Args)]
 pub struct BuildArgs {
     /// The map (GeoTIFF, or PNG/JPEG with --gsd-m).
@@ -40,6 +41,20 @@ pub struct BuildArgs {
     /// Checkpoint spacing along the route, metres.
     #[arg(long, value_name = "M", allow_hyphen_values = true)]
     pub spacing_m: f64,
+    /// Skip a checkpoint closer than this (straight line, metres) to one
+    /// already placed — after a turn, where the route passes itself, in a
+    /// short last gap. Two such references overlap within the offset
+    /// search, so a frame between them is recognised as either (its fix is
+    /// right either way). Flight gains fixes from every checkpoint, so 0
+    /// (keep all) is the default; for recognition statistics (`eval`) use
+    /// about 0.9 × the spacing.
+    #[arg(
+        long,
+        value_name = "M",
+        default_value_t = 0.0,
+        allow_hyphen_values = true
+    )]
+    pub min_separation_m: f64,
     /// Flight altitude above ground, metres.
     #[arg(long, value_name = "H")]
     pub altitude_m: f64,
@@ -104,7 +119,12 @@ fn build(args: BuildArgs) -> anyhow::Result<()> {
     let map = Map::open(&args.map, args.gsd_m)?;
     let route = Route::read_csv(&args.route, Some(&map))?;
     route.check_inside(&map)?;
-    let checkpoints = route.checkpoints(args.spacing_m)?;
+    let min_separation = args.min_separation_m;
+    if !(min_separation.is_finite() && min_separation >= 0.0) {
+        bail!("--min-separation-m {min_separation} must be ≥ 0 metres");
+    }
+    let every = route.checkpoints_separated(args.spacing_m, 0.0)?.len();
+    let checkpoints = route.checkpoints_separated(args.spacing_m, min_separation)?;
     let frame_px = match &args.frame_px {
         Some(t) => parse_px(t)?,
         None => {
@@ -137,8 +157,12 @@ fn build(args: BuildArgs) -> anyhow::Result<()> {
     .with_context(|| format!("building the base from {}", args.route.display()))?;
     bar.finish_and_clear();
     base.write(&args.out)?;
+    let skipped = match every - checkpoints.len() {
+        0 => String::new(),
+        n => format!(" ({n} skipped: closer than {min_separation} m to another)"),
+    };
     println!(
-        "{}: {} checkpoints every {} m at {} m, frame {}×{} px, GSD {:.3} m/px, methods {}",
+        "{}: {} checkpoints every {} m{skipped} at {} m, frame {}×{} px, GSD {:.3} m/px, methods {}",
         args.out.display(),
         base.checkpoints.len(),
         args.spacing_m,

@@ -245,19 +245,47 @@ impl Route {
         Ok(())
     }
 
+    /// Checkpoints every `spacing_m` metres along the route, all of them:
+    /// [`Route::checkpoints_separated`] with no minimum separation.
+    ///
+    /// # Errors
+    /// As [`Route::checkpoints_separated`].
+    pub fn checkpoints(&self, spacing_m: f64) -> Result<Vec<Checkpoint>> {
+        self.checkpoints_separated(spacing_m, 0.0)
+    }
+
     /// Checkpoints along the route every `spacing_m` metres of horizontal
     /// distance: the first at the start, then at spacing_m, 2·spacing_m, …,
     /// and the last at the end (unless a regular one already falls within
-    /// 1 mm of it; the last gap may thus be shorter than the spacing).
-    /// Heights are interpolated linearly along each leg; the heading is the
-    /// direction of the leg the checkpoint lies on (at a waypoint, the leg
-    /// leaving it; at the end, the last leg). Legs of zero horizontal length
-    /// are skipped.
+    /// 1 mm of it). Heights are interpolated linearly along each leg; the
+    /// heading is the direction of the leg the checkpoint lies on (at a
+    /// waypoint, the leg leaving it; at the end, the last leg). Legs of zero
+    /// horizontal length are skipped.
+    ///
+    /// Then a checkpoint closer than `min_separation_m` (horizontal, straight
+    /// line) to one already kept is skipped — the start and the end are
+    /// always kept (the end unless it returns to within 1 mm of the start),
+    /// the rest are considered in route order — and the kept ones are
+    /// renumbered 0, 1, … in route order (`distance_m` stays the distance
+    /// along the route). Such near-duplicates appear after a turn (30 m
+    /// spacing around a 90° corner puts two checkpoints 21 m apart), where
+    /// the route passes itself, and in a short last gap. Their references
+    /// overlap within the offset search: a frame between them matches both,
+    /// so which of the two it is recognised as is a coin flip (its metric
+    /// fix is right either way) and κ is near zero. In flight that costs
+    /// nothing — frames are localised near a checkpoint's centre, out of
+    /// the other's search, and every checkpoint adds fixes — so the default
+    /// keeps them all (`min_separation_m = 0`); a base for recognition
+    /// statistics (`terranav eval`) should not.
     ///
     /// # Errors
     /// [`Error::InvalidParameter`] for a spacing that is not positive and
-    /// finite.
-    pub fn checkpoints(&self, spacing_m: f64) -> Result<Vec<Checkpoint>> {
+    /// finite, or a minimum separation that is negative or not finite.
+    pub fn checkpoints_separated(
+        &self,
+        spacing_m: f64,
+        min_separation_m: f64,
+    ) -> Result<Vec<Checkpoint>> {
         if !(spacing_m.is_finite() && spacing_m > 0.0) {
             return Err(Error::invalid(
                 "spacing",
@@ -265,6 +293,41 @@ impl Route {
                 "checkpoint spacing must be positive and finite (metres)",
             ));
         }
+        if !(min_separation_m.is_finite() && min_separation_m >= 0.0) {
+            return Err(Error::invalid(
+                "min_separation",
+                min_separation_m,
+                "the minimum checkpoint separation must be ≥ 0 and finite (metres)",
+            ));
+        }
+        let all = self.checkpoints_every(spacing_m);
+        let gap = |a: &Checkpoint, b: &Checkpoint| (a.x_m - b.x_m).hypot(a.y_m - b.y_m);
+        let last = all.len() - 1;
+        let mut keep = vec![false; all.len()];
+        keep[last] = gap(&all[0], &all[last]) >= min_separation_m.min(1e-3);
+        keep[0] = true;
+        let mut kept: Vec<usize> = (0..all.len()).filter(|&i| keep[i]).collect();
+        for i in 1..last {
+            if kept
+                .iter()
+                .all(|&k| gap(&all[k], &all[i]) >= min_separation_m)
+            {
+                keep[i] = true;
+                kept.push(i);
+            }
+        }
+        Ok(all
+            .into_iter()
+            .zip(keep)
+            .filter_map(|(c, k)| k.then_some(c))
+            .enumerate()
+            .map(|(seq, c)| Checkpoint { seq, ..c })
+            .collect())
+    }
+
+    /// Every `spacing_m` along the route, the start and the end, unthinned
+    /// (spacing checked by the caller).
+    fn checkpoints_every(&self, spacing_m: f64) -> Vec<Checkpoint> {
         let total = self.length_m();
         let legs: Vec<(Waypoint, Waypoint, f64, f64)> = {
             let mut start = 0.0;
@@ -308,7 +371,7 @@ impl Route {
                 distance_m: d,
             });
         }
-        Ok(out)
+        out
     }
 }
 
