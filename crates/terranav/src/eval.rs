@@ -206,11 +206,15 @@ pub fn evaluate(
             break;
         }
         let Some((truth, x, y, frame, reported)) = drawn else {
-            return Err(Error::invalid(
-                "eval",
-                "frames",
-                "no query frame fits inside the map (footprint too large?)",
-            ));
+            let why = if negative {
+                "no off-route place for a negative: none of 1000 draws was inside the map and \
+                 1.5 footprints from every checkpoint (the route covers the map? set the \
+                 negative share to 0: --negatives 0)"
+            } else {
+                "no query frame near a checkpoint fits inside the map in 1000 draws \
+                 (footprint too large?)"
+            };
+            return Err(Error::invalid("eval", "frames", why));
         };
         match truth {
             Some(_) => positives += 1,

@@ -8,8 +8,9 @@ use terranav::io::map::Map;
 use terranav::localization::{Recognizer, SearchOptions, Weighting};
 
 /// Evaluate a base: cut perturbed query frames from the map near
-/// checkpoints (shift, heading error, scale error, brightness, sensor noise)
-/// and from off-route places (negatives), and print per single method, the
+/// checkpoints (shift, heading error, scale error, brightness, sensor noise;
+/// a frame counts as its checkpoint's only where it is nearer to it than to
+/// any other) and from off-route places (negatives), and print per single method, the
 /// adaptive ensemble and the NCC baseline: top-1 rate, false-fix rate at the
 /// threshold, median position error of fixes, mean time per frame.
 #[derive(clap::Args)]
@@ -45,7 +46,8 @@ pub struct Args {
     /// Sensor noise σ, relative to the frame's σ.
     #[arg(long, value_name = "F", default_value_t = 0.05)]
     pub noise: f64,
-    /// Share of negative (off-route) trials.
+    /// Share of negative trials: frames from places 1.5 footprints or more
+    /// from every checkpoint (0 when the route covers the whole map).
     #[arg(long, value_name = "F", default_value_t = 0.1)]
     pub negatives: f64,
     /// Reliability threshold.
