@@ -10,9 +10,10 @@ use terranav::localization::{Recognizer, SearchOptions, Weighting};
 /// Evaluate a base: cut perturbed query frames from the map near
 /// checkpoints (shift, heading error, scale error, brightness, sensor noise;
 /// a frame counts as its checkpoint's only where it is nearer to it than to
-/// any other) and from off-route places (negatives), and print per single method, the
-/// adaptive ensemble and the NCC baseline: top-1 rate, false-fix rate at the
-/// threshold, median position error of fixes, mean time per frame.
+/// any other) and from off-route places (negatives), and print per single
+/// method, the adaptive ensemble and the NCC baseline: top-1 rate, false-fix
+/// rate at the threshold, median position error of fixes, mean time per
+/// frame.
 #[derive(clap::Args)]
 pub struct Args {
     /// The base file.

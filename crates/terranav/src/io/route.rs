@@ -301,6 +301,9 @@ impl Route {
             ));
         }
         let all = self.checkpoints_every(spacing_m);
+        if min_separation_m == 0.0 {
+            return Ok(all);
+        }
         let gap = |a: &Checkpoint, b: &Checkpoint| (a.x_m - b.x_m).hypot(a.y_m - b.y_m);
         let last = all.len() - 1;
         let mut keep = vec![false; all.len()];
