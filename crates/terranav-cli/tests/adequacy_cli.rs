@@ -2,36 +2,9 @@
 //! outside: outputs on real images and clear errors on bad input.
 
 use std::path::PathBuf;
-use std::process::{Command, Output};
 
-fn terranav(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_terranav"))
-        .args(args)
-        .output()
-        .expect("the terranav binary runs")
-}
-
-fn aerial(name: &str) -> String {
-    format!("{}/../../data/aerial/{name}", env!("CARGO_MANIFEST_DIR"))
-}
-
-fn stdout(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stdout).into_owned()
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-fn fails_with(args: &[&str], needle: &str) {
-    let o = terranav(args);
-    assert!(!o.status.success(), "{args:?} succeeded: {}", stdout(&o));
-    let err = stderr(&o);
-    assert!(
-        err.contains(needle),
-        "{args:?}: expected {needle:?} in {err}"
-    );
-}
+mod common;
+use common::{aerial, fails_with, stderr, stdout, terranav};
 
 #[test]
 fn paper_reproduces_tables_3_to_5_and_passes_its_own_check() {
@@ -136,21 +109,30 @@ fn adequacy_plot_writes_distance_and_phi_charts() {
 #[test]
 fn bad_adequacy_input_gives_clear_errors() {
     let img = aerial("spacenet_atlanta_pan_0.5m.tif");
-    fails_with(&["adequacy", &img, "--steps", "4,2"], "strictly increasing");
-    fails_with(&["adequacy", &img, "--steps", "2,2"], "strictly increasing");
-    fails_with(&["adequacy", &img, "--n", "0"], "n ≥ 1");
+    fails_with(
+        &["adequacy", &img, "--steps", "4,2"],
+        &["strictly increasing"],
+    );
+    fails_with(
+        &["adequacy", &img, "--steps", "2,2"],
+        &["strictly increasing"],
+    );
+    fails_with(&["adequacy", &img, "--n", "0"], &["n ≥ 1"]);
     fails_with(
         &["adequacy", &img, "--alpha", "0.5,0.5,0.5,0.5"],
-        "sum to 1",
+        &["sum to 1"],
     );
-    fails_with(&["adequacy", &img, "--alpha", "-0.5,0.5,0.5,0.5"], "≥ 0");
-    fails_with(&["adequacy", &img, "--methods", "ft,wt,ft"], "listed twice");
+    fails_with(&["adequacy", &img, "--alpha", "-0.5,0.5,0.5,0.5"], &["≥ 0"]);
+    fails_with(
+        &["adequacy", &img, "--methods", "ft,wt,ft"],
+        &["listed twice"],
+    );
     fails_with(
         &["adequacy", &img, "--transform", "circular"],
-        "Fourier magnitude",
+        &["Fourier magnitude"],
     );
-    fails_with(&["adequacy", &img, "--steps", "10,20"], "margin");
-    fails_with(&["adequacy", &img, "--no-c5"], "C5");
+    fails_with(&["adequacy", &img, "--steps", "10,20"], &["margin"]);
+    fails_with(&["adequacy", &img, "--no-c5"], &["C5"]);
 }
 
 #[test]
@@ -169,7 +151,7 @@ fn a_family_whose_distances_are_all_zero_is_refused() {
             "paper",
             "--no-c5",
         ],
-        "all 5+5 distances",
+        &["all 5+5 distances"],
     );
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -1,36 +1,15 @@
 //! `terranav base build`, `base info`, `locate` and `eval` end to end on the
 //! bundled Atlanta orthophoto, and their errors on bad input.
 
-use std::path::PathBuf;
 use std::process::{Command, Output};
 
-const ATLANTA: &str = concat!(
-    env!("CARGO_MANIFEST_DIR"),
-    "/../../data/aerial/spacenet_atlanta_pan_0.5m.tif"
-);
+mod common;
+use common::{AERO1, ATLANTA, temp_dir, terranav};
+
 const ROUTE: &str = concat!(
     env!("CARGO_MANIFEST_DIR"),
     "/../../data/routes/atlanta_lawnmower.csv"
 );
-const AERO1: &str = concat!(
-    env!("CARGO_MANIFEST_DIR"),
-    "/../../data/aerial/opencv_aero1.jpg"
-);
-
-fn terranav(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_terranav"))
-        .args(args)
-        .output()
-        .expect("run terranav")
-}
-
-fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("terranav-base-cli-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
 fn text(out: &Output) -> (String, String) {
     (
         String::from_utf8_lossy(&out.stdout).into_owned(),

@@ -1,49 +1,10 @@
 //! The `terranav` binary end to end: outputs on real images, and a clear
 //! error with a non-zero exit (never a panic, never a NaN) on bad input.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::path::Path;
 
-const ATLANTA: &str = concat!(
-    env!("CARGO_MANIFEST_DIR"),
-    "/../../data/aerial/spacenet_atlanta_pan_0.5m.tif"
-);
-const AERO1: &str = concat!(
-    env!("CARGO_MANIFEST_DIR"),
-    "/../../data/aerial/opencv_aero1.jpg"
-);
-const AERO3: &str = concat!(
-    env!("CARGO_MANIFEST_DIR"),
-    "/../../data/aerial/opencv_aero3.jpg"
-);
-
-fn terranav(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_terranav"))
-        .args(args)
-        .output()
-        .expect("run terranav")
-}
-
-fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("terranav-cli-{}-{name}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
-fn stderr(out: &Output) -> String {
-    String::from_utf8_lossy(&out.stderr).into_owned()
-}
-
-/// Runs and expects a failure whose message contains every one of `needles`.
-fn fails_with(args: &[&str], needles: &[&str]) {
-    let out = terranav(args);
-    let err = stderr(&out);
-    assert!(!out.status.success(), "{args:?} should fail");
-    assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
-    for n in needles {
-        assert!(err.contains(n), "{args:?}: stderr lacks {n:?}: {err}");
-    }
-}
+mod common;
+use common::{AERO1, AERO3, ATLANTA, fails_with, stderr, temp_dir, terranav};
 
 fn write_png(path: &Path, width: u32, height: u32, f: impl Fn(u32, u32) -> u8) {
     let img = image::GrayImage::from_fn(width, height, |x, y| image::Luma([f(x, y)]));

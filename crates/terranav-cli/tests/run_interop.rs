@@ -17,10 +17,9 @@ use terranav::io::footprint::Camera;
 use terranav::io::map::Map;
 use terranav::localization::{Localizer, LocalizerOptions, Recognizer, SearchOptions};
 
-const ATLANTA: &str = concat!(
-    env!("CARGO_MANIFEST_DIR"),
-    "/../../data/aerial/spacenet_atlanta_pan_0.5m.tif"
-);
+mod common;
+use common::{ATLANTA, temp_dir};
+
 const AUTOPILOT_PY: &str = concat!(
     env!("CARGO_MANIFEST_DIR"),
     "/../../scripts/interop/autopilot.py"
@@ -38,13 +37,6 @@ fn serial() -> std::sync::MutexGuard<'static, ()> {
 
 fn terranav() -> Command {
     Command::new(env!("CARGO_BIN_EXE_terranav"))
-}
-
-fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("terranav-run-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
 }
 
 fn text(out: &Output) -> String {

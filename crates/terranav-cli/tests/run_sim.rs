@@ -10,14 +10,8 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-const DATA: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../data");
-
-fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("terranav-runsim-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
+mod common;
+use common::{DATA, temp_dir};
 
 /// A scenario over the bundled map: an eastward leg at y = −170 m, 50 m
 /// above ground, GNSS lost at 8 s.

@@ -3,22 +3,9 @@
 //! negative speed, unknown key), each a clear error naming key and line.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 
-const DATA: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../data");
-
-fn terranav(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_terranav"))
-        .args(args)
-        .output()
-        .expect("run terranav")
-}
-
-fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("terranav-sim-{}-{name}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
+mod common;
+use common::{DATA, fails_with, temp_dir, terranav};
 
 /// Writes a scenario over the bundled Atlanta map with `route` (CSV text)
 /// and `extra` TOML appended; returns its path.
@@ -34,16 +21,6 @@ fn scenario(dir: &Path, route: &str, extra: &str) -> PathBuf {
 }
 
 const SHORT: &str = "x_m,y_m,z_m\n-165,-170,50\n0,-170,50\n0,-125,50\n";
-
-fn fails_with(args: &[&str], needles: &[&str]) {
-    let out = terranav(args);
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(!out.status.success(), "{args:?} should fail");
-    assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
-    for n in needles {
-        assert!(err.contains(n), "{args:?}: stderr lacks {n:?}: {err}");
-    }
-}
 
 #[test]
 fn simulate_runs_a_monte_carlo_series_and_writes_the_report() {
