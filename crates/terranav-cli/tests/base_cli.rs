@@ -390,3 +390,54 @@ fn a_build_killed_by_sigkill_leaves_the_previous_base_intact_and_no_stray_files(
     assert_eq!(visible_files(&dir), vec!["atl.tnav".to_string()]);
     assert_eq!(std::fs::read(&base).unwrap(), before);
 }
+
+#[test]
+fn info_names_near_duplicate_checkpoints_and_min_separation_skips_them() {
+    let dir = temp_dir("separation");
+    let (all, sep) = (dir.join("all.tnav"), dir.join("sep.tnav"));
+    let spaced = |out: &std::path::Path, extra: &[&str]| {
+        let mut args = vec![
+            "base",
+            "build",
+            "--map",
+            ATLANTA,
+            "--route",
+            ROUTE,
+            "--spacing-m",
+            "30",
+            "--altitude-m",
+            "50",
+            "--methods",
+            "am",
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        let o = terranav(&args);
+        assert!(o.status.success(), "{}", text(&o).1);
+        text(&o).0
+    };
+    // Every 30 m along the lawnmower: each of its four 90° turns leaves two
+    // checkpoints 21.2 m apart, inside each other's ±25.3 m search reach.
+    let o = spaced(&all, &[]);
+    assert!(
+        o.contains("62 checkpoints") && !o.contains("skipped"),
+        "{o}"
+    );
+    let info = text(&terranav(&["base", "info", all.to_str().unwrap()])).0;
+    assert!(
+        info.contains("min 21.2 m") && info.contains("4 pairs within ±25.3 m"),
+        "{info}"
+    );
+    let o = spaced(&sep, &["--min-separation-m", "27"]);
+    assert!(
+        o.contains("58 checkpoints") && o.contains("4 skipped"),
+        "{o}"
+    );
+    let info = text(&terranav(&["base", "info", sep.to_str().unwrap()])).0;
+    assert!(
+        info.contains("min 30.0 m") && !info.contains("pairs"),
+        "{info}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -198,6 +198,9 @@ fn info(args: InfoArgs) -> anyhow::Result<()> {
             b.checkpoint.y_m
         );
     }
+    if let Some(line) = separation_line(&base) {
+        println!("{line}");
+    }
     println!(
         "camera      {}×{} px, hfov {}°, altitude {} m, GSD {:.3} m/px",
         p.frame_width_px,
@@ -252,4 +255,46 @@ fn info(args: InfoArgs) -> anyhow::Result<()> {
     }
     println!("config      {}", serde_json::to_string(p)?);
     Ok(())
+}
+
+/// How far apart the checkpoints are, and how many pairs lie so close that
+/// a frame can be inside both offset searches (each within the other's
+/// ±2R box): frames between them are recognised as either.
+fn separation_line(base: &ReferenceBase) -> Option<String> {
+    let c: Vec<(f64, f64)> = base
+        .checkpoints
+        .iter()
+        .map(|c| (c.checkpoint.x_m, c.checkpoint.y_m))
+        .collect();
+    if c.len() < 2 {
+        return None;
+    }
+    let p = &base.params;
+    let reach = 2.0 * p.search_radius_px() as f64 * p.window_pixel_m();
+    let mut nearest = vec![f64::INFINITY; c.len()];
+    let mut overlapping = 0usize;
+    for i in 0..c.len() {
+        for j in i + 1..c.len() {
+            let (dx, dy) = ((c[i].0 - c[j].0).abs(), (c[i].1 - c[j].1).abs());
+            let d = dx.hypot(dy);
+            nearest[i] = nearest[i].min(d);
+            nearest[j] = nearest[j].min(d);
+            if dx.max(dy) <= reach {
+                overlapping += 1;
+            }
+        }
+    }
+    nearest.sort_by(f64::total_cmp);
+    let mut line = format!(
+        "  spacing   nearest neighbour min {:.1} m, median {:.1} m",
+        nearest[0],
+        nearest[nearest.len() / 2]
+    );
+    if overlapping > 0 {
+        line.push_str(&format!(
+            "; {overlapping} pairs within ±{reach:.1} m of each other, so a frame between \
+             them matches both (build with --min-separation-m to skip such checkpoints)"
+        ));
+    }
+    Some(line)
 }
