@@ -153,14 +153,7 @@ fn pymavlink_autopilot_receives_the_expected_fixes_at_the_expected_rates() {
 
     // The expected fixes: the library's sequential localiser on the same
     // frames with the attitude and altitude the autopilot will send.
-    let rec = Recognizer::new(
-        base,
-        SearchOptions {
-            min_reliability: 0.1,
-            ..SearchOptions::default()
-        },
-    )
-    .unwrap();
+    let rec = Recognizer::new(base, SearchOptions::default()).unwrap();
     let mut loc = Localizer::new(rec, LocalizerOptions::default());
     let view = ViewGeometry {
         heading_deg: heading_deg(),

@@ -211,7 +211,7 @@ impl Default for BridgeConfig {
             emit: None,
             system_id: 1,
             component_id: messages::DEFAULT_COMPONENT_ID,
-            min_reliability: 0.1,
+            min_reliability: terranav::localization::DEFAULT_MIN_RELIABILITY,
             fix_sigma_px: 1.0,
             max_age_s: 5.0,
             jump_m: 5.0,

@@ -56,6 +56,12 @@ use crate::method::dtw::{DtwScratch, Envelope, envelope, lb_keogh, lb_kim};
 use crate::method::{Features, Method, Methods, PerMethod};
 use crate::signal::Signal;
 
+/// Default reliability threshold: a fix with κ below it is reported as
+/// rejected. 0.15 keeps false fixes of the Atlanta evaluation at 0.1–0.5 %
+/// (0.6–1.2 % at 0.1) with every positive still accepted, and costs the
+/// closed loop almost nothing (README, reference-base section).
+pub const DEFAULT_MIN_RELIABILITY: f64 = 0.15;
+
 /// A shortlisted checkpoint: (index, (guide offset, guide AM)).
 type Guided = (usize, ((i32, i32), f64));
 
@@ -104,7 +110,7 @@ impl Default for SearchOptions {
         SearchOptions {
             coarse_steps: 5,
             top_k: 5,
-            min_reliability: 0.1,
+            min_reliability: DEFAULT_MIN_RELIABILITY,
             pruning: true,
             weighting: Weighting::Global,
             parallel: false,

@@ -52,7 +52,7 @@ pub struct Args {
     #[arg(long, value_name = "F", default_value_t = 0.1)]
     pub negatives: f64,
     /// Reliability threshold.
-    #[arg(long, value_name = "K", default_value_t = 0.1)]
+    #[arg(long, value_name = "K", default_value_t = terranav::localization::DEFAULT_MIN_RELIABILITY)]
     pub min_reliability: f64,
     /// Weights of eq. (5) for the ensemble: the base's global adequacy
     /// profile or each checkpoint's own.

@@ -33,7 +33,7 @@ pub struct Args {
     #[arg(long, value_name = "S", default_value_t = 50.0)]
     pub sigma_m: f64,
     /// Reliability threshold.
-    #[arg(long, value_name = "K", default_value_t = 0.1)]
+    #[arg(long, value_name = "K", default_value_t = terranav::localization::DEFAULT_MIN_RELIABILITY)]
     pub min_reliability: f64,
     /// Number of candidates listed.
     #[arg(long, value_name = "K", default_value_t = 5)]

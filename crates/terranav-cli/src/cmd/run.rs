@@ -77,7 +77,7 @@ pub struct Args {
     #[arg(long, value_name = "LIST")]
     pub emit: Option<String>,
     /// Reliability threshold κ for an accepted fix.
-    #[arg(long, value_name = "K", default_value_t = 0.1)]
+    #[arg(long, value_name = "K", default_value_t = terranav::localization::DEFAULT_MIN_RELIABILITY)]
     pub min_reliability: f64,
     /// terranav's MAVLink system id (normally the vehicle's).
     #[arg(long, value_name = "ID", default_value_t = 1)]

@@ -317,7 +317,7 @@ impl Default for NavigationSection {
     fn default() -> Self {
         NavigationSection {
             fix_sigma_m: 0.5,
-            min_reliability: 0.1,
+            min_reliability: crate::localization::DEFAULT_MIN_RELIABILITY,
             wrong_fix_m: 5.0,
             order_window: 3,
             trigger_fraction: 0.5,
