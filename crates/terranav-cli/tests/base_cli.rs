@@ -18,6 +18,12 @@ fn text(out: &Output) -> (String, String) {
 }
 
 fn build(out: &str, extra: &[&str]) -> Output {
+    build_spaced(out, "60", extra)
+}
+
+/// `base build` over the bundled lawnmower route at 50 m with checkpoints
+/// every `spacing_m`.
+fn build_spaced(out: &str, spacing_m: &str, extra: &[&str]) -> Output {
     let mut args = vec![
         "base",
         "build",
@@ -26,7 +32,7 @@ fn build(out: &str, extra: &[&str]) -> Output {
         "--route",
         ROUTE,
         "--spacing-m",
-        "60",
+        spacing_m,
         "--altitude-m",
         "50",
         "--out",
@@ -396,24 +402,9 @@ fn info_names_near_duplicate_checkpoints_and_min_separation_skips_them() {
     let dir = temp_dir("separation");
     let (all, sep) = (dir.join("all.tnav"), dir.join("sep.tnav"));
     let spaced = |out: &std::path::Path, extra: &[&str]| {
-        let mut args = vec![
-            "base",
-            "build",
-            "--map",
-            ATLANTA,
-            "--route",
-            ROUTE,
-            "--spacing-m",
-            "30",
-            "--altitude-m",
-            "50",
-            "--methods",
-            "am",
-            "--out",
-            out.to_str().unwrap(),
-        ];
+        let mut args = vec!["--methods", "am"];
         args.extend_from_slice(extra);
-        let o = terranav(&args);
+        let o = build_spaced(out.to_str().unwrap(), "30", &args);
         assert!(o.status.success(), "{}", text(&o).1);
         text(&o).0
     };
