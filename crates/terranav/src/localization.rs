@@ -136,6 +136,8 @@ pub struct Query {
     pub resampled_from: Option<(usize, usize)>,
     /// The coarse (stage 1) window, z-scored, with Σq and Σq².
     coarse: (Vec<f32>, f64, f64),
+    /// Σq and Σq² of `structural`, for the full-resolution guide.
+    sums: (f64, f64),
 }
 
 /// A checkpoint's distances to a query.
@@ -356,10 +358,8 @@ impl Recognizer {
             .map(|(&m, f)| self.envelope(m, f))
             .collect();
         let cq = self.coarse.query(&structural);
-        let (c_sum, c_sq) = cq.iter().fold((0.0, 0.0), |(a, b), &v| {
-            let v = f64::from(v);
-            (a + v, b + v * v)
-        });
+        let (c_sum, c_sq) = sum_and_squares(&cq);
+        let sums = sum_and_squares(structural.pixels());
         Ok(Query {
             structural,
             features,
@@ -367,6 +367,7 @@ impl Recognizer {
             fine: None,
             resampled_from: None,
             coarse: (cq, c_sum, c_sq),
+            sums,
         })
     }
 
@@ -403,10 +404,7 @@ impl Recognizer {
         let side = (2 * r + 1) as usize;
         let mut memo = vec![f64::NAN; side * side];
         let qpx = q.structural.pixels();
-        let (q_sum, q_sq) = qpx.iter().fold((0.0, 0.0), |(a, b), &v| {
-            let v = f64::from(v);
-            (a + v, b + v * v)
-        });
+        let (q_sum, q_sq) = q.sums;
         let mut eval = |ox: i32, oy: i32| -> f64 {
             let k = (oy + r) as usize * side + (ox + r) as usize;
             if memo[k].is_nan() {
@@ -471,10 +469,7 @@ impl Recognizer {
         let n = p.window_px();
         let img = &self.base.checkpoints[index].structural;
         let qpx = q.structural.pixels();
-        let (q_sum, q_sq) = qpx.iter().fold((0.0, 0.0), |(a, b), &v| {
-            let v = f64::from(v);
-            (a + v, b + v * v)
-        });
+        let (q_sum, q_sq) = q.sums;
         let eval = |ox: i32, oy: i32| -> f64 {
             window_rms(
                 img,
@@ -1029,6 +1024,14 @@ pub fn reliability(sorted: &[f64]) -> f64 {
         [a, b, ..] if *b > 0.0 && b.is_finite() => ((b - a) / b).clamp(0.0, 1.0),
         _ => 0.0,
     }
+}
+
+/// Σv and Σv² of `px`, in f64.
+fn sum_and_squares(px: &[f32]) -> (f64, f64) {
+    px.iter().fold((0.0, 0.0), |(a, b), &v| {
+        let v = f64::from(v);
+        (a + v, b + v * v)
+    })
 }
 
 /// AM of the query `q` (N×N) against the z-scored N×N window of `img` at
