@@ -110,25 +110,46 @@ impl QueryPatch {
     }
 
     fn sample(&self, src: &GrayImage, h: PoseHypothesis, out: usize) -> Vec<f32> {
+        // The map from output coordinates to the patch is affine:
+        // (x, y) = c + k·R·((u + ½ + d − out/2)·f, (v + ½ + d − out/2)·f)
+        // for the four sub-samples d ∈ {±¼}²: stepped per row and column.
         let f = (PATCH_FACTOR * self.n) as f64 / out as f64;
         let c = (src.width() as f64 - 1.0) / 2.0;
         let (sin, cos) = h.rotation_deg.to_radians().sin_cos();
         let k = 1.0 / h.scale;
+        // d(x, y)/du and d(x, y)/dv.
+        let (xu, yu) = (k * cos * f, -k * sin * f);
+        let (xv, yv) = (k * sin * f, k * cos * f);
         let sub = [-0.25, 0.25];
+        let corner = 0.5 - out as f64 / 2.0;
+        let (w, hh) = (src.width(), src.height());
+        let px = src.pixels();
+        let (xmax, ymax) = ((w - 1) as f64, (hh - 1) as f64);
         let mut values = Vec::with_capacity(out * out);
         for v in 0..out {
+            // Sub-sample origins of this row's first pixel.
+            let mut origins = [(0.0f64, 0.0f64); 4];
+            for (i, (dx, dy)) in sub
+                .iter()
+                .flat_map(|&dy| sub.iter().map(move |&dx| (dx, dy)))
+                .enumerate()
+            {
+                let (a, b) = (corner + dx, v as f64 + corner + dy);
+                origins[i] = (c + a * xu + b * xv, c + a * yu + b * yv);
+            }
             for u in 0..out {
-                let mut s = 0.0f64;
-                for dy in sub {
-                    for dx in sub {
-                        let a = (u as f64 + 0.5 + dx - out as f64 / 2.0) * f;
-                        let b = (v as f64 + 0.5 + dy - out as f64 / 2.0) * f;
-                        let x = c + k * (cos * a + sin * b);
-                        let y = c + k * (-sin * a + cos * b);
-                        s += f64::from(bilinear(src, x, y));
-                    }
+                let mut s = 0.0f32;
+                for &(x0, y0) in &origins {
+                    let x = (x0 + u as f64 * xu).clamp(0.0, xmax);
+                    let y = (y0 + u as f64 * yu).clamp(0.0, ymax);
+                    let (ix, iy) = (x as usize, y as usize);
+                    let (jx, jy) = ((ix + 1).min(w - 1), (iy + 1).min(hh - 1));
+                    let (fx, fy) = ((x - ix as f64) as f32, (y - iy as f64) as f32);
+                    let top = px[iy * w + ix] * (1.0 - fx) + px[iy * w + jx] * fx;
+                    let bottom = px[jy * w + ix] * (1.0 - fx) + px[jy * w + jx] * fx;
+                    s += top * (1.0 - fy) + bottom * fy;
                 }
-                values.push((s / 4.0) as f32);
+                values.push(s / 4.0);
             }
         }
         values
@@ -180,18 +201,6 @@ pub fn orientation_channels(img: &GrayImage) -> [GrayImage; 3] {
         GrayImage::new(w, h, out).unwrap_or_else(|_| img.clone())
     };
     [smooth(m), smooth(c), smooth(s)]
-}
-
-fn bilinear(img: &GrayImage, x: f64, y: f64) -> f32 {
-    let (w, h) = (img.width(), img.height());
-    let x = x.clamp(0.0, (w - 1) as f64);
-    let y = y.clamp(0.0, (h - 1) as f64);
-    let (x0, y0) = (x.floor() as usize, y.floor() as usize);
-    let (x1, y1) = ((x0 + 1).min(w - 1), (y0 + 1).min(h - 1));
-    let (fx, fy) = ((x - x0 as f64) as f32, (y - y0 as f64) as f32);
-    let top = img.get(x0, y0) * (1.0 - fx) + img.get(x1, y0) * fx;
-    let bottom = img.get(x0, y1) * (1.0 - fx) + img.get(x1, y1) * fx;
-    top * (1.0 - fy) + bottom * fy
 }
 
 fn zscore(v: &mut [f32]) -> Result<()> {

@@ -6,22 +6,25 @@
 use crate::imagery::GrayImage;
 use crate::io::base::ReferenceBase;
 
-/// The coarse pyramid level of stage 1 (module docs of
-/// [`crate::localization`]): every checkpoint's structural image
-/// downsampled once by `factor` (f×f block means, aligned so that the
-/// centred window's blocks are whole), and for every coarse offset the mean
-/// and 1/σ of its window, so a query costs one dot product per offset.
+/// A pyramid level of the search (module docs of [`crate::localization`]):
+/// every checkpoint's structural image downsampled by `factor` (f×f block
+/// means, aligned so that the centred window's blocks are whole; f = 1 is
+/// the structural image itself), and for every offset the mean and 1/σ of
+/// its window (from a summed-area table), so a query costs one dot product
+/// per offset. Stage 1 scans the coarse level (f = 2); the full-resolution
+/// guide evaluates single offsets of the level f = 1.
 #[derive(Clone, Debug)]
 pub(super) struct CoarseLevel {
-    /// Downsampling factor f (2; 1 for N < 8).
+    /// Downsampling factor f (2 for stage 1; 1 for N < 8, and for the full
+    /// level).
     factor: usize,
-    /// Coarse window side N_c = ⌊N/f⌋.
+    /// Window side N_c = ⌊N/f⌋.
     nc: usize,
-    /// Coarse search radius h = ⌊R/f⌋; coarse offset o maps to f·o.
+    /// Search radius h = ⌊R/f⌋; offset o maps to f·o.
     h: usize,
-    /// Coarse image side.
+    /// Image side.
     mc: usize,
-    /// Per checkpoint: the coarse image (mc × mc).
+    /// Per checkpoint: the image (mc × mc).
     images: Vec<Vec<f32>>,
     /// Per checkpoint, per offset (row-major over (2h+1)²): (μ, 1/σ) of the
     /// window; 1/σ = 0 for a flat window.
@@ -29,11 +32,21 @@ pub(super) struct CoarseLevel {
 }
 
 impl CoarseLevel {
+    /// The coarse level of stage 1 (f = 2, or 1 for N < 8).
     pub(super) fn new(base: &ReferenceBase) -> CoarseLevel {
+        let n = base.params.window_px();
+        CoarseLevel::with_factor(base, if n >= 8 { 2 } else { 1 })
+    }
+
+    /// The full-resolution level (f = 1) of the guide.
+    pub(super) fn full(base: &ReferenceBase) -> CoarseLevel {
+        CoarseLevel::with_factor(base, 1)
+    }
+
+    fn with_factor(base: &ReferenceBase, factor: usize) -> CoarseLevel {
         let p = &base.params;
         let n = p.window_px();
         let r = p.search_radius_px();
-        let factor = if n >= 8 { 2 } else { 1 };
         let nc = n / factor;
         let h = r / factor;
         let start = r % factor;
@@ -42,23 +55,33 @@ impl CoarseLevel {
         let span = 2 * h + 1;
         let mut images = Vec::with_capacity(base.checkpoints.len());
         let mut stats = Vec::with_capacity(base.checkpoints.len());
+        let len = (nc * nc) as f64;
         for c in &base.checkpoints {
             let img = downsample(&c.structural, start, factor, mc);
+            // Summed-area tables of v and v² (f64), (mc+1)² with a zero
+            // border: a window's sums in four lookups.
+            let w = mc + 1;
+            let mut sat = vec![0.0f64; w * w];
+            let mut sat2 = vec![0.0f64; w * w];
+            for y in 0..mc {
+                let (mut row, mut row2) = (0.0f64, 0.0f64);
+                for x in 0..mc {
+                    let v = f64::from(img[y * mc + x]);
+                    row += v;
+                    row2 += v * v;
+                    sat[(y + 1) * w + x + 1] = sat[y * w + x + 1] + row;
+                    sat2[(y + 1) * w + x + 1] = sat2[y * w + x + 1] + row2;
+                }
+            }
+            let rect = |t: &[f64], x: usize, y: usize| {
+                t[(y + nc) * w + x + nc] - t[y * w + x + nc] - t[(y + nc) * w + x] + t[y * w + x]
+            };
             let mut st = Vec::with_capacity(span * span);
             for oy in 0..span {
                 for ox in 0..span {
-                    let (mut s, mut s2) = (0.0f64, 0.0f64);
-                    for y in 0..nc {
-                        for &v in &img[(oy + y) * mc + ox..(oy + y) * mc + ox + nc] {
-                            let v = f64::from(v);
-                            s += v;
-                            s2 += v * v;
-                        }
-                    }
-                    let len = (nc * nc) as f64;
-                    let mean = s / len;
-                    let var = s2 / len - mean * mean;
-                    let inv = if var.is_finite() && var.sqrt() > 1e-6 {
+                    let mean = rect(&sat, ox, oy) / len;
+                    let var = rect(&sat2, ox, oy) / len - mean * mean;
+                    let inv = if var.is_finite() && var > 0.0 && var.sqrt() > 1e-6 {
                         1.0 / var.sqrt()
                     } else {
                         0.0
@@ -76,6 +99,40 @@ impl CoarseLevel {
             mc,
             images,
             stats,
+        }
+    }
+
+    /// The AM (RMS of the z-scored windows) of checkpoint `index`'s window
+    /// at `offset` (level pixels, within ±h) against the z-scored query
+    /// window `q` with Σq, Σq²; ∞ for a flat window.
+    pub(super) fn am(
+        &self,
+        index: usize,
+        offset: (i32, i32),
+        q: &[f32],
+        q_sum: f64,
+        q_sq: f64,
+    ) -> f64 {
+        let span = 2 * self.h + 1;
+        let (ox, oy) = (
+            (offset.0 + self.h as i32) as usize,
+            (offset.1 + self.h as i32) as usize,
+        );
+        let (mean, inv) = self.stats[index][oy * span + ox];
+        if inv == 0.0 {
+            return f64::INFINITY;
+        }
+        let len = (self.nc * self.nc) as f64;
+        let d = f64::from(self.dot()(&self.images[index], self.mc, ox, oy, q, self.nc));
+        ((q_sq - 2.0 * (d - mean * q_sum) * inv + len).max(0.0) / len).sqrt()
+    }
+
+    fn dot(&self) -> DotFn {
+        match self.nc {
+            32 => dot_window_fixed::<32>,
+            16 => dot_window_fixed::<16>,
+            8 => dot_window_fixed::<8>,
+            _ => dot_window,
         }
     }
 
@@ -109,11 +166,7 @@ impl CoarseLevel {
         let img = &self.images[index];
         let st = &self.stats[index];
         let len = (nc * nc) as f64;
-        let dot: DotFn = match nc {
-            16 => dot_window_fixed::<16>,
-            8 => dot_window_fixed::<8>,
-            _ => dot_window,
-        };
+        let dot = self.dot();
         // The residual Σ(q − w̃)² (AM² · len), minimised; AM at the end.
         let mut best = (0usize, f64::INFINITY);
         for oy in 0..span {

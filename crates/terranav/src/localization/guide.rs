@@ -9,7 +9,6 @@ use rayon::prelude::*;
 
 use super::pose::Hyp;
 use super::{Guided, Query, Recognizer};
-use crate::imagery::GrayImage;
 
 impl Recognizer {
     /// The guide's search for checkpoint `index`: best offset and its AM (2-D
@@ -17,8 +16,6 @@ impl Recognizer {
     fn guide(&self, q: &Hyp, index: usize) -> ((i32, i32), f64) {
         let p = &self.base.params;
         let r = p.search_radius_px() as i32;
-        let n = p.window_px();
-        let img = &self.base.checkpoints[index].structural;
         let side = (2 * r + 1) as usize;
         let mut memo = vec![f64::NAN; side * side];
         let qpx = q.structural.pixels();
@@ -26,15 +23,7 @@ impl Recognizer {
         let mut eval = |ox: i32, oy: i32| -> f64 {
             let k = (oy + r) as usize * side + (ox + r) as usize;
             if memo[k].is_nan() {
-                memo[k] = window_rms(
-                    img,
-                    (ox + r) as usize,
-                    (oy + r) as usize,
-                    n,
-                    qpx,
-                    q_sum,
-                    q_sq,
-                );
+                memo[k] = self.full.am(index, (ox, oy), qpx, q_sum, q_sq);
             }
             memo[k]
         };
@@ -89,21 +78,9 @@ impl Recognizer {
     ) -> ((i32, i32), f64) {
         let p = &self.base.params;
         let r = p.search_radius_px() as i32;
-        let n = p.window_px();
-        let img = &self.base.checkpoints[index].structural;
         let qpx = q.structural.pixels();
         let (q_sum, q_sq) = q.sums;
-        let eval = |ox: i32, oy: i32| -> f64 {
-            window_rms(
-                img,
-                (ox + r) as usize,
-                (oy + r) as usize,
-                n,
-                qpx,
-                q_sum,
-                q_sq,
-            )
-        };
+        let eval = |ox: i32, oy: i32| -> f64 { self.full.am(index, (ox, oy), qpx, q_sum, q_sq) };
         let start = (start.0.clamp(-r, r), start.1.clamp(-r, r));
         let mut best = (start, eval(start.0, start.1));
         let mut seen: Vec<(i32, i32)> = vec![start];
@@ -265,53 +242,7 @@ impl Recognizer {
     /// The guide's AM (2-D RMS of the z-scored windows) of checkpoint
     /// `index` at `offset` (structural pixels, within ±R).
     pub(super) fn window_am(&self, q: &Hyp, index: usize, offset: (i32, i32)) -> f64 {
-        let p = &self.base.params;
-        let r = p.search_radius_px() as i32;
-        window_rms(
-            &self.base.checkpoints[index].structural,
-            (offset.0 + r) as usize,
-            (offset.1 + r) as usize,
-            p.window_px(),
-            q.structural.pixels(),
-            q.sums.0,
-            q.sums.1,
-        )
+        self.full
+            .am(index, offset, q.structural.pixels(), q.sums.0, q.sums.1)
     }
-}
-
-/// AM of the query `q` (N×N) against the z-scored N×N window of `img` at
-/// (x0, y0), in one pass without allocating:
-/// Σ(q − (w − μ)/σ)² = Σq² − 2(Σqw − μΣq)/σ + n. ∞ for a flat window (as
-/// [`window`](crate::imagery::window) refuses it).
-fn window_rms(
-    img: &GrayImage,
-    x0: usize,
-    y0: usize,
-    n: usize,
-    q: &[f32],
-    q_sum: f64,
-    q_sq: f64,
-) -> f64 {
-    let w = img.width();
-    let px = img.pixels();
-    let (mut s, mut s2, mut sq) = (0.0f64, 0.0f64, 0.0f64);
-    for y in 0..n {
-        let row = &px[(y0 + y) * w + x0..(y0 + y) * w + x0 + n];
-        let qrow = &q[y * n..(y + 1) * n];
-        for (&a, &b) in row.iter().zip(qrow) {
-            let (a, b) = (f64::from(a), f64::from(b));
-            s += a;
-            s2 += a * a;
-            sq += a * b;
-        }
-    }
-    let len = (n * n) as f64;
-    let mean = s / len;
-    let var = s2 / len - mean * mean;
-    if var.is_nan() || var.sqrt() <= 1e-6 {
-        return f64::INFINITY;
-    }
-    let sd = var.sqrt();
-    let sum = q_sq - 2.0 * (sq - mean * q_sum) / sd + len;
-    (sum.max(0.0) / len).sqrt()
 }

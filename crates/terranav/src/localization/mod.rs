@@ -293,4 +293,6 @@ pub struct Recognizer {
     options: SearchOptions,
     ncc_spectra: OnceLock<Vec<Vec<Complex<f64>>>>,
     coarse: CoarseLevel,
+    /// The full-resolution level of the guide.
+    full: CoarseLevel,
 }

@@ -65,6 +65,7 @@ impl Recognizer {
             _ => vec![norm(&global)?; base.checkpoints.len()],
         };
         let coarse = CoarseLevel::new(&base);
+        let full = CoarseLevel::full(&base);
         Ok(Recognizer {
             base,
             methods,
@@ -72,6 +73,7 @@ impl Recognizer {
             options,
             ncc_spectra: OnceLock::new(),
             coarse,
+            full,
         })
     }
 
