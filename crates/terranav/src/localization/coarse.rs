@@ -43,6 +43,11 @@ impl CoarseLevel {
         CoarseLevel::with_factor(base, 1)
     }
 
+    /// The level of stage 0 (f = 4) for large bases; `None` for N < 16.
+    pub(super) fn tiny(base: &ReferenceBase) -> Option<CoarseLevel> {
+        (base.params.window_px() >= 16).then(|| CoarseLevel::with_factor(base, 4))
+    }
+
     fn with_factor(base: &ReferenceBase, factor: usize) -> CoarseLevel {
         let p = &base.params;
         let n = p.window_px();

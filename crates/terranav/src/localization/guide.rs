@@ -135,6 +135,44 @@ impl Recognizer {
         }
     }
 
+    /// Stage 0 for a large `among` (more than
+    /// [`super::STAGE0_MIN_CHECKPOINTS`]): each candidate's best AM on the
+    /// f = 4 level over stage 1's hypotheses, and the best
+    /// max([`super::STAGE0_MIN_KEPT`], |among| / [`super::STAGE0_KEEP_DIVISOR`])
+    /// of them (ties by index) in `among` order; `None` when there is no
+    /// stage 0.
+    fn stage0(&self, q: &Query, among: &[usize]) -> Option<Vec<usize>> {
+        let tiny = self.tiny.as_ref()?;
+        if among.len() <= super::STAGE0_MIN_CHECKPOINTS || self.options.shortlist == 0 {
+            return None;
+        }
+        let keep = (among.len() / super::STAGE0_KEEP_DIVISOR).max(super::STAGE0_MIN_KEPT);
+        let windows: Vec<&(Vec<f32>, f64, f64)> = q
+            .lattice
+            .coarse()
+            .into_iter()
+            .filter_map(|h| self.hyp(q, h).and_then(|x| x.tiny.as_ref()))
+            .collect();
+        let run = |&i: &usize| {
+            windows
+                .iter()
+                .map(|w| tiny.best(i, &w.0, w.1, w.2).1)
+                .fold(f64::INFINITY, f64::min)
+        };
+        let score: Vec<f64> = if self.options.parallel {
+            among.par_iter().map(run).collect()
+        } else {
+            among.iter().map(run).collect()
+        };
+        let mut slots: Vec<usize> = (0..among.len()).collect();
+        slots.select_nth_unstable_by(keep - 1, |&a, &b| {
+            score[a].total_cmp(&score[b]).then(among[a].cmp(&among[b]))
+        });
+        slots.truncate(keep);
+        slots.sort_unstable();
+        Some(slots.into_iter().map(|k| among[k]).collect())
+    }
+
     /// Stage 2 of one candidate: the full-resolution hill climb from
     /// `start` under hypothesis `h`, then a climb over the pose lattice
     /// (each neighbour with its own offset hill climb from the best offset
@@ -193,6 +231,8 @@ impl Recognizer {
                 among.iter().map(run).collect()
             };
         }
+        let kept = self.stage0(q, among);
+        let among: &[usize] = kept.as_deref().unwrap_or(among);
         let coarse = self.stage1(q, among);
         let mut slots: Vec<usize> = (0..among.len()).collect();
         let by = |a: &usize, b: &usize| {

@@ -295,4 +295,18 @@ pub struct Recognizer {
     coarse: CoarseLevel,
     /// The full-resolution level of the guide.
     full: CoarseLevel,
+    /// The level of stage 0 (f = 4), for bases of more than
+    /// [`STAGE0_MIN_CHECKPOINTS`] candidates.
+    tiny: Option<CoarseLevel>,
 }
+
+/// Above this many candidates, stage 0 ranks them on the f = 4 level (8×8
+/// windows at N = 32, 25 offsets) and keeps the best
+/// max([`STAGE0_MIN_KEPT`], candidates / [`STAGE0_KEEP_DIVISOR`]) for stage 1:
+/// the search of a 10,000-checkpoint base without scanning every one at
+/// f = 2. Below it (every base of the DEV maps), no stage 0.
+pub const STAGE0_MIN_CHECKPOINTS: usize = 256;
+/// Fewest candidates stage 0 keeps.
+pub const STAGE0_MIN_KEPT: usize = 64;
+/// Stage 0 keeps at least 1/this of the candidates.
+pub const STAGE0_KEEP_DIVISOR: usize = 16;

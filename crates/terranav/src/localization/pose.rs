@@ -218,5 +218,7 @@ pub(super) struct Hyp {
     pub structural: GrayImage,
     pub sums: (f64, f64),
     pub coarse: (Vec<f32>, f64, f64),
+    /// The stage-0 window (f = 4), when the recognizer has that level.
+    pub tiny: Option<(Vec<f32>, f64, f64)>,
     pub prepared: OnceLock<(Vec<Features>, Vec<Option<Envelope>>)>,
 }

@@ -130,10 +130,16 @@ impl Recognizer {
         let cq = self.coarse.query(&structural);
         let (c_sum, c_sq) = sum_and_squares(&cq);
         let sums = sum_and_squares(structural.pixels());
+        let tiny = self.tiny.as_ref().map(|t| {
+            let v = t.query(&structural);
+            let (s, s2) = sum_and_squares(&v);
+            (v, s, s2)
+        });
         Hyp {
             structural,
             sums,
             coarse: (cq, c_sum, c_sq),
+            tiny,
             prepared: OnceLock::new(),
         }
     }

@@ -66,6 +66,7 @@ impl Recognizer {
         };
         let coarse = CoarseLevel::new(&base);
         let full = CoarseLevel::full(&base);
+        let tiny = CoarseLevel::tiny(&base);
         Ok(Recognizer {
             base,
             methods,
@@ -74,6 +75,7 @@ impl Recognizer {
             ncc_spectra: OnceLock::new(),
             coarse,
             full,
+            tiny,
         })
     }
 
