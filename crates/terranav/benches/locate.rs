@@ -83,7 +83,9 @@ fn references(count: usize, side: usize, rng: &mut ChaCha8Rng) -> Vec<GrayImage>
 }
 
 fn base(count: usize) -> (ReferenceBase, GrayImage, GrayImage) {
-    let params = BaseParams::new(60.0, (116, 116), 50.0).unwrap();
+    let mut params = BaseParams::new(60.0, (116, 116), 50.0).unwrap();
+    // Queries made from structural images: brightness members only.
+    params.representations = vec![terranav::imagery::Representation::Brightness];
     let methods = Methods::new(&params.method_config).unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(7);
     let side = params.reference_px();

@@ -20,7 +20,6 @@ use crate::imagery::{GrayImage, ViewGeometry};
 use crate::io::footprint::Camera;
 use crate::io::map::Map;
 use crate::localization::{Recognizer, reliability};
-use crate::method::Method;
 
 /// Perturbations of a query frame, each drawn uniformly in ±the value.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -73,6 +72,9 @@ pub struct EstimatorStats {
     pub false_fix: f64,
     /// Share of positives accepted.
     pub accepted: f64,
+    /// Share of the accepted fixes (positives and negatives) that are
+    /// false: the figure a navigator pays for (NaN when none accepted).
+    pub wrong_of_accepted: f64,
     /// Median position error of accepted correct fixes, metres.
     pub median_error_m: f64,
     /// Median error of the heading correction of accepted correct fixes,
@@ -112,6 +114,7 @@ pub struct EvalReport {
 struct Acc {
     correct: usize,
     accepted: usize,
+    accepted_all: usize,
     false_fix: usize,
     errors: Vec<f64>,
     heading_errors: Vec<f64>,
@@ -142,14 +145,33 @@ fn perturb(frame: &GrayImage, p: &Perturbation, rng: &mut ChaCha8Rng) -> Result<
     GrayImage::new(frame.width(), frame.height(), out)
 }
 
-/// Runs the evaluation of `rec` (built on `map`) with `config`;
-/// `progress(done, total)` after each trial.
+/// The local coordinates in `queries` of the place at local (x, y) in `map`:
+/// the same projected coordinates when both share a CRS (or neither has
+/// one), else through latitude and longitude.
+fn co_registered(map: &Map, queries: &Map, x: f64, y: f64) -> Result<(f64, f64)> {
+    if std::ptr::eq(map, queries) {
+        return Ok((x, y));
+    }
+    if map.crs() == queries.crs() {
+        let (cx, cy) = map.crs_from_local(x, y);
+        return Ok(queries.local_from_crs(cx, cy));
+    }
+    let (lat, lon) = map.lat_lon_from_local(x, y)?;
+    queries.local_from_lat_lon(lat, lon)
+}
+
+/// Runs the evaluation of `rec` (built on `map`) with `config`, the query
+/// frames cut from `queries`: `map` itself, or a second image co-registered
+/// with it (another band, date or sensor: the same places through the
+/// georeference); `progress(done, total)` after each trial.
 ///
 /// # Errors
 /// [`Error::InvalidParameter`] for zero trials or when no query frame can be
-/// cut inside the map.
+/// cut inside both maps; [`Error::GeoTiff`] when a place of `map` cannot be
+/// located in `queries`.
 pub fn evaluate(
     map: &Map,
+    queries: &Map,
     rec: &Recognizer,
     config: &EvalConfig,
     mut progress: impl FnMut(usize, usize),
@@ -161,7 +183,7 @@ pub fn evaluate(
     let p = &base.params;
     let camera = Camera::new(p.hfov_deg, p.frame_width_px, p.frame_height_px)?;
     let footprint = p.frame_width_px.min(p.frame_height_px) as f64 * p.gsd_m();
-    let methods = p.methods.clone();
+    let methods = p.members();
     let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
     let mut accs: Vec<Acc> = (0..methods.len() + 2).map(|_| Acc::default()).collect();
     let (mut positives, mut negatives, mut no_query) = (0, 0, 0);
@@ -206,7 +228,10 @@ pub fn evaluate(
             };
             let heading = rng.random_range(0.0..360.0);
             let z = p.altitude_m * (1.0 + rng.random_range(-1.0..=1.0) * pert.scale_err);
-            let Ok(frame) = map.camera_view(&camera, x, y, z, heading) else {
+            let Ok((qx, qy)) = co_registered(map, queries, x, y) else {
+                continue;
+            };
+            let Ok(frame) = queries.camera_view(&camera, qx, qy, z, heading) else {
                 continue;
             };
             let reported = heading + rng.random_range(-1.0..=1.0) * pert.heading_err_deg;
@@ -244,6 +269,7 @@ pub fn evaluate(
                 acc.correct += 1;
             }
             if fix.reliability >= threshold {
+                acc.accepted_all += 1;
                 if truth.is_some() {
                     acc.accepted += 1;
                 }
@@ -261,7 +287,7 @@ pub fn evaluate(
                 }
             }
         };
-        // Single methods, from the brute-force table.
+        // Single members, from the brute-force table.
         let t0 = Instant::now();
         let table = rec.table(&q);
         let table_s = t0.elapsed().as_secs_f64();
@@ -294,7 +320,7 @@ pub fn evaluate(
     }
     let names: Vec<String> = methods
         .iter()
-        .map(|m: &Method| m.label().to_string())
+        .map(|m| m.label())
         .chain(["ensemble".to_string(), "NCC".to_string()])
         .collect();
     let trials = (positives + negatives).max(1) as f64;
@@ -311,6 +337,11 @@ pub fn evaluate(
                 top1: a.correct as f64 / positives.max(1) as f64,
                 false_fix: a.false_fix as f64 / trials,
                 accepted: a.accepted as f64 / positives.max(1) as f64,
+                wrong_of_accepted: if a.accepted_all == 0 {
+                    f64::NAN
+                } else {
+                    a.false_fix as f64 / a.accepted_all as f64
+                },
                 median_error_m: median(&mut a.errors),
                 median_heading_error_deg: median(&mut a.heading_errors),
                 median_scale_error: median(&mut a.scale_errors),

@@ -144,6 +144,16 @@ pub enum Perturbation {
         /// Seed of the field.
         seed: u64,
     },
+    /// Inversion of a texture class (a change of band or season:
+    /// vegetation dark in the visible is bright in near-infrared): values
+    /// below the image's `quantile` q are folded about it, v' = 2q − v. The
+    /// edges stay where they were (|∇v| is kept, its sign flips in the
+    /// folded class), the grey levels do not — no gain, offset or gamma
+    /// undoes it.
+    Fold {
+        /// The quantile of the image's values folded about, in (0, 1).
+        quantile: f64,
+    },
 }
 
 impl Perturbation {
@@ -223,6 +233,18 @@ impl Perturbation {
                     (x + k * fx[i], y + k * fy[i])
                 }))
             }
+            Perturbation::Fold { quantile } => {
+                let mut sorted: Vec<f32> = image.pixels().to_vec();
+                sorted.sort_by(f32::total_cmp);
+                let i = ((sorted.len() - 1) as f64 * quantile).round() as usize;
+                let q = sorted[i.min(sorted.len() - 1)];
+                let data = image
+                    .pixels()
+                    .iter()
+                    .map(|&v| if v < q { 2.0 * q - v } else { v })
+                    .collect();
+                GrayImage::new(w, h, data)
+            }
         }
     }
 
@@ -266,13 +288,21 @@ impl Perturbation {
                     "must be > 0",
                 )
             }
+            Perturbation::Fold { quantile } => check(
+                "quantile",
+                quantile,
+                quantile > 0.0 && quantile < 1.0,
+                "must be in (0, 1)",
+            ),
         }
     }
 
     /// A set of moderate perturbations of every kind the paper lists, for
     /// C5 discrimination and for query sets: rotation ±4°, scale ×0.95 and
     /// ×1.05, gamma 0.8 and 1.25, noise σ = 0.03, blur σ = 1 px, elastic
-    /// distortion of 1.5 px; seeds derived from `seed`.
+    /// distortion of 1.5 px, and the appearance change of a band or season
+    /// (the darkest 30 % and 50 % of the values folded, [`Perturbation::Fold`]);
+    /// seeds derived from `seed`.
     pub fn standard_set(seed: u64) -> Vec<Perturbation> {
         vec![
             Perturbation::Rotation { angle_deg: 4.0 },
@@ -299,6 +329,8 @@ impl Perturbation {
                 smoothness_px: 4.0,
                 seed: seed.wrapping_mul(2).wrapping_add(2),
             },
+            Perturbation::Fold { quantile: 0.3 },
+            Perturbation::Fold { quantile: 0.5 },
         ]
     }
 }

@@ -14,15 +14,41 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
-use crate::imagery::{GrayImage, structural_image};
-use crate::method::{Features, Method, Methods, PerMethod};
+use crate::imagery::{GrayImage, Representation, orientation_image, structural_image};
+use crate::method::{Features, Member, Methods, PerMember};
 use crate::pipeline::SignalConfig;
 use crate::signal::{Linearization, Signal};
 
-/// The whole pipeline for one image and a list of methods: C_s
-/// ([`structural_image`], no geometric correction), each method's
-/// linearisation (computed once per distinct operator), then each method's
-/// prepared features. Returns the features in the order of `which`.
+/// The structural image of `image` in `representation` (no geometric
+/// correction): C_s itself, or the orientation image of C_s made at twice
+/// the size ([`orientation_image`], channels stacked).
+///
+/// # Errors
+/// Those of [`structural_image`], e.g. [`Error::FlatTerrain`].
+pub fn structural_in(
+    image: &GrayImage,
+    config: &SignalConfig,
+    representation: Representation,
+) -> Result<GrayImage> {
+    match representation {
+        Representation::Brightness => structural_image(image, config, None),
+        Representation::Orientation => {
+            let twice = SignalConfig {
+                size: 2 * config.size,
+                ..config.clone()
+            };
+            let o = orientation_image(&structural_image(image, &twice, None)?)?;
+            crate::imagery::window_channels(&o, 3, 0, 0, config.size)
+                .ok_or(Error::FlatTerrain { std_dev: 0.0 })
+        }
+    }
+}
+
+/// The whole pipeline for one image and a list of members: the structural
+/// image of each representation used ([`structural_in`]), each member's
+/// linearisation (computed once per distinct representation and operator),
+/// then each member's prepared features. Returns the features in the order
+/// of `which`.
 ///
 /// # Errors
 /// Those of [`structural_image`], e.g. [`Error::FlatTerrain`].
@@ -30,42 +56,48 @@ pub fn prepare_image(
     image: &GrayImage,
     config: &SignalConfig,
     methods: &Methods,
-    which: &[Method],
+    which: &[Member],
 ) -> Result<Vec<Features>> {
-    let cs = structural_image(image, config, None)?;
-    let mut signals: Vec<(Linearization, Signal)> = Vec::new();
+    let mut images: Vec<(Representation, GrayImage)> = Vec::new();
+    let mut signals: Vec<(Representation, Linearization, Signal)> = Vec::new();
     let mut out = Vec::with_capacity(which.len());
     for &m in which {
-        let op = *config.linearization.get(m);
-        let idx = match signals.iter().position(|(o, _)| *o == op) {
+        let rep = m.representation;
+        if !images.iter().any(|(r, _)| *r == rep) {
+            images.push((rep, structural_in(image, config, rep)?));
+        }
+        let op = *config.linearization.get(m.method);
+        let idx = match signals.iter().position(|(r, o, _)| *r == rep && *o == op) {
             Some(i) => i,
             None => {
-                signals.push((op, Signal::linearize(&cs, op)));
+                let img = &images.iter().find(|(r, _)| *r == rep).map(|x| &x.1);
+                let Some(img) = img else { continue };
+                signals.push((rep, op, Signal::linearize_channels(img, rep.channels(), op)));
                 signals.len() - 1
             }
         };
-        out.push(methods.get(m).prepare(&signals[idx].1));
+        out.push(methods.get(m.method).prepare(&signals[idx].2));
     }
     Ok(out)
 }
 
-/// The per-method scale s_k of D̃_k = D_k / s_k: typically the median
+/// The per-member scale s_k of D̃_k = D_k / s_k: typically the median
 /// distance between a reference and the members of its own artificial
 /// families (see [`DistanceScales::from_samples`]). Every scale is finite and
 /// > 0.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct DistanceScales(pub PerMethod<f64>);
+pub struct DistanceScales(pub PerMember<f64>);
 
 impl DistanceScales {
     /// All scales 1 (no normalisation).
     pub fn unit() -> Self {
-        DistanceScales(PerMethod::from_fn(|_| 1.0))
+        DistanceScales(PerMember::from_fn(|_| 1.0))
     }
 
-    /// The median of each method's sample of distances; a method with no
+    /// The median of each member's sample of distances; a member with no
     /// sample, or a median of 0, gets scale 1.
-    pub fn from_samples(samples: &PerMethod<Vec<f64>>) -> Self {
-        DistanceScales(PerMethod::from_fn(|m| {
+    pub fn from_samples(samples: &PerMember<Vec<f64>>) -> Self {
+        DistanceScales(PerMember::from_fn(|m| {
             let med = median(samples.get(m));
             if med.is_finite() && med > 0.0 {
                 med
@@ -75,9 +107,9 @@ impl DistanceScales {
         }))
     }
 
-    /// s_k of `method`.
-    pub fn get(&self, method: Method) -> f64 {
-        *self.0.get(method)
+    /// s_k of `member`.
+    pub fn get(&self, member: impl Into<Member>) -> f64 {
+        *self.0.get(member)
     }
 }
 
@@ -97,13 +129,14 @@ pub fn median(values: &[f64]) -> f64 {
     }
 }
 
-/// An ensemble of recognition methods: weights w_k (eq. 6) and scales s_k.
+/// An ensemble of members (recognition methods on representations):
+/// weights w_k (eq. 6) and scales s_k.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Ensemble {
-    /// (method, w_k): the methods of the ensemble and their weights, ≥ 0,
+    /// (member, w_k): the members of the ensemble and their weights, ≥ 0,
     /// summing to 1.
-    pub weights: Vec<(Method, f64)>,
-    /// The per-method scales s_k.
+    pub weights: Vec<(Member, f64)>,
+    /// The per-member scales s_k.
     pub scales: DistanceScales,
 }
 
@@ -114,7 +147,7 @@ impl Ensemble {
     /// [`Error::InvalidParameter`] (field `weights`) for no methods, a
     /// method twice, a weight < 0 or non-finite, or weights that do not sum
     /// to 1 (±1e-6); (field `scales`) for a scale ≤ 0 or non-finite.
-    pub fn new(weights: Vec<(Method, f64)>, scales: DistanceScales) -> Result<Self> {
+    pub fn new(weights: Vec<(Member, f64)>, scales: DistanceScales) -> Result<Self> {
         if weights.is_empty() {
             return Err(Error::invalid(
                 "weights",
@@ -124,9 +157,7 @@ impl Ensemble {
         }
         for (i, (m, w)) in weights.iter().enumerate() {
             if weights[..i].iter().any(|(p, _)| p == m) {
-                return Err(Error::DuplicateMethod {
-                    name: m.code().to_string(),
-                });
+                return Err(Error::DuplicateMethod { name: m.code() });
             }
             if !(w.is_finite() && *w >= 0.0) {
                 return Err(Error::invalid(
@@ -156,7 +187,7 @@ impl Ensemble {
     ///
     /// # Errors
     /// As [`Ensemble::new`].
-    pub fn equal(methods: &[Method], scales: DistanceScales) -> Result<Self> {
+    pub fn equal(methods: &[Member], scales: DistanceScales) -> Result<Self> {
         let w = 1.0 / methods.len().max(1) as f64;
         Ensemble::new(methods.iter().map(|&m| (m, w)).collect(), scales)
     }
@@ -168,7 +199,7 @@ impl Ensemble {
     ///
     /// # Errors
     /// As [`integral_distance`].
-    pub fn distance(&self, distances: &PerMethod<Option<f64>>) -> Result<f64> {
+    pub fn distance(&self, distances: &PerMember<Option<f64>>) -> Result<f64> {
         integral_distance(distances, &self.weights, &self.scales)
     }
 }
@@ -184,8 +215,8 @@ impl Ensemble {
 /// positive weight has no distance, or a distance that is negative or not
 /// finite.
 pub fn integral_distance(
-    distances: &PerMethod<Option<f64>>,
-    weights: &[(Method, f64)],
+    distances: &PerMember<Option<f64>>,
+    weights: &[(Member, f64)],
     scales: &DistanceScales,
 ) -> Result<f64> {
     let mut total = 0.0;
@@ -196,7 +227,7 @@ pub fn integral_distance(
         let d = distances.get(m).ok_or_else(|| {
             Error::invalid(
                 "distances",
-                m.code(),
+                m.label(),
                 "the ensemble weights this method but no distance was given for it",
             )
         })?;
@@ -215,19 +246,24 @@ pub fn integral_distance(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::method::Method;
 
     #[test]
     fn integral_distance_divides_by_scales_before_weighting() {
-        let mut d = PerMethod::from_fn(|_| None);
-        d.ft = Some(0.1);
-        d.dtw = Some(10.0);
+        let mut d = PerMember::from_fn(|_| None);
+        d.brightness.ft = Some(0.1);
+        d.orientation.dtw = Some(10.0);
         let mut s = DistanceScales::unit();
-        s.0.ft = 0.2;
-        s.0.dtw = 20.0;
-        let e = Ensemble::new(vec![(Method::Fourier, 0.5), (Method::Dtw, 0.5)], s).unwrap();
+        s.0.brightness.ft = 0.2;
+        s.0.orientation.dtw = 20.0;
+        let dtw_o = Member {
+            method: Method::Dtw,
+            representation: Representation::Orientation,
+        };
+        let e = Ensemble::new(vec![(Method::Fourier.into(), 0.5), (dtw_o, 0.5)], s).unwrap();
         assert!((e.distance(&d).unwrap() - 0.5).abs() < 1e-12);
         let mut missing = d.clone();
-        missing.dtw = None;
+        missing.orientation.dtw = None;
         assert!(e.distance(&missing).is_err());
     }
 
@@ -235,15 +271,10 @@ mod tests {
     fn ensembles_refuse_bad_weights_and_duplicate_methods() {
         let s = DistanceScales::unit();
         assert!(Ensemble::new(vec![], s.clone()).is_err());
-        assert!(Ensemble::new(vec![(Method::Fourier, 0.7)], s.clone()).is_err());
-        assert!(
-            Ensemble::new(
-                vec![(Method::Fourier, 0.5), (Method::Fourier, 0.5)],
-                s.clone()
-            )
-            .is_err()
-        );
-        assert!(Ensemble::new(vec![(Method::Fourier, -1.0), (Method::Dtw, 2.0)], s).is_err());
+        let (ft, dtw): (Member, Member) = (Method::Fourier.into(), Method::Dtw.into());
+        assert!(Ensemble::new(vec![(ft, 0.7)], s.clone()).is_err());
+        assert!(Ensemble::new(vec![(ft, 0.5), (ft, 0.5)], s.clone()).is_err());
+        assert!(Ensemble::new(vec![(ft, -1.0), (dtw, 2.0)], s).is_err());
     }
 
     #[test]
@@ -251,10 +282,8 @@ mod tests {
         assert_eq!(median(&[3.0, 1.0, 2.0]), 2.0);
         assert_eq!(median(&[4.0, 1.0, 2.0, 3.0]), 2.5);
         assert!(median(&[]).is_nan());
-        let samples = PerMethod::<Vec<f64>> {
-            am: vec![2.0, 4.0, 6.0],
-            ..Default::default()
-        };
+        let mut samples = PerMember::<Vec<f64>>::from_fn(|_| Vec::new());
+        samples.brightness.am = vec![2.0, 4.0, 6.0];
         let s = DistanceScales::from_samples(&samples);
         assert_eq!(s.get(Method::Amplitude), 4.0);
         assert_eq!(s.get(Method::Dtw), 1.0);

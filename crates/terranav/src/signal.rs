@@ -62,6 +62,25 @@ impl Signal {
         Signal { values }
     }
 
+    /// [`Signal::linearize`] of each of the `channels` channels of an image
+    /// stacked vertically (each `image.height() / channels` rows),
+    /// concatenated in channel order.
+    pub fn linearize_channels(image: &GrayImage, channels: usize, op: Linearization) -> Signal {
+        if channels <= 1 {
+            return Signal::linearize(image, op);
+        }
+        let (w, side) = (image.width(), image.height() / channels);
+        let mut values = Vec::with_capacity(image.pixels().len());
+        for c in 0..channels {
+            let block = image.pixels()[c * side * w..(c + 1) * side * w].to_vec();
+            // A block of a finite image is finite and non-empty.
+            if let Ok(ch) = GrayImage::new(w, side, block) {
+                values.extend(Signal::linearize(&ch, op).values);
+            }
+        }
+        Signal { values }
+    }
+
     /// The samples S(0), S(1), …
     pub fn values(&self) -> &[f64] {
         &self.values

@@ -39,7 +39,7 @@ fn adequacy_of_real_landscapes_is_finite_and_weights_are_a_distribution() {
         for r in &p.rows {
             for c in r.criteria {
                 let c = c.expect("every criterion measured");
-                assert!(c.is_finite() && c >= 0.0, "{name} {}: {c}", r.method);
+                assert!(c.is_finite() && c >= 0.0, "{name} {}: {c}", r.member);
             }
             assert!(r.phi.is_finite() && r.weight > 0.0 && r.scale > 0.0);
             for s in &r.steps {
@@ -80,12 +80,12 @@ fn shift_family_distances_grow_from_zero_on_a_real_image() {
     let b = base("spacenet_rotterdam_pan_0.5m.tif", 96);
     let win = Windows::for_base(&b, 5, 4).unwrap();
     let fam = family::build(&b, &win, FamilyKind::default(), 4.0, 5).unwrap();
-    let all = Method::ALL;
+    let all: Vec<terranav::method::Member> = Method::ALL.iter().map(|&m| m.into()).collect();
     let f0 = prepare_image(&fam.base, &signal, &methods, &all).unwrap();
     let f1 = prepare_image(&fam.right[0], &signal, &methods, &all).unwrap();
     let f5 = prepare_image(&fam.right[4], &signal, &methods, &all).unwrap();
     for (k, m) in all.iter().enumerate() {
-        let d = methods.get(*m);
+        let d = methods.get(m.method);
         assert_eq!(d.distance(&f0[k], &f0[k]), 0.0, "{m}");
         let (near, far) = (d.distance(&f0[k], &f1[k]), d.distance(&f0[k], &f5[k]));
         assert!(
@@ -95,7 +95,7 @@ fn shift_family_distances_grow_from_zero_on_a_real_image() {
         // The derivative-based methods decorrelate within a few pixels and
         // then fluctuate; the others grow with the shift.
         if matches!(
-            m,
+            m.method,
             Method::Amplitude | Method::Dtw | Method::Fourier | Method::Wavelet
         ) {
             assert!(

@@ -270,7 +270,7 @@ fn a_built_base_carries_each_checkpoints_own_profile_and_the_global_one() {
             .unwrap();
         let a =
             terranav::adequacy::assess(&reference, &signal, &methods, &adequacy_config(p)).unwrap();
-        for &m in &p.methods {
+        for m in p.members() {
             // JSON text round trip: to the last bit or so.
             let (x, y) = (*q.weights.get(m), a.row(m).unwrap().weight);
             assert!(
@@ -286,8 +286,8 @@ fn a_built_base_carries_each_checkpoints_own_profile_and_the_global_one() {
         "all per-checkpoint profiles are equal"
     );
     // The global one: eq. (6) of the mean Φ over the checkpoints.
-    let mean: Vec<f64> = p
-        .methods
+    let members = p.members();
+    let mean: Vec<f64> = members
         .iter()
         .map(|&m| {
             profiles
@@ -299,7 +299,7 @@ fn a_built_base_carries_each_checkpoints_own_profile_and_the_global_one() {
         .collect();
     let w = terranav::adequacy::weights(&mean, terranav::adequacy::DEFAULT_EPSILON).unwrap();
     let g = base.global().unwrap();
-    for (k, &m) in p.methods.iter().enumerate() {
+    for (k, &m) in members.iter().enumerate() {
         assert!((g.weights.get(m) - w[k]).abs() < 1e-12, "{m}");
     }
     // Per-checkpoint weighting uses them.
@@ -315,13 +315,15 @@ fn a_built_base_carries_each_checkpoints_own_profile_and_the_global_one() {
         .find(|&i| profiles[i].weights != profiles[i + 1].weights)
         .map(|i| (i, i + 1))
         .unwrap();
-    let d = terranav::method::PerMethod::from_fn(|m| 1.0 + m.index() as f64);
+    let d = terranav::method::PerMember::from_fn(|m| {
+        1.0 + m.method.index() as f64 + 10.0 * m.representation as usize as f64
+    });
     let expect = |q: &Profile| -> f64 {
-        p.methods
+        members
             .iter()
             .map(|&m| q.weights.get(m) * d.get(m) / base.scales.get(m))
             .sum::<f64>()
-            / p.methods.iter().map(|&m| q.weights.get(m)).sum::<f64>()
+            / members.iter().map(|&m| q.weights.get(m)).sum::<f64>()
     };
     for k in [i, j] {
         let got = rec.integral_metric(k, &d);

@@ -71,11 +71,14 @@ fn pruned_search_returns_the_brute_force_top_k_on_seeded_random_bases() {
                 // shortlisted rows is the top-k, the other rows are ∞.
                 let table = brute.table(&q);
                 assert_eq!(table.len(), base.checkpoints.len());
-                let finite = table.iter().filter(|r| r.distances.am.is_finite()).count();
+                let finite = table
+                    .iter()
+                    .filter(|r| r.distances.brightness.am.is_finite())
+                    .count();
                 assert_eq!(finite, expected);
                 let mut ranked: Vec<(f64, usize)> = table
                     .iter()
-                    .filter(|r| r.distances.am.is_finite())
+                    .filter(|r| r.distances.brightness.am.is_finite())
                     .map(|r| (brute.integral_metric(r.index, &r.distances), r.index))
                     .collect();
                 ranked.sort_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)));

@@ -133,6 +133,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         n: args.n,
         kind: family_kind(&args.transform, &args.axis, args.seed)?,
         methods: methods_list,
+        representations: AdequacyConfig::default().representations,
+        orientation_methods: AdequacyConfig::default().orientation_methods,
         alpha: Alpha::parse(&args.alpha)?,
         normalization: args.normalization.parse::<CriterionNormalization>()?,
         epsilon: args.epsilon,
@@ -203,7 +205,7 @@ pub fn print_profile(p: &AdequacyProfile) {
         println!("{:<6}{:>9}{:>9}{:>9}", "method", "C1", "C2", "C3");
         for r in &p.rows {
             let c = r.steps[i].criteria;
-            println!("{:<6}{}{}{}", r.method.label(), f(c.c1), f(c.c2), f(c.c3));
+            println!("{:<6}{}{}{}", r.member.label(), f(c.c1), f(c.c2), f(c.c3));
         }
     }
     if p.rows.iter().all(|r| r.sensitivity.is_some()) {
@@ -220,7 +222,7 @@ pub fn print_profile(p: &AdequacyProfile) {
             if let Some(s) = r.sensitivity {
                 println!(
                     "{:<6}{}{}{}{}{}",
-                    r.method.label(),
+                    r.member.label(),
                     f(s.u1),
                     f(s.u2),
                     f(s.u3),
@@ -234,7 +236,7 @@ pub fn print_profile(p: &AdequacyProfile) {
         );
         print!("{:<10}", "criterion");
         for r in &p.rows {
-            print!("{:>9}", r.method.label());
+            print!("{:>9}", r.member.label());
         }
         println!();
         for (i, name) in ["C1", "C2", "C3", "C4 (u_k)"].iter().enumerate() {
@@ -256,10 +258,10 @@ pub fn print_profile(p: &AdequacyProfile) {
     let ranking = p.ranking();
     for r in &p.rows {
         let c = |i: usize| r.criteria[i].map_or("        –".to_string(), f);
-        let rank = ranking.iter().position(|m| *m == r.method).unwrap_or(0) + 1;
+        let rank = ranking.iter().position(|m| *m == r.member).unwrap_or(0) + 1;
         println!(
             "{:<6}{}{}{}{}{}{}{}{:>9}{:>11.4e}",
-            r.method.label(),
+            r.member.label(),
             c(0),
             c(1),
             c(2),
@@ -305,7 +307,7 @@ fn plot(dir: &Path, p: &AdequacyProfile) -> anyhow::Result<()> {
                         .map(|(j, v)| (((j + 1) as f64) * step, v / r.scale)),
                 );
                 Series {
-                    name: r.method.label().to_string(),
+                    name: r.member.label().to_string(),
                     points,
                 }
             })
@@ -321,7 +323,7 @@ fn plot(dir: &Path, p: &AdequacyProfile) -> anyhow::Result<()> {
     let bars: Vec<(String, f64)> = p
         .rows
         .iter()
-        .map(|r| (r.method.label().to_string(), r.phi))
+        .map(|r| (r.member.label().to_string(), r.phi))
         .collect();
     bar_chart(
         &dir.join("phi.png"),

@@ -4,6 +4,7 @@
 use std::path::PathBuf;
 
 use anyhow::{Context, bail};
+use terranav::imagery::Representation;
 use terranav::io::base::{BaseParams, Profile, ReferenceBase};
 use terranav::io::map::Map;
 use terranav::io::route::Route;
@@ -19,7 +20,7 @@ pub struct Args {
 
 #[derive(clap::Subcommand)]
 enum Command {
-    Build(BuildArgs),
+    Build(Box<BuildArgs>),
     Info(InfoArgs),
 }
 
@@ -68,6 +69,17 @@ pub struct BuildArgs {
     /// Methods: all, or a comma-separated list.
     #[arg(long, value_name = "LIST", default_value = "all")]
     pub methods: String,
+    /// Representations of the structural image each method runs on:
+    /// brightness (the paper's grey level), orientation (gradient
+    /// structure, which survives a change of band, season or light), or
+    /// both; each (method, representation) pair is a member of the
+    /// ensemble.
+    #[arg(long, value_name = "LIST", default_value = "brightness,orientation")]
+    pub representations: String,
+    /// The methods that also run on orientation (all, or a comma-separated
+    /// list; those not in --methods are left out).
+    #[arg(long, value_name = "LIST", default_value = "am,dm,ft")]
+    pub orientation_methods: String,
     /// Offset search range, ± fraction of the footprint.
     #[arg(long, value_name = "F", default_value_t = 0.2)]
     pub search_fraction: f64,
@@ -90,7 +102,7 @@ pub struct InfoArgs {
 /// Runs `terranav base`.
 pub fn run(args: Args) -> anyhow::Result<()> {
     match args.command {
-        Command::Build(a) => build(a),
+        Command::Build(a) => build(*a),
         Command::Info(a) => info(a),
     }
 }
@@ -142,6 +154,14 @@ fn build(args: BuildArgs) -> anyhow::Result<()> {
         params.method_config = config.methods;
     }
     params.methods = terranav::method::parse_methods(&args.methods)?;
+    params.representations = args
+        .representations
+        .split(',')
+        .map(str::parse)
+        .collect::<Result<_, _>>()
+        .context("--representations")?;
+    params.orientation_methods = terranav::method::parse_methods(&args.orientation_methods)
+        .context("--orientation-methods")?;
     params.search_fraction = args.search_fraction;
     params.spacing_m = args.spacing_m;
     params.validate()?;
@@ -162,7 +182,7 @@ fn build(args: BuildArgs) -> anyhow::Result<()> {
         n => format!(" ({n} skipped: closer than {min_separation} m to another)"),
     };
     println!(
-        "{}: {} checkpoints every {} m{skipped} at {} m, frame {}×{} px, GSD {:.3} m/px, methods {}",
+        "{}: {} checkpoints every {} m{skipped} at {} m, frame {}×{} px, GSD {:.3} m/px, methods {}, orientation members {}",
         args.out.display(),
         base.checkpoints.len(),
         args.spacing_m,
@@ -173,6 +193,13 @@ fn build(args: BuildArgs) -> anyhow::Result<()> {
         params
             .methods
             .iter()
+            .map(|m| m.code())
+            .collect::<Vec<_>>()
+            .join(","),
+        params
+            .members()
+            .iter()
+            .filter(|m| m.representation != Representation::Brightness)
             .map(|m| m.code())
             .collect::<Vec<_>>()
             .join(",")
@@ -227,8 +254,8 @@ fn info(args: InfoArgs) -> anyhow::Result<()> {
         "adequacy    global weights from the mean Φ of {assessed} of {} checkpoint profiles (project α, C5); per checkpoint: min / median / max weight, times selected M*",
         profiles.len()
     );
-    println!("method  global  Φ       min     median  max     M*     scale");
-    for m in &p.methods {
+    println!("member  global  Φ       min     median  max     M*     scale");
+    for m in &p.members() {
         let w: Vec<f64> = profiles.iter().map(|q| *q.weights.get(*m)).collect();
         let (lo, hi) = w
             .iter()

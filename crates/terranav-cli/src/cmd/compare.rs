@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use anyhow::Context;
 use serde::Serialize;
 use terranav::adequacy::AdequacyConfig;
-use terranav::method::PerMethod;
+use terranav::method::{Member, PerMember};
 use terranav::{Features, Method, Methods};
 
 use super::geometry::GeometryArgs;
@@ -135,7 +135,7 @@ fn adaptive_row(
     methods: &Methods,
     methods_used: &[Method],
     rows: &[Row],
-) -> anyhow::Result<(Row, Vec<(Method, f64)>)> {
+) -> anyhow::Result<(Row, Vec<(Member, f64)>)> {
     let frame = terranav::io::frame::read_gray(reference)?;
     let base = terranav::family::square_base(&frame, super::adequacy::DEFAULT_BASE_PX)?;
     let adequacy = AdequacyConfig {
@@ -147,7 +147,7 @@ fn adaptive_row(
     let ensemble = profile.ensemble();
     let distances = (0..rows[0].distances.len())
         .map(|j| {
-            let mut per_method = PerMethod::<Option<f64>>::default();
+            let mut per_method = PerMember::<Option<f64>>::from_fn(|_| None);
             for (row, &m) in rows.iter().zip(methods_used) {
                 *per_method.get_mut(m) = Some(row.distances[j]);
             }

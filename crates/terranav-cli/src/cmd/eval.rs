@@ -25,6 +25,17 @@ pub struct Args {
     /// Ground sampling distance of a map without georeference, m/px.
     #[arg(long, value_name = "M")]
     pub gsd_m: Option<f64>,
+    /// Cut the query frames from this image instead of the map: another
+    /// band, date or sensor over the same ground, co-registered with the
+    /// map through their georeferences (or, without georeference, pixel
+    /// for pixel at --query-gsd-m). Measures recognition under a change of
+    /// appearance.
+    #[arg(long, value_name = "IMAGE")]
+    pub query_map: Option<PathBuf>,
+    /// Ground sampling distance of a query map without georeference, m/px
+    /// (default: --gsd-m).
+    #[arg(long, value_name = "M", requires = "query_map")]
+    pub query_gsd_m: Option<f64>,
     /// Number of query frames.
     #[arg(long, value_name = "N", default_value_t = 500)]
     pub trials: usize,
@@ -90,6 +101,10 @@ impl From<WeightingArg> for Weighting {
 pub fn run(args: Args) -> anyhow::Result<()> {
     let base = ReferenceBase::open(&args.base, None)?;
     let map = Map::open(&args.map, args.gsd_m)?;
+    let query_map = match &args.query_map {
+        Some(path) => Some(Map::open(path, args.query_gsd_m.or(args.gsd_m))?),
+        None => None,
+    };
     let rec = Recognizer::new(
         base,
         SearchOptions {
@@ -113,7 +128,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         },
     };
     let bar = indicatif::ProgressBar::new(args.trials as u64);
-    let report = evaluate(&map, &rec, &config, |d, _| bar.set_position(d as u64))?;
+    let report = evaluate(
+        &map,
+        query_map.as_ref().unwrap_or(&map),
+        &rec,
+        &config,
+        |d, _| bar.set_position(d as u64),
+    )?;
     bar.finish_and_clear();
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
@@ -128,17 +149,21 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         report.min_reliability
     );
     println!(
-        "| estimator | top-1 | false fixes | accepted | median error (m) | heading error (°) | scale error (%) | time/frame (ms) |"
+        "| estimator | top-1 | false fixes | accepted | wrong of accepted | median error (m) | heading error (°) | scale error (%) | time/frame (ms) |"
     );
-    println!("|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|");
     let or_dash = |v: f64, text: String| if v.is_finite() { text } else { "–".into() };
     for r in &report.rows {
         println!(
-            "| {} | {:.1} % | {:.1} % | {:.1} % | {:.2} | {} | {} | {:.2} |",
+            "| {} | {:.1} % | {:.1} % | {:.1} % | {} | {:.2} | {} | {} | {:.2} |",
             r.name,
             100.0 * r.top1,
             100.0 * r.false_fix,
             100.0 * r.accepted,
+            or_dash(
+                r.wrong_of_accepted,
+                format!("{:.2} %", 100.0 * r.wrong_of_accepted)
+            ),
             r.median_error_m,
             or_dash(
                 r.median_heading_error_deg,

@@ -153,7 +153,7 @@ fn print_evaluation(e: &Evaluation) {
         }
     }
     println!("\nranking of the methods (best first)");
-    let rate: Vec<&str> = e.rate_ranking.iter().map(|m| m.label()).collect();
+    let rate: Vec<String> = e.rate_ranking.iter().map(|m| m.label()).collect();
     println!(
         "{:<40}{}",
         "by measured identification rate",

@@ -28,7 +28,7 @@ use super::{
 use crate::error::{Error, Result};
 use crate::family::{Perturbation, Windows};
 use crate::imagery::GrayImage;
-use crate::method::{Method, Methods, PerMethod};
+use crate::method::{Member, Methods, PerMember};
 use crate::pipeline::SignalConfig;
 use crate::recognition::{DistanceScales, integral_distance, prepare_image};
 
@@ -130,7 +130,7 @@ pub struct EnsembleResult {
     /// Queries identified.
     pub correct: usize,
     /// The weights used (global ones; per-checkpoint: their mean).
-    pub weights: Vec<(Method, f64)>,
+    pub weights: Vec<(Member, f64)>,
 }
 
 /// The methods' Φ under one α, averaged over the landscapes, and the ranking
@@ -140,11 +140,11 @@ pub struct PhiRanking {
     /// α.
     pub alpha: Alpha,
     /// (method, mean Φ over the landscapes), in the order compared.
-    pub mean_phi: Vec<(Method, f64)>,
+    pub mean_phi: Vec<(Member, f64)>,
     /// Methods from the lowest mean Φ to the highest.
-    pub ranking: Vec<Method>,
+    pub ranking: Vec<Member>,
     /// How often each method was M* of a landscape.
-    pub selected_count: Vec<(Method, usize)>,
+    pub selected_count: Vec<(Member, usize)>,
     /// Spearman's rank correlation between −Φ and the identification rate
     /// over the methods, in [−1, 1]: 1 when Φ orders the methods exactly as
     /// their rates do (ties get their mean rank).
@@ -196,7 +196,7 @@ pub struct Evaluation {
     /// Number of queries.
     pub queries: usize,
     /// (method, queries identified) for each single method.
-    pub single: Vec<(Method, usize)>,
+    pub single: Vec<(Member, usize)>,
     /// Per-landscape rates of each single method, `per_landscape[c][k]`.
     pub per_landscape: Vec<Vec<usize>>,
     /// Queries per landscape.
@@ -206,7 +206,7 @@ pub struct Evaluation {
     /// Φ rankings, one per α.
     pub phi_rankings: Vec<PhiRanking>,
     /// The single methods from the highest identification rate to the lowest.
-    pub rate_ranking: Vec<Method>,
+    pub rate_ranking: Vec<Member>,
     /// The adequacy profile of each landscape (under the first α).
     pub profiles: Vec<AdequacyProfile>,
 }
@@ -255,7 +255,7 @@ pub fn evaluate(
     if alphas.is_empty() {
         return Err(Error::invalid("alpha", "", "give at least one α"));
     }
-    let which = &config.methods;
+    let which = &config.members();
     let mut names = Vec::new();
     let mut skipped = Vec::new();
     let mut profiles = Vec::new();
@@ -323,7 +323,7 @@ pub fn evaluate(
                     which
                         .iter()
                         .enumerate()
-                        .map(|(k, &m)| methods.get(m).distance(&f[k], &q[k]))
+                        .map(|(k, &m)| methods.get(m.method).distance(&f[k], &q[k]))
                         .collect()
                 })
                 .collect()
@@ -331,7 +331,7 @@ pub fn evaluate(
         .collect();
     let ncand = candidates.len();
     let mut per_landscape = vec![vec![0usize; which.len()]; ncand];
-    let single: Vec<(Method, usize)> = which
+    let single: Vec<(Member, usize)> = which
         .iter()
         .enumerate()
         .map(|(k, &m)| {
@@ -346,13 +346,13 @@ pub fn evaluate(
         })
         .collect();
     let to_pm = |d: &[f64]| {
-        let mut pm = PerMethod::from_fn(|_| None);
+        let mut pm = PerMember::from_fn(|_| None);
         for (k, &m) in which.iter().enumerate() {
             *pm.get_mut(m) = Some(d[k]);
         }
         pm
     };
-    let count = |w_of: &dyn Fn(usize) -> (Vec<(Method, f64)>, DistanceScales)| -> Result<usize> {
+    let count = |w_of: &dyn Fn(usize) -> (Vec<(Member, f64)>, DistanceScales)| -> Result<usize> {
         let mut correct = 0;
         for (qi, (truth, _)) in queries.iter().enumerate() {
             let mut da = Vec::with_capacity(ncand);
@@ -378,7 +378,7 @@ pub fn evaluate(
             .map(|k| rescored.iter().map(|p| p.rows[k].phi).sum::<f64>() / rescored.len() as f64)
             .collect();
         let w = weights(&mean_phi, config.epsilon)?;
-        let global: Vec<(Method, f64)> = which.iter().copied().zip(w.iter().copied()).collect();
+        let global: Vec<(Member, f64)> = which.iter().copied().zip(w.iter().copied()).collect();
         let correct = count(&|_| (global.clone(), scales.clone()))?;
         ensembles.push(EnsembleResult {
             name: "adaptive (global)".into(),
@@ -390,7 +390,7 @@ pub fn evaluate(
             let e = rescored[c].ensemble();
             (e.weights, e.scales)
         })?;
-        let mean_w: Vec<(Method, f64)> = which
+        let mean_w: Vec<(Member, f64)> = which
             .iter()
             .enumerate()
             .map(|(k, &m)| {
@@ -434,7 +434,7 @@ pub fn evaluate(
         });
     }
     let eq = 1.0 / which.len() as f64;
-    let equal: Vec<(Method, f64)> = which.iter().map(|&m| (m, eq)).collect();
+    let equal: Vec<(Member, f64)> = which.iter().map(|&m| (m, eq)).collect();
     let correct = count(&|_| (equal.clone(), scales.clone()))?;
     ensembles.push(EnsembleResult {
         name: "equal weights".into(),
@@ -445,7 +445,7 @@ pub fn evaluate(
     for p in &mut profiles {
         p.rescore(alphas[0], config.normalization, config.epsilon)?;
     }
-    let mut rate_ranking: Vec<(Method, usize)> = single.clone();
+    let mut rate_ranking: Vec<(Member, usize)> = single.clone();
     rate_ranking.sort_by_key(|r| std::cmp::Reverse(r.1));
     Ok(Evaluation {
         landscapes: names,

@@ -33,8 +33,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
 use crate::family::{self, FamilyKind, Perturbation, Windows};
-use crate::imagery::GrayImage;
-use crate::method::{Features, Method, Methods, PerMethod};
+use crate::imagery::{GrayImage, Representation};
+use crate::method::{Features, Member, Method, Methods, PerMember};
 use crate::pipeline::SignalConfig;
 use crate::recognition::{DistanceScales, Ensemble, prepare_image};
 
@@ -67,6 +67,12 @@ pub struct AdequacyConfig {
     pub kind: FamilyKind,
     /// The methods compared, each once.
     pub methods: Vec<Method>,
+    /// The representations each method runs on (default: brightness, the
+    /// paper's); the members compared are methods × representations.
+    pub representations: Vec<Representation>,
+    /// The methods that also run on orientation (those of `methods` among
+    /// them; default: all).
+    pub orientation_methods: Vec<Method>,
     /// α of eq. (3).
     pub alpha: Alpha,
     /// How criteria are normalised across methods.
@@ -90,6 +96,8 @@ impl Default for AdequacyConfig {
             n: 5,
             kind: FamilyKind::default(),
             methods: Method::ALL.to_vec(),
+            representations: vec![Representation::Brightness],
+            orientation_methods: Method::ALL.to_vec(),
             alpha: Alpha::default(),
             normalization: CriterionNormalization::Sum,
             epsilon: DEFAULT_EPSILON,
@@ -101,6 +109,15 @@ impl Default for AdequacyConfig {
 }
 
 impl AdequacyConfig {
+    /// The members compared ([`Member::select`]).
+    pub fn members(&self) -> Vec<Member> {
+        Member::select(
+            &self.methods,
+            &self.orientation_methods,
+            &self.representations,
+        )
+    }
+
     /// Checks every field.
     ///
     /// # Errors
@@ -221,8 +238,8 @@ pub struct StepResult {
 /// Everything measured and scored for one method.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct MethodAdequacy {
-    /// Which method.
-    pub method: Method,
+    /// Which member (method and representation).
+    pub member: Member,
     /// One result per step, in step order.
     pub steps: Vec<StepResult>,
     /// u_1..u_3, u_k between the first and the last step (≥ 2 steps).
@@ -262,17 +279,17 @@ pub struct AdequacyProfile {
     pub normalization: CriterionNormalization,
     /// ε of eq. (6).
     pub epsilon: f64,
-    /// Per method, in the order compared.
+    /// Per member, in the order compared.
     pub rows: Vec<MethodAdequacy>,
     /// M* = argmin Φ_k (eq. 4).
-    pub selected: Method,
+    pub selected: Member,
 }
 
 /// The distances of one method's family, as measured: one sequence per step.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Measurements {
-    /// The method.
-    pub method: Method,
+    /// The member.
+    pub member: Member,
     /// (step, sequence) in increasing step order.
     pub sequences: Vec<(f64, DistanceSequence)>,
     /// C5, if measured.
@@ -305,9 +322,9 @@ impl AdequacyProfile {
         let n = first.sequences[0].1.n();
         let mut rows = Vec::with_capacity(measurements.len());
         for (i, m) in measurements.iter().enumerate() {
-            if measurements[..i].iter().any(|p| p.method == m.method) {
+            if measurements[..i].iter().any(|p| p.member == m.member) {
                 return Err(Error::DuplicateMethod {
-                    name: m.method.code().to_string(),
+                    name: m.member.code(),
                 });
             }
             let these: Vec<f64> = m.sequences.iter().map(|(s, _)| *s).collect();
@@ -322,7 +339,7 @@ impl AdequacyProfile {
             for (step, seq) in &m.sequences {
                 let criteria = ShiftCriteria::of(seq).map_err(|e| match e {
                     Error::DegenerateFamily { n, .. } => Error::DegenerateFamily {
-                        context: format!(" ({}, step {step})", m.method.label()),
+                        context: format!(" ({}, step {step})", m.member.label()),
                         n,
                     },
                     other => other,
@@ -353,7 +370,7 @@ impl AdequacyProfile {
                 .collect();
             let scale = crate::recognition::median(&all);
             rows.push(MethodAdequacy {
-                method: m.method,
+                member: m.member,
                 steps: results,
                 sensitivity,
                 sensitivity_weights: None,
@@ -378,7 +395,7 @@ impl AdequacyProfile {
             alpha,
             normalization,
             epsilon,
-            selected: rows[0].method,
+            selected: rows[0].member,
             rows,
         };
         profile.rescore(alpha, normalization, epsilon)?;
@@ -405,7 +422,7 @@ impl AdequacyProfile {
             row.weight = *w;
             row.normalized = c;
         }
-        self.selected = self.rows[select(&phi).unwrap_or(0)].method;
+        self.selected = self.rows[select(&phi).unwrap_or(0)].member;
         self.alpha = alpha;
         self.normalization = normalization;
         self.epsilon = epsilon;
@@ -434,16 +451,18 @@ impl AdequacyProfile {
         self.rescore(self.alpha, self.normalization, self.epsilon)
     }
 
-    /// The methods from best (lowest Φ) to worst.
-    pub fn ranking(&self) -> Vec<Method> {
+    /// The members from best (lowest Φ) to worst.
+    pub fn ranking(&self) -> Vec<Member> {
         let mut r: Vec<&MethodAdequacy> = self.rows.iter().collect();
         r.sort_by(|a, b| a.phi.total_cmp(&b.phi));
-        r.into_iter().map(|m| m.method).collect()
+        r.into_iter().map(|m| m.member).collect()
     }
 
-    /// The row of `method`, if compared.
-    pub fn row(&self, method: Method) -> Option<&MethodAdequacy> {
-        self.rows.iter().find(|r| r.method == method)
+    /// The row of `member` (a method alone means it on brightness), if
+    /// compared.
+    pub fn row(&self, member: impl Into<Member>) -> Option<&MethodAdequacy> {
+        let member = member.into();
+        self.rows.iter().find(|r| r.member == member)
     }
 
     /// The per-method scales s_k (median family distance; 1 for methods not
@@ -451,7 +470,7 @@ impl AdequacyProfile {
     pub fn scales(&self) -> DistanceScales {
         let mut s = DistanceScales::unit();
         for r in &self.rows {
-            *s.0.get_mut(r.method) = r.scale;
+            *s.0.get_mut(r.member) = r.scale;
         }
         s
     }
@@ -459,7 +478,7 @@ impl AdequacyProfile {
     /// The ensemble of eq. (5): weights w_k and scales s_k.
     pub fn ensemble(&self) -> Ensemble {
         Ensemble {
-            weights: self.rows.iter().map(|r| (r.method, r.weight)).collect(),
+            weights: self.rows.iter().map(|r| (r.member, r.weight)).collect(),
             scales: self.scales(),
         }
     }
@@ -489,7 +508,7 @@ pub fn assess(
 ) -> Result<AdequacyProfile> {
     config.validate()?;
     let windows = config.windows(base)?;
-    let which = &config.methods;
+    let which = &config.members();
     let prep = |img: &GrayImage| prepare_image(img, signal, methods, which);
     let centre = Prepared {
         features: prep(&windows.centre(base)?)?,
@@ -497,7 +516,7 @@ pub fn assess(
     let mut per_method: Vec<Measurements> = which
         .iter()
         .map(|&m| Measurements {
-            method: m,
+            member: m,
             sequences: Vec::new(),
             discrimination: None,
         })
@@ -507,7 +526,7 @@ pub fn assess(
         let right = fam.right.iter().map(prep).collect::<Result<Vec<_>>>()?;
         let left = fam.left.iter().map(prep).collect::<Result<Vec<_>>>()?;
         for (k, meas) in per_method.iter_mut().enumerate() {
-            let d = methods.get(meas.method);
+            let d = methods.get(meas.member.method);
             let side = |members: &[Vec<Features>]| -> Vec<f64> {
                 members
                     .iter()
@@ -605,7 +624,7 @@ pub fn discrimination_steps(config: &AdequacyConfig) -> Vec<usize> {
 /// [`Error::InvalidParameter`] (field `queries`) for no queries, fewer than
 /// two candidates, or a `truth` index out of range.
 pub fn discrimination(
-    which: &[Method],
+    which: &[Member],
     methods: &Methods,
     candidates: &[Vec<Features>],
     queries: &[(usize, Vec<Features>)],
@@ -628,7 +647,7 @@ pub fn discrimination(
         .iter()
         .enumerate()
         .map(|(k, &m)| {
-            let d = methods.get(m);
+            let d = methods.get(m.method);
             let wrong = queries
                 .iter()
                 .filter(|(truth, q)| {
@@ -652,7 +671,7 @@ fn discrimination_of_base(
     config: &AdequacyConfig,
     centre: &Prepared,
 ) -> Result<Vec<f64>> {
-    let which = &config.methods;
+    let which = &config.members();
     let mut candidates = vec![centre.features.clone()];
     for (dx, dy) in decoy_offsets(windows) {
         let img = windows.cut(base, dx, dy)?;
@@ -676,10 +695,10 @@ fn discrimination_of_base(
     discrimination(which, methods, &candidates, &queries)
 }
 
-/// Global scales from several profiles: per method, the median of the
+/// Global scales from several profiles: per member, the median of the
 /// profiles' scales.
 pub fn pooled_scales(profiles: &[AdequacyProfile]) -> DistanceScales {
-    let samples = PerMethod::from_fn(|m| {
+    let samples = PerMember::from_fn(|m| {
         profiles
             .iter()
             .filter_map(|p| p.row(m).map(|r| r.scale))
@@ -693,8 +712,9 @@ mod tests {
     use super::*;
 
     fn meas(method: Method, seqs: &[(&[f64], &[f64])], c5: Option<f64>) -> Measurements {
+        let member = Member::from(method);
         Measurements {
-            method,
+            member,
             sequences: seqs
                 .iter()
                 .enumerate()
@@ -727,8 +747,11 @@ mod tests {
             DEFAULT_EPSILON,
         )
         .unwrap();
-        assert_eq!(p.selected, Method::Fourier);
-        assert_eq!(p.ranking(), vec![Method::Fourier, Method::Wavelet]);
+        assert_eq!(p.selected, Method::Fourier.into());
+        assert_eq!(
+            p.ranking(),
+            vec![Member::from(Method::Fourier), Method::Wavelet.into()]
+        );
         let w: f64 = p.rows.iter().map(|r| r.weight).sum();
         assert!((w - 1.0).abs() < 1e-12);
         assert!(p.rows.iter().all(|r| r.weight > 0.0));
@@ -754,7 +777,7 @@ mod tests {
             left: vec![0.0; 2],
         };
         let m = vec![Measurements {
-            method: Method::Fourier,
+            member: Method::Fourier.into(),
             sequences: vec![(4.0, zero)],
             discrimination: None,
         }];

@@ -73,6 +73,7 @@ mod grayscale;
 mod normalize;
 mod patch;
 mod raster;
+mod represent;
 mod scale;
 mod source;
 #[cfg(test)]
@@ -87,8 +88,9 @@ pub use grayscale::{grayscale, luma_bt601};
 pub use normalize::{FLAT_RELATIVE_STD, Normalization};
 pub use patch::{PATCH_FACTOR, PoseHypothesis, QueryPatch, orientation_channels};
 pub use raster::GrayImage;
+pub use represent::{Representation, orientation_image};
 pub use view::{MAX_TILT_DEG, ViewGeometry};
-pub use window::window;
+pub use window::{window, window_channels};
 
 use crate::error::{Error, Result};
 use area::area_mask;

@@ -38,6 +38,8 @@ pub const PATCH_FACTOR: usize = 2;
 pub struct QueryPatch {
     patch: GrayImage,
     n: usize,
+    /// The orientation channels of the patch, made on first use.
+    channels: std::sync::OnceLock<[GrayImage; 3]>,
 }
 
 impl QueryPatch {
@@ -64,7 +66,11 @@ impl QueryPatch {
             ..*signal
         };
         let patch = structural_image(frame, config, Some(view))?;
-        Ok(QueryPatch { patch, n })
+        Ok(QueryPatch {
+            patch,
+            n,
+            channels: std::sync::OnceLock::new(),
+        })
     }
 
     /// The raw patch.
@@ -80,41 +86,44 @@ impl QueryPatch {
     /// [`Error::FlatTerrain`] for a flat result; [`Error::InvalidParameter`]
     /// for a non-positive scale.
     pub fn brightness(&self, h: PoseHypothesis) -> Result<GrayImage> {
-        let mut v = self.sample(&self.patch, h, self.n);
+        let [mut v] = self.sample([&self.patch], h);
         zscore(&mut v)?;
         GrayImage::new(self.n, self.n, v)
     }
 
-    /// The three orientation channels of hypothesis `h` at N×N (not
-    /// normalised): gradient magnitude m and the doubled-angle pair
-    /// m·cos 2φ, m·sin 2φ, computed on the patch, smoothed, sampled like
-    /// [`QueryPatch::brightness`], the pair rotated with the hypothesis.
-    pub fn orientation(&self, h: PoseHypothesis) -> [Vec<f32>; 3] {
-        let ch = orientation_channels(&self.patch);
-        let m = self.sample(&ch[0], h, self.n);
-        let c = self.sample(&ch[1], h, self.n);
-        let s = self.sample(&ch[2], h, self.n);
+    /// The orientation structural image of hypothesis `h` ([`super::Representation::Orientation`]):
+    /// the three channels (gradient magnitude m and the doubled-angle pair
+    /// m·cos 2φ, m·sin 2φ) computed once on the patch, sampled like
+    /// [`QueryPatch::brightness`], the pair rotated with the hypothesis,
+    /// stacked (N × 3N) and z-scored over all three.
+    ///
+    /// # Errors
+    /// [`Error::FlatTerrain`] for a flat result.
+    pub fn orientation(&self, h: PoseHypothesis) -> Result<GrayImage> {
+        let ch = self
+            .channels
+            .get_or_init(|| orientation_channels(&self.patch));
+        let [m, c, s] = self.sample([&ch[0], &ch[1], &ch[2]], h);
         let (sin2, cos2) = (2.0 * h.rotation_deg.to_radians()).sin_cos();
         let (sin2, cos2) = (sin2 as f32, cos2 as f32);
-        let c2: Vec<f32> = c
-            .iter()
-            .zip(&s)
-            .map(|(&c, &s)| cos2 * c - sin2 * s)
-            .collect();
-        let s2: Vec<f32> = c
-            .iter()
-            .zip(&s)
-            .map(|(&c, &s)| sin2 * c + cos2 * s)
-            .collect();
-        [m, c2, s2]
+        let mut v = m;
+        v.extend(c.iter().zip(&s).map(|(&c, &s)| cos2 * c - sin2 * s));
+        v.extend(c.iter().zip(&s).map(|(&c, &s)| sin2 * c + cos2 * s));
+        zscore(&mut v)?;
+        GrayImage::new(self.n, 3 * self.n, v)
     }
 
-    fn sample(&self, src: &GrayImage, h: PoseHypothesis, out: usize) -> Vec<f32> {
+    /// The N×N samples of each of `src` (images of the patch's size) under
+    /// `h`, in one pass: the positions and bilinear weights are the same for
+    /// every channel.
+    fn sample<const C: usize>(&self, src: [&GrayImage; C], h: PoseHypothesis) -> [Vec<f32>; C] {
         // The map from output coordinates to the patch is affine:
         // (x, y) = c + k·R·((u + ½ + d − out/2)·f, (v + ½ + d − out/2)·f)
         // for the four sub-samples d ∈ {±¼}²: stepped per row and column.
-        let f = (PATCH_FACTOR * self.n) as f64 / out as f64;
-        let c = (src.width() as f64 - 1.0) / 2.0;
+        let out = self.n;
+        let f = PATCH_FACTOR as f64;
+        let (w, hh) = (self.patch.width(), self.patch.height());
+        let c = (w as f64 - 1.0) / 2.0;
         let (sin, cos) = h.rotation_deg.to_radians().sin_cos();
         let k = 1.0 / h.scale;
         // d(x, y)/du and d(x, y)/dv.
@@ -122,10 +131,9 @@ impl QueryPatch {
         let (xv, yv) = (k * sin * f, k * cos * f);
         let sub = [-0.25, 0.25];
         let corner = 0.5 - out as f64 / 2.0;
-        let (w, hh) = (src.width(), src.height());
-        let px = src.pixels();
+        let px: [&[f32]; C] = src.map(|s| s.pixels());
         let (xmax, ymax) = ((w - 1) as f64, (hh - 1) as f64);
-        let mut values = Vec::with_capacity(out * out);
+        let mut values: [Vec<f32>; C] = std::array::from_fn(|_| Vec::with_capacity(out * out));
         for v in 0..out {
             // Sub-sample origins of this row's first pixel.
             let mut origins = [(0.0f64, 0.0f64); 4];
@@ -138,18 +146,22 @@ impl QueryPatch {
                 origins[i] = (c + a * xu + b * xv, c + a * yu + b * yv);
             }
             for u in 0..out {
-                let mut s = 0.0f32;
+                let mut s = [0.0f32; C];
                 for &(x0, y0) in &origins {
                     let x = (x0 + u as f64 * xu).clamp(0.0, xmax);
                     let y = (y0 + u as f64 * yu).clamp(0.0, ymax);
                     let (ix, iy) = (x as usize, y as usize);
                     let (jx, jy) = ((ix + 1).min(w - 1), (iy + 1).min(hh - 1));
                     let (fx, fy) = ((x - ix as f64) as f32, (y - iy as f64) as f32);
-                    let top = px[iy * w + ix] * (1.0 - fx) + px[iy * w + jx] * fx;
-                    let bottom = px[jy * w + ix] * (1.0 - fx) + px[jy * w + jx] * fx;
-                    s += top * (1.0 - fy) + bottom * fy;
+                    for (acc, p) in s.iter_mut().zip(&px) {
+                        let top = p[iy * w + ix] * (1.0 - fx) + p[iy * w + jx] * fx;
+                        let bottom = p[jy * w + ix] * (1.0 - fx) + p[jy * w + jx] * fx;
+                        *acc += top * (1.0 - fy) + bottom * fy;
+                    }
                 }
-                values.push(s / 4.0);
+                for (vals, acc) in values.iter_mut().zip(s) {
+                    vals.push(acc / 4.0);
+                }
             }
         }
         values
@@ -274,32 +286,22 @@ mod tests {
                     "rot {rot} scale {scale}: opposite {opposite}"
                 );
             }
-            // Orientation: against channels of the direct 2N image, 2×2 averaged.
+            // Orientation: against the channels of the direct 2N image,
+            // 2×2 averaged (orientation_image), channel by channel.
             let big = ImageryConfig {
                 size: 2 * signal.size,
                 ..signal
             };
             let direct = structural_image(&frame, big, Some(&view)).unwrap();
-            let ch = orientation_channels(&direct);
-            let got = patch.orientation(h);
+            let want = super::super::orientation_image(&direct).unwrap();
+            let got = patch.orientation(h).unwrap();
+            let z = |img: &GrayImage, k: usize| {
+                let mut v = img.pixels()[k * 1024..(k + 1) * 1024].to_vec();
+                zscore(&mut v).unwrap();
+                GrayImage::new(32, 32, v).unwrap()
+            };
             for k in 0..3 {
-                let want: Vec<f32> = (0..32 * 32)
-                    .map(|i| {
-                        let (u, v) = (i % 32, i / 32);
-                        let g = |x, y| ch[k].get(x, y);
-                        (g(2 * u, 2 * v)
-                            + g(2 * u + 1, 2 * v)
-                            + g(2 * u, 2 * v + 1)
-                            + g(2 * u + 1, 2 * v + 1))
-                            / 4.0
-                    })
-                    .collect();
-                let z = |v: &[f32]| {
-                    let mut v = v.to_vec();
-                    zscore(&mut v).unwrap();
-                    GrayImage::new(32, 32, v).unwrap()
-                };
-                let cc = corr(&z(&got[k]), &z(&want));
+                let cc = corr(&z(&got, k), &z(&want, k));
                 assert!(cc > 0.97, "rot {rot} scale {scale} channel {k}: corr {cc}");
             }
         }

@@ -6,11 +6,29 @@ use super::raster::GrayImage;
 
 /// Z-scores an N×N crop of `image` at top-left (x0, y0); `None` when flat.
 pub fn window(image: &GrayImage, x0: usize, y0: usize, n: usize) -> Option<GrayImage> {
+    window_channels(image, 1, x0, y0, n)
+}
+
+/// [`window`] of a structural image of `channels` channels stacked
+/// vertically (each `image.height() / channels` rows): the N×N crop at
+/// (x0, y0) of every channel, stacked (N × N·channels), z-scored over all
+/// of them together; `None` when flat.
+pub fn window_channels(
+    image: &GrayImage,
+    channels: usize,
+    x0: usize,
+    y0: usize,
+    n: usize,
+) -> Option<GrayImage> {
     let w = image.width();
     let px = image.pixels();
-    let mut vals = Vec::with_capacity(n * n);
-    for y in y0..y0 + n {
-        vals.extend_from_slice(&px[y * w + x0..y * w + x0 + n]);
+    let side = image.height() / channels.max(1);
+    let mut vals = Vec::with_capacity(channels * n * n);
+    for c in 0..channels.max(1) {
+        for y in y0..y0 + n {
+            let row = (c * side + y) * w;
+            vals.extend_from_slice(&px[row + x0..row + x0 + n]);
+        }
     }
     let len = vals.len() as f64;
     let mean = vals.iter().map(|&v| f64::from(v)).sum::<f64>() / len;
@@ -26,7 +44,7 @@ pub fn window(image: &GrayImage, x0: usize, y0: usize, n: usize) -> Option<GrayI
     for v in &mut vals {
         *v = ((f64::from(*v) - mean) * inv) as f32;
     }
-    GrayImage::new(n, n, vals).ok()
+    GrayImage::new(n, channels.max(1) * n, vals).ok()
 }
 
 #[cfg(test)]

@@ -3,7 +3,7 @@
 //! mean and 1/σ of every coarse window, and the best coarse offset of a
 //! query by one dot product per offset.
 
-use crate::imagery::GrayImage;
+use crate::imagery::{GrayImage, Representation};
 use crate::io::base::ReferenceBase;
 
 /// A pyramid level of the search (module docs of [`crate::localization`]):
@@ -24,7 +24,9 @@ pub(super) struct CoarseLevel {
     h: usize,
     /// Image side.
     mc: usize,
-    /// Per checkpoint: the image (mc × mc).
+    /// Channels of the representation (stacked: each image is mc × mc·c).
+    channels: usize,
+    /// Per checkpoint: the image (mc × mc·channels).
     images: Vec<Vec<f32>>,
     /// Per checkpoint, per offset (row-major over (2h+1)²): (μ, 1/σ) of the
     /// window; 1/σ = 0 for a flat window.
@@ -32,23 +34,24 @@ pub(super) struct CoarseLevel {
 }
 
 impl CoarseLevel {
-    /// The coarse level of stage 1 (f = 2, or 1 for N < 8).
-    pub(super) fn new(base: &ReferenceBase) -> CoarseLevel {
+    /// The coarse level of stage 1 (f = 2, or 1 for N < 8) of
+    /// representation `rep`.
+    pub(super) fn new(base: &ReferenceBase, rep: Representation) -> CoarseLevel {
         let n = base.params.window_px();
-        CoarseLevel::with_factor(base, if n >= 8 { 2 } else { 1 })
+        CoarseLevel::with_factor(base, if n >= 8 { 2 } else { 1 }, rep)
     }
 
     /// The full-resolution level (f = 1) of the guide.
-    pub(super) fn full(base: &ReferenceBase) -> CoarseLevel {
-        CoarseLevel::with_factor(base, 1)
+    pub(super) fn full(base: &ReferenceBase, rep: Representation) -> CoarseLevel {
+        CoarseLevel::with_factor(base, 1, rep)
     }
 
     /// The level of stage 0 (f = 4) for large bases; `None` for N < 16.
-    pub(super) fn tiny(base: &ReferenceBase) -> Option<CoarseLevel> {
-        (base.params.window_px() >= 16).then(|| CoarseLevel::with_factor(base, 4))
+    pub(super) fn tiny(base: &ReferenceBase, rep: Representation) -> Option<CoarseLevel> {
+        (base.params.window_px() >= 16).then(|| CoarseLevel::with_factor(base, 4, rep))
     }
 
-    fn with_factor(base: &ReferenceBase, factor: usize) -> CoarseLevel {
+    fn with_factor(base: &ReferenceBase, factor: usize, rep: Representation) -> CoarseLevel {
         let p = &base.params;
         let n = p.window_px();
         let r = p.search_radius_px();
@@ -60,15 +63,25 @@ impl CoarseLevel {
         let span = 2 * h + 1;
         let mut images = Vec::with_capacity(base.checkpoints.len());
         let mut stats = Vec::with_capacity(base.checkpoints.len());
-        let len = (nc * nc) as f64;
+        let channels = rep.channels();
+        let len = (channels * nc * nc) as f64;
         for c in &base.checkpoints {
-            let img = downsample(&c.structural, start, factor, mc);
-            // Summed-area tables of v and v² (f64), (mc+1)² with a zero
-            // border: a window's sums in four lookups.
+            let source = match rep {
+                Representation::Brightness => Some(&c.structural),
+                Representation::Orientation => c.orientation.as_ref(),
+            };
+            let img: Vec<f32> = match source {
+                Some(s) => downsample_channels(s, channels, start, factor, mc),
+                None => vec![0.0; channels * mc * mc],
+            };
+            // Summed-area tables of v and v² (f64) of the stacked image,
+            // (mc+1) × (mc·channels + 1) with a zero border: a window's sums
+            // over every channel in four lookups per channel.
             let w = mc + 1;
-            let mut sat = vec![0.0f64; w * w];
-            let mut sat2 = vec![0.0f64; w * w];
-            for y in 0..mc {
+            let rows = mc * channels;
+            let mut sat = vec![0.0f64; w * (rows + 1)];
+            let mut sat2 = vec![0.0f64; w * (rows + 1)];
+            for y in 0..rows {
                 let (mut row, mut row2) = (0.0f64, 0.0f64);
                 for x in 0..mc {
                     let v = f64::from(img[y * mc + x]);
@@ -79,7 +92,13 @@ impl CoarseLevel {
                 }
             }
             let rect = |t: &[f64], x: usize, y: usize| {
-                t[(y + nc) * w + x + nc] - t[y * w + x + nc] - t[(y + nc) * w + x] + t[y * w + x]
+                (0..channels)
+                    .map(|ch| {
+                        let y = y + ch * mc;
+                        t[(y + nc) * w + x + nc] - t[y * w + x + nc] - t[(y + nc) * w + x]
+                            + t[y * w + x]
+                    })
+                    .sum::<f64>()
             };
             let mut st = Vec::with_capacity(span * span);
             for oy in 0..span {
@@ -102,6 +121,7 @@ impl CoarseLevel {
             nc,
             h,
             mc,
+            channels,
             images,
             stats,
         }
@@ -127,9 +147,27 @@ impl CoarseLevel {
         if inv == 0.0 {
             return f64::INFINITY;
         }
-        let len = (self.nc * self.nc) as f64;
-        let d = f64::from(self.dot()(&self.images[index], self.mc, ox, oy, q, self.nc));
+        let len = (self.channels * self.nc * self.nc) as f64;
+        let d = f64::from(self.dot_all(self.dot(), &self.images[index], ox, oy, q));
         ((q_sq - 2.0 * (d - mean * q_sum) * inv + len).max(0.0) / len).sqrt()
+    }
+
+    /// Σ q·w over every channel's window at (ox, oy) (level pixels from the
+    /// image's corner).
+    fn dot_all(&self, dot: DotFn, img: &[f32], ox: usize, oy: usize, q: &[f32]) -> f32 {
+        let (nc, mc) = (self.nc, self.mc);
+        (0..self.channels)
+            .map(|c| {
+                dot(
+                    img,
+                    mc,
+                    ox,
+                    oy + c * mc,
+                    &q[c * nc * nc..(c + 1) * nc * nc],
+                    nc,
+                )
+            })
+            .sum()
     }
 
     fn dot(&self) -> DotFn {
@@ -144,7 +182,7 @@ impl CoarseLevel {
     /// The query's coarse window: f×f block means of its N×N structural
     /// image, z-scored (all zeros when flat).
     pub(super) fn query(&self, structural: &GrayImage) -> Vec<f32> {
-        let mut v = downsample(structural, 0, self.factor, self.nc);
+        let mut v = downsample_channels(structural, self.channels, 0, self.factor, self.nc);
         let len = v.len().max(1) as f64;
         let mean = v.iter().map(|&x| f64::from(x)).sum::<f64>() / len;
         let var = v
@@ -166,11 +204,11 @@ impl CoarseLevel {
     /// Stage 1 for checkpoint `index`: the best coarse offset, mapped to
     /// structural pixels (f·o), and its AM (RMS of the z-scored windows).
     pub(super) fn best(&self, index: usize, q: &[f32], q_sum: f64, q_sq: f64) -> ((i32, i32), f64) {
-        let (nc, mc) = (self.nc, self.mc);
+        let nc = self.nc;
         let span = 2 * self.h + 1;
         let img = &self.images[index];
         let st = &self.stats[index];
-        let len = (nc * nc) as f64;
+        let len = (self.channels * nc * nc) as f64;
         let dot = self.dot();
         // The residual Σ(q − w̃)² (AM² · len), minimised; AM at the end.
         let mut best = (0usize, f64::INFINITY);
@@ -180,7 +218,7 @@ impl CoarseLevel {
                 if inv == 0.0 {
                     continue;
                 }
-                let d = f64::from(dot(img, mc, ox, oy, q, nc));
+                let d = f64::from(self.dot_all(dot, img, ox, oy, q));
                 let sum = (q_sq - 2.0 * (d - mean * q_sum) * inv + len).max(0.0);
                 // Row-major scan, strict improvement: ties keep the first.
                 if sum < best.1 {
@@ -194,6 +232,29 @@ impl CoarseLevel {
         let (ox, oy) = ((best.0 % span) as i32 - h, (best.0 / span) as i32 - h);
         ((f * ox, f * oy), best.1)
     }
+}
+
+/// [`downsample`] of each of the `channels` channels of a stacked image
+/// (each `img.height() / channels` rows), stacked again.
+fn downsample_channels(
+    img: &GrayImage,
+    channels: usize,
+    start: usize,
+    f: usize,
+    side: usize,
+) -> Vec<f32> {
+    if channels <= 1 {
+        return downsample(img, start, f, side);
+    }
+    let (w, rows) = (img.width(), img.height() / channels);
+    let mut out = Vec::with_capacity(channels * side * side);
+    for c in 0..channels {
+        let block = img.pixels()[c * rows * w..(c + 1) * rows * w].to_vec();
+        if let Ok(ch) = GrayImage::new(w, rows, block) {
+            out.extend(downsample(&ch, start, f, side));
+        }
+    }
+    out
 }
 
 /// f×f block means of `img` from (start, start), `side` × `side` blocks.
@@ -293,6 +354,8 @@ mod tests {
     fn random_base(count: usize, seed: u64, n: usize) -> ReferenceBase {
         let mut params = crate::io::base::BaseParams::new(60.0, (4 * n, 4 * n), 40.0).unwrap();
         params.signal.size = n;
+        // Queries made from structural images: brightness members only.
+        params.representations = vec![Representation::Brightness];
         let methods = Methods::new(&params.method_config).unwrap();
         let side = params.reference_px();
         let mut rng = ChaCha8Rng::seed_from_u64(seed);

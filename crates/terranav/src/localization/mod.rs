@@ -82,9 +82,9 @@ use std::sync::OnceLock;
 
 use rustfft::num_complex::Complex;
 
-use crate::imagery::{GrayImage, PoseHypothesis, QueryPatch, ViewGeometry};
+use crate::imagery::{GrayImage, PoseHypothesis, QueryPatch, Representation, ViewGeometry};
 use crate::io::base::ReferenceBase;
-use crate::method::{Methods, PerMethod};
+use crate::method::{Member, Methods, PerMember};
 use coarse::CoarseLevel;
 
 pub use pose::{
@@ -135,8 +135,8 @@ pub struct SearchOptions {
     pub weighting: Weighting,
     /// Run the guide search over checkpoints in parallel (rayon).
     pub parallel: bool,
-    /// Weights overriding the base's profiles (e.g. one method alone).
-    pub weights: Option<PerMethod<f64>>,
+    /// Weights overriding the base's profiles (e.g. one member alone).
+    pub weights: Option<PerMember<f64>>,
     /// Shortlist size S of the two-stage search: stage 1 ranks every
     /// candidate by the guide AM on the coarse pyramid level (N/2), and only
     /// the S best get the full-resolution guide, the window features and
@@ -200,8 +200,8 @@ struct QuerySource {
 pub struct CheckpointDistances {
     /// Index in the base.
     pub index: usize,
-    /// D_k per method (NaN for methods not in the base; ∞ when pruned).
-    pub distances: PerMethod<f64>,
+    /// D_k per member (NaN for members not in the base; ∞ when pruned).
+    pub distances: PerMember<f64>,
     /// Guide's best offset, structural pixels (x right, y down).
     pub offset_px: (i32, i32),
     /// The pose hypothesis the distances are under.
@@ -288,8 +288,14 @@ pub struct Fix {
 pub struct Recognizer {
     base: ReferenceBase,
     methods: Methods,
+    /// The base's members, in [`crate::io::base::BaseParams::members`]
+    /// order.
+    members: Vec<Member>,
     /// Normalised weights, per checkpoint (global copies when global).
-    weights: Vec<PerMethod<f64>>,
+    weights: Vec<PerMember<f64>>,
+    /// The representation the guide (offset and pose search) works on: the
+    /// one whose members carry the larger share of the global weights.
+    guide: Representation,
     options: SearchOptions,
     ncc_spectra: OnceLock<Vec<Vec<Complex<f64>>>>,
     coarse: CoarseLevel,

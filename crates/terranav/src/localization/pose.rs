@@ -211,8 +211,14 @@ impl Lattice {
     }
 }
 
-/// The query under one hypothesis: its N×N structural image with Σq, Σq²,
-/// the coarse window of stage 1, and (on first use) the methods' features.
+/// Every member's features of a query, with the DTW envelopes (`None`
+/// for the other methods), in member order.
+pub(super) type Prepared = (Vec<Features>, Vec<Option<Envelope>>);
+
+/// The query under one hypothesis: the structural image of the guide's
+/// representation with Σq, Σq², the coarse window of stage 1 (and of stage
+/// 0), the structural image of each representation, and (on first use) the
+/// members' features.
 #[derive(Clone, Debug)]
 pub(super) struct Hyp {
     pub structural: GrayImage,
@@ -220,5 +226,15 @@ pub(super) struct Hyp {
     pub coarse: (Vec<f32>, f64, f64),
     /// The stage-0 window (f = 4), when the recognizer has that level.
     pub tiny: Option<(Vec<f32>, f64, f64)>,
-    pub prepared: OnceLock<(Vec<Features>, Vec<Option<Envelope>>)>,
+    /// The pose it is sampled under (its representations not made yet are
+    /// sampled from the query's patch under it).
+    pub pose: PoseHypothesis,
+    /// Brightness C_s (N×N); made with the hypothesis when it is the
+    /// guide's, else on the first use of the members (`None`: flat).
+    pub brightness: OnceLock<Option<GrayImage>>,
+    /// Orientation image (N × 3N), likewise, when the base uses it.
+    pub orientation: OnceLock<Option<GrayImage>>,
+    /// Features and DTW envelopes per member (`None`: a representation the
+    /// members need is missing).
+    pub prepared: OnceLock<Option<Prepared>>,
 }

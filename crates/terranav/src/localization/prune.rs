@@ -6,7 +6,7 @@
 use super::recognizer::{cmp_candidates, finish};
 use super::{Candidate, Guided, Query, Recognition, Recognizer, SearchStats};
 use crate::method::dtw::{DtwScratch, lb_keogh, lb_kim};
-use crate::method::{Method, PerMethod};
+use crate::method::{Member, PerMember};
 
 impl Recognizer {
     pub(super) fn recognize_pruned(
@@ -23,7 +23,6 @@ impl Recognizer {
                 .total_cmp(&list[b].1.1)
                 .then(list[a].0.cmp(&list[b].0))
         });
-        let methods = &self.base.params.methods;
         let band = self.base.params.method_config.dtw_band_fraction;
         let dtw = crate::method::Dtw::new(band);
         let mut scratch = DtwScratch::new();
@@ -36,8 +35,11 @@ impl Recognizer {
         let mut best: Vec<Candidate> = Vec::with_capacity(top_k + 1);
         for &slot in &order {
             let (i, _, h) = list[slot];
-            let Some(hyp) = self.hyp(q, h) else { continue };
-            let (features, envelopes) = self.prepared(hyp);
+            let patch = q.source.as_ref().map(|s| &s.patch);
+            let Some((features, envelopes)) = self.hyp(q, h).and_then(|x| self.prepared(patch, x))
+            else {
+                continue;
+            };
             // Widened by a relative 1e-12: the partial sums run in another
             // order than D_A's, so rounding must not prune a tie.
             let tau = if best.len() >= top_k {
@@ -49,10 +51,10 @@ impl Recognizer {
             let windows = self.neighbourhood(i, offset);
             let w = &self.weights[i];
             let mut partial = 0.0;
-            let mut row = PerMethod::from_fn(|_| f64::NAN);
-            // Cheap methods exactly; DTW-type bounded.
-            let mut costly: Vec<(usize, Method, f64, f64)> = Vec::new(); // (mi, m, coef, lb)
-            for (mi, &m) in methods.iter().enumerate() {
+            let mut row = PerMember::from_fn(|_| f64::NAN);
+            // Cheap members exactly; DTW-type bounded.
+            let mut costly: Vec<(usize, Member, f64, f64)> = Vec::new(); // (mi, m, coef, lb)
+            for (mi, &m) in self.members.iter().enumerate() {
                 let coef = w.get(m) / self.base.scales.get(m);
                 if coef <= 0.0 {
                     continue;
@@ -69,7 +71,7 @@ impl Recognizer {
                         costly.push((mi, m, coef, lb));
                     }
                     None => {
-                        let method = self.methods.get(m);
+                        let method = self.methods.get(m.method);
                         let d = windows
                             .iter()
                             .map(|win| method.distance(&features[mi], &win[mi]))

@@ -7,11 +7,14 @@
 
 use std::sync::OnceLock;
 
-use super::pose::{Hyp, Lattice, PoseUncertainty};
+use super::pose::{Hyp, Lattice, PoseUncertainty, Prepared};
 use super::resample::resize_bilinear;
 use super::{Query, QuerySource, Recognizer};
 use crate::error::{Error, Result};
-use crate::imagery::{GrayImage, QueryPatch, ViewGeometry, structural_image};
+use crate::imagery::{
+    GrayImage, PoseHypothesis, QueryPatch, Representation, ViewGeometry, orientation_image,
+    structural_image, window_channels,
+};
 use crate::method::dtw::{Envelope, envelope};
 use crate::method::{Features, Method};
 use crate::pipeline::SignalConfig;
@@ -62,11 +65,31 @@ impl Recognizer {
         let fine = structural_image(&frame, &self.fine_config(), Some(&view))?;
         let lattice = Lattice::new(pose);
         let mut q = if lattice.len() == 1 {
-            self.query_from_structural(structural_image(&frame, &p.signal, Some(&view))?)?
+            let b = structural_image(&frame, &p.signal, Some(&view))?;
+            let o = if p.uses_orientation() {
+                let twice = SignalConfig {
+                    size: 2 * p.window_px(),
+                    ..p.signal.clone()
+                };
+                let o = orientation_image(&structural_image(&frame, &twice, Some(&view))?)?;
+                Some(
+                    window_channels(&o, 3, 0, 0, p.window_px())
+                        .ok_or(Error::FlatTerrain { std_dev: 0.0 })?,
+                )
+            } else {
+                None
+            };
+            self.query_with_lattice(b, o, lattice)?
         } else {
             let patch = QueryPatch::new(&frame, &p.signal.imagery(), &view)?;
-            let structural = patch.brightness(lattice.hypothesis(lattice.identity()))?;
-            let mut q = self.query_with_lattice(structural, lattice)?;
+            let id = lattice.hypothesis(lattice.identity());
+            let b = patch.brightness(id)?;
+            let o = if p.uses_orientation() {
+                Some(patch.orientation(id)?)
+            } else {
+                None
+            };
+            let mut q = self.query_with_lattice(b, o, lattice)?;
             q.source = Some(QuerySource { patch, frame, view });
             q
         };
@@ -84,16 +107,23 @@ impl Recognizer {
         }
     }
 
-    /// A query from an N×N structural image (signals already made): the
-    /// reported pose only, no fine working area.
+    /// A query from an N×N brightness structural image (signals already
+    /// made): the reported pose only, no fine working area, brightness
+    /// members only (on a base that uses orientation, its members get no
+    /// distance; the guide needs brightness).
     ///
     /// # Errors
     /// [`Error::LengthMismatch`] for another size than N×N.
     pub fn query_from_structural(&self, structural: GrayImage) -> Result<Query> {
-        self.query_with_lattice(structural, Lattice::identity_only())
+        self.query_with_lattice(structural, None, Lattice::identity_only())
     }
 
-    fn query_with_lattice(&self, structural: GrayImage, lattice: Lattice) -> Result<Query> {
+    fn query_with_lattice(
+        &self,
+        structural: GrayImage,
+        orientation: Option<GrayImage>,
+        lattice: Lattice,
+    ) -> Result<Query> {
         let n = self.base.params.window_px();
         if structural.width() != n || structural.height() != n {
             return Err(Error::LengthMismatch {
@@ -103,7 +133,12 @@ impl Recognizer {
         }
         let hyps: Vec<OnceLock<Option<Hyp>>> =
             (0..lattice.len()).map(|_| OnceLock::new()).collect();
-        let _ = hyps[lattice.identity()].set(Some(self.make_hyp(structural.clone())));
+        let id = lattice.hypothesis(lattice.identity());
+        let _ = hyps[lattice.identity()].set(self.make_hyp(
+            id,
+            Some(structural.clone()),
+            Some(orientation),
+        ));
         Ok(Query {
             structural,
             fine: None,
@@ -120,13 +155,48 @@ impl Recognizer {
         q.hyps[h]
             .get_or_init(|| {
                 let source = q.source.as_ref()?;
-                let s = source.patch.brightness(q.lattice.hypothesis(h)).ok()?;
-                Some(self.make_hyp(s))
+                self.hyp_from_patch(&source.patch, q.lattice.hypothesis(h))
             })
             .as_ref()
     }
 
-    pub(super) fn make_hyp(&self, structural: GrayImage) -> Hyp {
+    /// The query under `pose`, sampled from `patch` (`None` when flat):
+    /// the guide's representation now, the other on first use
+    /// ([`Recognizer::prepared`]) — most hypotheses never reach the
+    /// members.
+    pub(super) fn hyp_from_patch(&self, patch: &QueryPatch, pose: PoseHypothesis) -> Option<Hyp> {
+        match self.guide {
+            Representation::Brightness => self.make_hyp(pose, patch.brightness(pose).ok(), None),
+            Representation::Orientation => {
+                self.make_hyp(pose, None, Some(patch.orientation(pose).ok()))
+            }
+        }
+    }
+
+    /// The query under `pose` from its structural images (`None` when the
+    /// guide's representation is missing): `brightness` made (`Some`, the
+    /// image or `None` when flat) or not, `orientation` made (`Some`) or
+    /// left to be made from the patch.
+    pub(super) fn make_hyp(
+        &self,
+        pose: PoseHypothesis,
+        brightness: Option<GrayImage>,
+        orientation: Option<Option<GrayImage>>,
+    ) -> Option<Hyp> {
+        let structural = match self.guide {
+            Representation::Brightness => brightness.clone()?,
+            Representation::Orientation => orientation.clone().flatten()?,
+        };
+        let made_b = OnceLock::new();
+        if brightness.is_some() || self.guide == Representation::Brightness {
+            let _ = made_b.set(brightness);
+        }
+        let made_o = OnceLock::new();
+        if let Some(o) = orientation {
+            let _ = made_o.set(o);
+        } else if !self.base.params.uses_orientation() {
+            let _ = made_o.set(None);
+        }
         let cq = self.coarse.query(&structural);
         let (c_sum, c_sq) = sum_and_squares(&cq);
         let sums = sum_and_squares(structural.pixels());
@@ -135,29 +205,44 @@ impl Recognizer {
             let (s, s2) = sum_and_squares(&v);
             (v, s, s2)
         });
-        Hyp {
+        Some(Hyp {
             structural,
             sums,
             coarse: (cq, c_sum, c_sq),
             tiny,
+            pose,
+            brightness: made_b,
+            orientation: made_o,
             prepared: OnceLock::new(),
-        }
+        })
     }
 
-    /// The features and DTW envelopes of every base method for `hyp`.
-    pub(super) fn prepared<'h>(&self, hyp: &'h Hyp) -> &'h (Vec<Features>, Vec<Option<Envelope>>) {
-        hyp.prepared.get_or_init(|| {
-            let features = self.features(&hyp.structural);
-            let envelopes = self
-                .base
-                .params
-                .methods
-                .iter()
-                .zip(&features)
-                .map(|(&m, f)| self.envelope(m, f))
-                .collect();
-            (features, envelopes)
-        })
+    /// The features and DTW envelopes of every member for `hyp` (`None`
+    /// when a representation they need is missing), its representations not
+    /// made yet sampled from `patch` under its pose.
+    pub(super) fn prepared<'h>(
+        &self,
+        patch: Option<&QueryPatch>,
+        hyp: &'h Hyp,
+    ) -> Option<&'h Prepared> {
+        hyp.prepared
+            .get_or_init(|| {
+                let b = hyp
+                    .brightness
+                    .get_or_init(|| patch.and_then(|p| p.brightness(hyp.pose).ok()));
+                let o = hyp
+                    .orientation
+                    .get_or_init(|| patch.and_then(|p| p.orientation(hyp.pose).ok()));
+                let features = self.features(b.as_ref(), o.as_ref())?;
+                let envelopes = self
+                    .members
+                    .iter()
+                    .zip(&features)
+                    .map(|(&m, f)| self.envelope(m.method, f))
+                    .collect();
+                Some((features, envelopes))
+            })
+            .as_ref()
     }
 
     fn envelope(&self, m: Method, f: &Features) -> Option<Envelope> {
@@ -172,13 +257,25 @@ impl Recognizer {
         }
     }
 
-    pub(super) fn features(&self, image: &GrayImage) -> Vec<Features> {
+    /// Every member's prepared features of the structural images
+    /// `brightness` (N×N) and `orientation` (N × 3N); `None` when a member
+    /// needs one that is missing.
+    pub(super) fn features(
+        &self,
+        brightness: Option<&GrayImage>,
+        orientation: Option<&GrayImage>,
+    ) -> Option<Vec<Features>> {
         let p = &self.base.params;
-        p.methods
+        self.members
             .iter()
             .map(|&m| {
-                let op = *p.signal.linearization.get(m);
-                self.methods.get(m).prepare(&Signal::linearize(image, op))
+                let image = match m.representation {
+                    Representation::Brightness => brightness?,
+                    Representation::Orientation => orientation?,
+                };
+                let op = *p.signal.linearization.get(m.method);
+                let signal = Signal::linearize_channels(image, m.representation.channels(), op);
+                Some(self.methods.get(m.method).prepare(&signal))
             })
             .collect()
     }

@@ -13,9 +13,9 @@ use super::{
     SearchStats, Weighting,
 };
 use crate::error::{Error, Result};
-use crate::imagery::{PoseHypothesis, window};
+use crate::imagery::{PoseHypothesis, Representation, window_channels};
 use crate::io::base::{Profile, ReferenceBase};
-use crate::method::{Features, Method, Methods, PerMethod};
+use crate::method::{Features, Member, Methods, PerMember};
 
 impl Recognizer {
     /// A recognizer over `base`.
@@ -39,17 +39,18 @@ impl Recognizer {
             Some(w) => w.clone(),
             None => base.global()?.weights,
         };
-        let norm = |w: &PerMethod<f64>| -> Result<PerMethod<f64>> {
-            let sum: f64 = base.params.methods.iter().map(|&m| w.get(m).max(0.0)).sum();
+        let members = base.params.members();
+        let norm = |w: &PerMember<f64>| -> Result<PerMember<f64>> {
+            let sum: f64 = members.iter().map(|&m| w.get(m).max(0.0)).sum();
             if !(sum > 0.0 && sum.is_finite()) {
                 return Err(Error::invalid(
                     "weights",
                     format!("{w:?}"),
-                    "must be positive on the base's methods",
+                    "must be positive on the base's members",
                 ));
             }
-            Ok(PerMethod::from_fn(|m| {
-                if base.params.methods.contains(&m) {
+            Ok(PerMember::from_fn(|m| {
+                if members.contains(&m) {
                     w.get(m).max(0.0) / sum
                 } else {
                     0.0
@@ -64,13 +65,30 @@ impl Recognizer {
                 .collect::<Result<Vec<_>>>()?,
             _ => vec![norm(&global)?; base.checkpoints.len()],
         };
-        let coarse = CoarseLevel::new(&base);
-        let full = CoarseLevel::full(&base);
-        let tiny = CoarseLevel::tiny(&base);
+        let g = norm(&global)?;
+        let share = |r: Representation| -> f64 {
+            members
+                .iter()
+                .filter(|m| m.representation == r)
+                .map(|&m| *g.get(m))
+                .sum()
+        };
+        let guide = if base.params.uses_orientation()
+            && share(Representation::Orientation) > share(Representation::Brightness)
+        {
+            Representation::Orientation
+        } else {
+            Representation::Brightness
+        };
+        let coarse = CoarseLevel::new(&base, guide);
+        let full = CoarseLevel::full(&base, guide);
+        let tiny = CoarseLevel::tiny(&base, guide);
         Ok(Recognizer {
             base,
             methods,
+            members,
             weights,
+            guide,
             options,
             ncc_spectra: OnceLock::new(),
             coarse,
@@ -93,7 +111,7 @@ impl Recognizer {
     ///
     /// # Errors
     /// As [`Recognizer::new`].
-    pub fn with_weights(self, weights: PerMethod<f64>) -> Result<Self> {
+    pub fn with_weights(self, weights: PerMember<f64>) -> Result<Self> {
         let options = SearchOptions {
             weights: Some(weights),
             ..self.options.clone()
@@ -101,12 +119,14 @@ impl Recognizer {
         Recognizer::new(self.base, options)
     }
 
-    /// The nine windows' features around `offset` (clamped), per base method.
+    /// The nine windows' features around `offset` (clamped), per base
+    /// member (a window is skipped where one of its representations is
+    /// flat).
     pub(super) fn neighbourhood(&self, index: usize, offset: (i32, i32)) -> Vec<Vec<Features>> {
         let p = &self.base.params;
         let r = p.search_radius_px() as i32;
         let n = p.window_px();
-        let img = &self.base.checkpoints[index].structural;
+        let c = &self.base.checkpoints[index];
         let mut out = Vec::with_capacity(9);
         for dy in -1..=1 {
             for dx in -1..=1 {
@@ -114,8 +134,14 @@ impl Recognizer {
                 if x.abs() > r || y.abs() > r {
                     continue;
                 }
-                if let Some(w) = window(img, (x + r) as usize, (y + r) as usize, n) {
-                    out.push(self.features(&w));
+                let (u, v) = ((x + r) as usize, (y + r) as usize);
+                let b = window_channels(&c.structural, 1, u, v, n);
+                let o = c
+                    .orientation
+                    .as_ref()
+                    .and_then(|o| window_channels(o, 3, u, v, n));
+                if let Some(f) = self.features(b.as_ref(), o.as_ref()) {
+                    out.push(f);
                 }
             }
         }
@@ -137,8 +163,8 @@ impl Recognizer {
                 .map(|(index, (offset_px, _, h))| CheckpointDistances {
                     index,
                     pose: q.lattice.hypothesis(h),
-                    distances: PerMethod::from_fn(|m| {
-                        if self.base.params.methods.contains(&m) {
+                    distances: PerMember::from_fn(|m| {
+                        if self.members.contains(&m) {
                             f64::INFINITY
                         } else {
                             f64::NAN
@@ -181,12 +207,13 @@ impl Recognizer {
         index: usize,
         offset: (i32, i32),
     ) -> CheckpointDistances {
-        let mut distances = PerMethod::from_fn(|_| f64::NAN);
-        if let Some(hyp) = self.hyp(q, h) {
-            let (features, _) = self.prepared(hyp);
+        let mut distances = PerMember::from_fn(|_| f64::NAN);
+        if let Some(hyp) = self.hyp(q, h)
+            && let Some((features, _)) = self.prepared(q.source.as_ref().map(|s| &s.patch), hyp)
+        {
             let windows = self.neighbourhood(index, offset);
-            for (mi, &m) in self.base.params.methods.iter().enumerate() {
-                let method = self.methods.get(m);
+            for (mi, &m) in self.members.iter().enumerate() {
+                let method = self.methods.get(m.method);
                 let d = windows
                     .iter()
                     .map(|w| method.distance(&features[mi], &w[mi]))
@@ -204,16 +231,10 @@ impl Recognizer {
 
     /// D_A (eq. 5, [`crate::recognition::integral_distance`]) of a row of
     /// distances with checkpoint `index`'s weights.
-    pub fn integral_metric(&self, index: usize, distances: &PerMethod<f64>) -> f64 {
+    pub fn integral_metric(&self, index: usize, distances: &PerMember<f64>) -> f64 {
         let w = &self.weights[index];
-        let weights: Vec<(Method, f64)> = self
-            .base
-            .params
-            .methods
-            .iter()
-            .map(|&m| (m, *w.get(m)))
-            .collect();
-        let given = PerMethod::from_fn(|m| Some(*distances.get(m)));
+        let weights: Vec<(Member, f64)> = self.members.iter().map(|&m| (m, *w.get(m))).collect();
+        let given = PerMember::from_fn(|m| Some(*distances.get(m)));
         // issue 3's eq. (5); a window set with no finite distance (flat
         // windows only) is infinitely far.
         crate::recognition::integral_distance(

@@ -51,8 +51,10 @@ impl Recognizer {
                     ..src.view
                 };
                 let fine = structural_image(&src.frame, &self.fine_config(), Some(&view))?;
-                let s = src.patch.brightness(pose)?;
-                Some((self.make_hyp(s), fine))
+                let hyp = self
+                    .hyp_from_patch(&src.patch, pose)
+                    .ok_or(Error::FlatTerrain { std_dev: 0.0 })?;
+                Some((hyp, fine))
             }
             _ => None,
         };
@@ -110,9 +112,8 @@ impl Recognizer {
             return (at, (None, None));
         };
         let am = |pose: PoseHypothesis| {
-            src.patch.brightness(pose).map_or(f64::NAN, |s| {
-                self.refine_guide(&self.make_hyp(s), index, offset).1
-            })
+            self.hyp_from_patch(&src.patch, pose)
+                .map_or(f64::NAN, |x| self.refine_guide(&x, index, offset).1)
         };
         let c = self
             .hyp(q, h)

@@ -10,6 +10,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
+use crate::imagery::Representation;
 use crate::signal::{Linearization, Signal};
 
 pub mod amplitude;
@@ -158,6 +159,146 @@ pub fn parse_methods(list: &str) -> Result<Vec<Method>> {
         ));
     }
     Ok(methods)
+}
+
+/// A member of the ensemble (docs/design.md §10): a recognition method on
+/// one representation of the structural image. The paper's six members are
+/// the six methods on brightness.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+pub struct Member {
+    /// The distance D_k.
+    pub method: Method,
+    /// What the signals it compares are made from.
+    pub representation: Representation,
+}
+
+impl From<Method> for Member {
+    /// The method on brightness (the paper's member).
+    fn from(method: Method) -> Member {
+        Member {
+            method,
+            representation: Representation::Brightness,
+        }
+    }
+}
+
+impl Member {
+    /// The members of `methods` on each of `representations`, representation
+    /// by representation.
+    pub fn product(methods: &[Method], representations: &[Representation]) -> Vec<Member> {
+        Member::select(methods, methods, representations)
+    }
+
+    /// The members of a base or an assessment: `methods` on brightness and
+    /// those of `methods` that are also in `orientation_methods` on
+    /// orientation, for each of `representations` in order.
+    pub fn select(
+        methods: &[Method],
+        orientation_methods: &[Method],
+        representations: &[Representation],
+    ) -> Vec<Member> {
+        representations
+            .iter()
+            .flat_map(|&representation| {
+                methods
+                    .iter()
+                    .filter(move |m| {
+                        representation == Representation::Brightness
+                            || orientation_methods.contains(m)
+                    })
+                    .map(move |&method| Member {
+                        method,
+                        representation,
+                    })
+            })
+            .collect()
+    }
+
+    /// `AM` on brightness, `AM-O` on orientation.
+    pub fn label(self) -> String {
+        match self.representation {
+            Representation::Brightness => self.method.label().to_string(),
+            Representation::Orientation => format!("{}-O", self.method.label()),
+        }
+    }
+
+    /// `am` on brightness, `am-o` on orientation.
+    pub fn code(self) -> String {
+        match self.representation {
+            Representation::Brightness => self.method.code().to_string(),
+            Representation::Orientation => format!("{}-o", self.method.code()),
+        }
+    }
+}
+
+impl std::str::FromStr for Member {
+    type Err = Error;
+    /// `am` (brightness) or `am-o` (orientation), any method code.
+    fn from_str(s: &str) -> Result<Self> {
+        let t = s.trim();
+        match t.strip_suffix("-o").or_else(|| t.strip_suffix("-O")) {
+            Some(m) => Ok(Member {
+                method: m.parse()?,
+                representation: Representation::Orientation,
+            }),
+            None => Ok(Member::from(t.parse::<Method>()?)),
+        }
+    }
+}
+
+impl std::fmt::Display for Member {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.label())
+    }
+}
+
+/// One value per member (method × representation); serialised as
+/// `{brightness = {am = …, …}, orientation = {am = …, …}}`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PerMember<T> {
+    /// The six methods on brightness.
+    pub brightness: PerMethod<T>,
+    /// The six methods on orientation.
+    pub orientation: PerMethod<T>,
+}
+
+impl<T> PerMember<T> {
+    /// Builds the value of each member from `f`.
+    pub fn from_fn(mut f: impl FnMut(Member) -> T) -> Self {
+        PerMember {
+            brightness: PerMethod::from_fn(|method| {
+                f(Member {
+                    method,
+                    representation: Representation::Brightness,
+                })
+            }),
+            orientation: PerMethod::from_fn(|method| {
+                f(Member {
+                    method,
+                    representation: Representation::Orientation,
+                })
+            }),
+        }
+    }
+
+    /// The value of `member`.
+    pub fn get(&self, member: impl Into<Member>) -> &T {
+        let m = member.into();
+        match m.representation {
+            Representation::Brightness => self.brightness.get(m.method),
+            Representation::Orientation => self.orientation.get(m.method),
+        }
+    }
+
+    /// The value of `member`, mutably.
+    pub fn get_mut(&mut self, member: impl Into<Member>) -> &mut T {
+        let m = member.into();
+        match m.representation {
+            Representation::Brightness => self.brightness.get_mut(m.method),
+            Representation::Orientation => self.orientation.get_mut(m.method),
+        }
+    }
 }
 
 /// One value per method, indexed by [`Method`]; serialised as a map keyed by

@@ -7,10 +7,13 @@ use super::{
     global_profile,
 };
 use crate::error::{Error, Result};
-use crate::imagery::{AreaShape, GrayImage, WorkingArea, structural_image, window};
+use crate::imagery::{
+    AreaShape, GrayImage, Representation, WorkingArea, orientation_image, structural_image, window,
+    window_channels,
+};
 use crate::io::map::Map;
 use crate::io::route::Checkpoint;
-use crate::method::{Features, Methods, PerMethod};
+use crate::method::{Features, Methods, PerMember};
 use crate::pipeline::SignalConfig;
 use crate::signal::Signal;
 
@@ -96,11 +99,18 @@ impl ReferenceBase {
             return Err(Error::FlatTerrain { std_dev: 0.0 });
         }
         let fine = structural_image(reference, &whole(params.fine_px()), None)?;
+        let orientation = if params.uses_orientation() {
+            let twice = structural_image(reference, &whole(2 * params.structural_px()), None)?;
+            Some(orientation_image(&twice)?)
+        } else {
+            None
+        };
         Ok(ReferenceCheckpoint::new(
             checkpoint,
             structural,
+            orientation,
             FineImage::quantize(&fine)?,
-            Profile::equal(&params.methods).to_json(),
+            Profile::equal(&params.members()).to_json(),
         ))
     }
 
@@ -122,17 +132,18 @@ impl ReferenceBase {
         }
         let centred: Vec<Vec<Features>> = checkpoints
             .iter()
-            .map(|c| centred_features(&c.structural, &params, methods))
+            .map(|c| centred_features(c, &params, methods))
             .collect::<Result<_>>()?;
         let k = checkpoints.len();
-        let mut scales = PerMethod::from_fn(|_| 1.0);
-        for (mi, &m) in params.methods.iter().enumerate() {
+        let mut scales = PerMember::from_fn(|_| 1.0);
+        for (mi, m) in params.members().into_iter().enumerate() {
             let mut d: Vec<f64> = Vec::new(); // distances between centred windows
             for i in 0..k {
                 for step in [k.div_ceil(2), 1] {
                     let j = (i + step) % k;
                     if j != i {
-                        d.push(methods.get(m).distance(&centred[i][mi], &centred[j][mi]));
+                        let method = methods.get(m.method);
+                        d.push(method.distance(&centred[i][mi], &centred[j][mi]));
                     }
                 }
             }
@@ -156,25 +167,35 @@ impl ReferenceBase {
     }
 }
 
-/// Prepared features of the centred N×N window of a structural image, per
-/// method in [`BaseParams::methods`] order.
+/// Prepared features of a checkpoint's centred N×N windows, per member in
+/// [`BaseParams::members`] order.
 ///
 /// # Errors
 /// [`Error::FlatTerrain`] for a flat window.
 pub fn centred_features(
-    structural: &GrayImage,
+    checkpoint: &ReferenceCheckpoint,
     params: &BaseParams,
     methods: &Methods,
 ) -> Result<Vec<Features>> {
     let r = params.search_radius_px();
-    let centre =
-        window(structural, r, r, params.window_px()).ok_or(Error::FlatTerrain { std_dev: 0.0 })?;
-    Ok(params
-        .methods
-        .iter()
-        .map(|&k| {
-            let op = *params.signal.linearization.get(k);
-            methods.get(k).prepare(&Signal::linearize(&centre, op))
+    let n = params.window_px();
+    let brightness = window_channels(&checkpoint.structural, 1, r, r, n);
+    let orientation = checkpoint
+        .orientation
+        .as_ref()
+        .and_then(|o| window_channels(o, 3, r, r, n));
+    params
+        .members()
+        .into_iter()
+        .map(|k| {
+            let centre = match k.representation {
+                Representation::Brightness => brightness.as_ref(),
+                Representation::Orientation => orientation.as_ref(),
+            }
+            .ok_or(Error::FlatTerrain { std_dev: 0.0 })?;
+            let op = *params.signal.linearization.get(k.method);
+            let signal = Signal::linearize_channels(centre, k.representation.channels(), op);
+            Ok(methods.get(k.method).prepare(&signal))
         })
-        .collect())
+        .collect()
 }

@@ -66,7 +66,7 @@ use std::sync::{Arc, Mutex, OnceLock};
 use crate::error::{Error, Result};
 use crate::imagery::GrayImage;
 use crate::io::route::Checkpoint;
-use crate::method::PerMethod;
+use crate::method::PerMember;
 
 mod build;
 mod fine;
@@ -75,7 +75,7 @@ mod profile;
 mod store;
 
 pub use fine::FineImage;
-pub use params::{BaseParams, DEFAULT_FINE_FACTOR, DEFAULT_METHODS};
+pub use params::{BaseParams, DEFAULT_FINE_FACTOR, DEFAULT_METHODS, DEFAULT_REPRESENTATIONS};
 pub use profile::{Profile, adequacy_config, assess_checkpoint, global_profile};
 pub use store::fnv1a64;
 
@@ -99,6 +99,9 @@ pub struct ReferenceCheckpoint {
     pub checkpoint: Checkpoint,
     /// M×M structural image of the checkpoint's ground (N-scale pixels).
     pub structural: GrayImage,
+    /// Its orientation image (M × 3M, the three channels stacked), when
+    /// the base uses that representation.
+    pub orientation: Option<GrayImage>,
     /// Adequacy profile of this checkpoint (JSON text; see [`Profile`]).
     pub profile: String,
     /// The fine image, once built or read ([`ReferenceBase::fine`]).
@@ -110,6 +113,7 @@ impl ReferenceCheckpoint {
     pub fn new(
         checkpoint: Checkpoint,
         structural: GrayImage,
+        orientation: Option<GrayImage>,
         fine: FineImage,
         profile: String,
     ) -> Self {
@@ -118,15 +122,22 @@ impl ReferenceCheckpoint {
         ReferenceCheckpoint {
             checkpoint,
             structural,
+            orientation,
             profile,
             fine: slot,
         }
     }
 
-    fn unloaded(checkpoint: Checkpoint, structural: GrayImage, profile: String) -> Self {
+    fn unloaded(
+        checkpoint: Checkpoint,
+        structural: GrayImage,
+        orientation: Option<GrayImage>,
+        profile: String,
+    ) -> Self {
         ReferenceCheckpoint {
             checkpoint,
             structural,
+            orientation,
             profile,
             fine: OnceLock::new(),
         }
@@ -159,9 +170,9 @@ pub struct ReferenceBase {
     pub params: BaseParams,
     /// The checkpoints in route order.
     pub checkpoints: Vec<ReferenceCheckpoint>,
-    /// Per-method distance scale (median distance between the centred
+    /// Per-member distance scale (median distance between the centred
     /// windows of different checkpoints), dividing D_k before eq. (5).
-    pub scales: PerMethod<f64>,
+    pub scales: PerMember<f64>,
     /// Global adequacy profile (JSON text).
     pub global_profile: String,
     /// The open file, for the fine images not yet read.
@@ -184,6 +195,7 @@ impl PartialEq for ReferenceBase {
                 .all(|(a, b)| {
                     a.checkpoint == b.checkpoint
                         && a.structural == b.structural
+                        && a.orientation == b.orientation
                         && a.profile == b.profile
                         && match (a.fine_loaded(), b.fine_loaded()) {
                             (Some(x), Some(y)) => x == y,

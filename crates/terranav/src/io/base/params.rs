@@ -5,10 +5,26 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
-use crate::imagery::{AreaShape, Normalization};
+use crate::imagery::{AreaShape, Normalization, Representation};
 use crate::io::footprint::Camera;
-use crate::method::{Method, MethodConfig};
+use crate::method::{Member, Method, MethodConfig};
 use crate::pipeline::SignalConfig;
+
+/// Representations of a new base: brightness and orientation (the
+/// adequacy weights decide how much each member counts).
+pub const DEFAULT_REPRESENTATIONS: [Representation; 2] = Representation::ALL;
+
+/// Methods run on the orientation representation by default: AM, DM and
+/// FT. On Landsat 7 frames in near-infrared against a visible base (DEV,
+/// docs/recognition.md) they are the three best orientation members; DTW-O,
+/// DDTW-O and WT-O recognise a third as often and cost most of the time
+/// (their signals are three channels long).
+pub const DEFAULT_ORIENTATION_METHODS: [Method; 3] =
+    [Method::Amplitude, Method::Derivative, Method::Fourier];
+
+fn default_orientation_methods() -> Vec<Method> {
+    DEFAULT_ORIENTATION_METHODS.to_vec()
+}
 
 /// Samples per structural pixel of the fine image by default: 4, i.e.
 /// 4N = 128 samples across the query's working area at N = 32.
@@ -42,6 +58,13 @@ pub struct BaseParams {
     pub search_fraction: f64,
     /// Checkpoint spacing along the route, metres (informative).
     pub spacing_m: f64,
+    /// The representations of the structural image each method runs on:
+    /// the ensemble's members are `methods` × these (docs/design.md §10).
+    pub representations: Vec<Representation>,
+    /// The methods that also run on orientation (those of `methods` among
+    /// them; [`DEFAULT_ORIENTATION_METHODS`]).
+    #[serde(default = "default_orientation_methods")]
+    pub orientation_methods: Vec<Method>,
     /// Samples per structural pixel of the fine image kept for the metric
     /// fix (2..=8; [`DEFAULT_FINE_FACTOR`]): its ground sampling distance is
     /// [`BaseParams::window_pixel_m`] / this, whatever the map's own.
@@ -75,6 +98,8 @@ impl BaseParams {
             search_fraction: 0.2,
             spacing_m: 0.0,
             fine_factor: DEFAULT_FINE_FACTOR,
+            representations: DEFAULT_REPRESENTATIONS.to_vec(),
+            orientation_methods: default_orientation_methods(),
         })
     }
 
@@ -119,6 +144,22 @@ impl BaseParams {
                 self.search_fraction,
                 "must be in [0, 0.45] of the footprint",
             ));
+        }
+        if self.representations.is_empty() {
+            return Err(Error::invalid(
+                "representations",
+                "[]",
+                "name at least one representation",
+            ));
+        }
+        for (i, r) in self.representations.iter().enumerate() {
+            if self.representations[..i].contains(r) {
+                return Err(Error::invalid(
+                    "representations",
+                    r.code(),
+                    "each representation once",
+                ));
+            }
         }
         if !(2..=8).contains(&self.fine_factor) {
             return Err(Error::invalid(
@@ -170,6 +211,24 @@ impl BaseParams {
     /// Side M = N + 2R of the stored structural image.
     pub fn structural_px(&self) -> usize {
         self.signal.size + 2 * self.search_radius_px()
+    }
+
+    /// The ensemble's members: [`BaseParams::methods`] on brightness and
+    /// [`BaseParams::orientation_methods`] on orientation, for each of
+    /// [`BaseParams::representations`] ([`Member::select`]).
+    pub fn members(&self) -> Vec<Member> {
+        Member::select(
+            &self.methods,
+            &self.orientation_methods,
+            &self.representations,
+        )
+    }
+
+    /// Whether the orientation representation is used.
+    pub fn uses_orientation(&self) -> bool {
+        self.members()
+            .iter()
+            .any(|m| m.representation == Representation::Orientation)
     }
 
     /// Side of the fine image, pixels: [`BaseParams::fine_factor`] ×

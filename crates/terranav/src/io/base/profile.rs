@@ -7,7 +7,7 @@ use super::BaseParams;
 use crate::adequacy::{AdequacyConfig, AdequacyProfile, Alpha};
 use crate::error::{Error, Result};
 use crate::imagery::GrayImage;
-use crate::method::{Method, Methods, PerMethod};
+use crate::method::{Member, Methods, PerMember};
 use crate::pipeline::SignalConfig;
 
 /// The adequacy profile stored per checkpoint and globally (JSON text): the
@@ -21,15 +21,15 @@ use crate::pipeline::SignalConfig;
 /// over the assessed checkpoints ([`global_profile`]).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Profile {
-    /// Weight of each method (0 for methods not used).
-    pub weights: PerMethod<f64>,
-    /// Φ_k of each method (`None` for methods not used); absent for equal
+    /// Weight of each member (0 for members not used).
+    pub weights: PerMember<f64>,
+    /// Φ_k of each member (`None` for members not used); absent for equal
     /// weights.
     #[serde(default)]
-    pub phi: Option<PerMethod<Option<f64>>>,
+    pub phi: Option<PerMember<Option<f64>>>,
     /// M* = argmin Φ_k; absent for equal weights.
     #[serde(default)]
-    pub selected: Option<Method>,
+    pub selected: Option<Member>,
     /// Whether the weights were measured (`false`: equal weights, e.g. the
     /// assessment failed on a degenerate family).
     #[serde(default)]
@@ -37,11 +37,11 @@ pub struct Profile {
 }
 
 impl Profile {
-    /// Equal weights over `methods` (not assessed).
-    pub fn equal(methods: &[Method]) -> Profile {
-        let w = 1.0 / methods.len().max(1) as f64;
+    /// Equal weights over `members` (not assessed).
+    pub fn equal(members: &[Member]) -> Profile {
+        let w = 1.0 / members.len().max(1) as f64;
         Profile {
-            weights: PerMethod::from_fn(|m| if methods.contains(&m) { w } else { 0.0 }),
+            weights: PerMember::from_fn(|m| if members.contains(&m) { w } else { 0.0 }),
             phi: None,
             selected: None,
             assessed: false,
@@ -51,8 +51,8 @@ impl Profile {
     /// The profile of an assessment: w_k and Φ_k of its rows.
     pub fn from_adequacy(a: &AdequacyProfile) -> Profile {
         Profile {
-            weights: PerMethod::from_fn(|m| a.row(m).map_or(0.0, |r| r.weight)),
-            phi: Some(PerMethod::from_fn(|m| a.row(m).map(|r| r.phi))),
+            weights: PerMember::from_fn(|m| a.row(m).map_or(0.0, |r| r.weight)),
+            phi: Some(PerMember::from_fn(|m| a.row(m).map(|r| r.phi))),
             selected: Some(a.selected),
             assessed: true,
         }
@@ -80,6 +80,8 @@ impl Profile {
 pub fn adequacy_config(params: &BaseParams) -> AdequacyConfig {
     AdequacyConfig {
         methods: params.methods.clone(),
+        representations: params.representations.clone(),
+        orientation_methods: params.orientation_methods.clone(),
         alpha: Alpha::PROJECT,
         ..AdequacyConfig::default()
     }
@@ -97,7 +99,7 @@ pub fn assess_checkpoint(reference: &GrayImage, params: &BaseParams, methods: &M
     };
     match crate::adequacy::assess(reference, &signal, methods, &adequacy_config(params)) {
         Ok(a) => Profile::from_adequacy(&a),
-        Err(_) => Profile::equal(&params.methods),
+        Err(_) => Profile::equal(&params.members()),
     }
 }
 
@@ -105,16 +107,16 @@ pub fn assess_checkpoint(reference: &GrayImage, params: &BaseParams, methods: &M
 /// assessed checkpoint profiles (as `terranav identify`'s global weights);
 /// equal weights when none is assessed.
 pub fn global_profile(params: &BaseParams, profiles: &[Profile]) -> Profile {
-    let assessed: Vec<&PerMethod<Option<f64>>> = profiles
+    let members = params.members();
+    let assessed: Vec<&PerMember<Option<f64>>> = profiles
         .iter()
         .filter(|p| p.assessed)
         .filter_map(|p| p.phi.as_ref())
         .collect();
     if assessed.is_empty() {
-        return Profile::equal(&params.methods);
+        return Profile::equal(&members);
     }
-    let mean: Vec<f64> = params
-        .methods
+    let mean: Vec<f64> = members
         .iter()
         .map(|&m| {
             assessed
@@ -125,13 +127,13 @@ pub fn global_profile(params: &BaseParams, profiles: &[Profile]) -> Profile {
         })
         .collect();
     let Ok(w) = crate::adequacy::weights(&mean, crate::adequacy::DEFAULT_EPSILON) else {
-        return Profile::equal(&params.methods);
+        return Profile::equal(&members);
     };
-    let selected = crate::adequacy::select(&mean).map(|k| params.methods[k]);
-    let at = |v: &[f64], m: Method| params.methods.iter().position(|&x| x == m).map(|k| v[k]);
+    let selected = crate::adequacy::select(&mean).map(|k| members[k]);
+    let at = |v: &[f64], m: Member| members.iter().position(|&x| x == m).map(|k| v[k]);
     Profile {
-        weights: PerMethod::from_fn(|m| at(&w, m).unwrap_or(0.0)),
-        phi: Some(PerMethod::from_fn(|m| at(&mean, m))),
+        weights: PerMember::from_fn(|m| at(&w, m).unwrap_or(0.0)),
+        phi: Some(PerMember::from_fn(|m| at(&mean, m))),
         selected,
         assessed: true,
     }

@@ -11,9 +11,9 @@ use super::{
     TABLES,
 };
 use crate::error::{Error, Result};
-use crate::imagery::GrayImage;
+use crate::imagery::{GrayImage, Representation};
 use crate::io::route::Checkpoint;
-use crate::method::{Method, PerMethod};
+use crate::method::{Member, Method, PerMember};
 
 /// FNV-1a, 64 bit, of `bytes`.
 pub fn fnv1a64(bytes: &[u8]) -> u64 {
@@ -113,7 +113,7 @@ impl ReferenceBase {
             tx.execute("INSERT INTO meta VALUES (?1, ?2)", params![k, v])
                 .map_err(db)?;
         }
-        for m in Method::ALL {
+        for m in Member::product(&Method::ALL, &Representation::ALL) {
             tx.execute(
                 "INSERT INTO scales VALUES (?1, ?2)",
                 params![m.code(), self.scales.get(m)],
@@ -137,10 +137,14 @@ impl ReferenceBase {
             .map_err(db)?;
             let fine = self.fine(i)?;
             let s = &rc.structural;
-            for (kind, w, h, blob) in [
+            let mut blobs = vec![
                 ("structural", s.width(), s.height(), f32_blob(s.pixels())),
                 ("fine", fine.side(), fine.side(), fine.to_blob()),
-            ] {
+            ];
+            if let Some(o) = &rc.orientation {
+                blobs.push(("orientation", o.width(), o.height(), f32_blob(o.pixels())));
+            }
+            for (kind, w, h, blob) in blobs {
                 tx.execute(
                     "INSERT INTO images VALUES (?1, ?2, ?3, ?4, ?5, ?6)",
                     params![
@@ -240,9 +244,11 @@ impl ReferenceBase {
             let mut st = conn
                 .prepare(
                     "SELECT c.seq, c.x_m, c.y_m, c.z_m, c.heading_deg, c.distance_m, c.profile,
-                       i.width, i.height, i.data, i.checksum
-                     FROM checkpoints c LEFT JOIN images i
-                       ON i.seq = c.seq AND i.kind = 'structural'
+                       i.width, i.height, i.data, i.checksum,
+                       o.width, o.height, o.data, o.checksum
+                     FROM checkpoints c
+                       LEFT JOIN images i ON i.seq = c.seq AND i.kind = 'structural'
+                       LEFT JOIN images o ON o.seq = c.seq AND o.kind = 'orientation'
                      ORDER BY c.seq",
                 )
                 .map_err(sql)?;
@@ -261,20 +267,37 @@ impl ReferenceBase {
                 let profile: String = r.get(6).map_err(sql)?;
                 Profile::from_json(&profile)
                     .map_err(|e| corrupt(format!("checkpoint {seq}: {e}")))?;
-                let blob = (
-                    r.get::<_, Option<i64>>(7).map_err(sql)?,
-                    r.get::<_, Option<i64>>(8).map_err(sql)?,
-                    r.get::<_, Option<Vec<u8>>>(9).map_err(sql)?,
-                    r.get::<_, Option<i64>>(10).map_err(sql)?,
-                );
-                let (Some(w), Some(h), Some(data), Some(sum)) = blob else {
-                    return Err(corrupt(format!(
-                        "checkpoint {seq} structural image: missing"
-                    )));
+                let blob = |at: usize| -> Result<Option<Blob>> {
+                    let w = r.get::<_, Option<i64>>(at).map_err(sql)?;
+                    let h = r.get::<_, Option<i64>>(at + 1).map_err(sql)?;
+                    let data = r.get::<_, Option<Vec<u8>>>(at + 2).map_err(sql)?;
+                    let sum = r.get::<_, Option<i64>>(at + 3).map_err(sql)?;
+                    Ok(match (w, h, data, sum) {
+                        (Some(w), Some(h), Some(d), Some(s)) => Some((w, h, d, s)),
+                        _ => None,
+                    })
                 };
-                let structural = f32_image(path, seq, "structural", (w, h, &data, sum), m)?;
+                let missing =
+                    |kind: &str| corrupt(format!("checkpoint {seq} {kind} image: missing"));
+                let (w, h, data, sum) = blob(7)?.ok_or_else(|| missing("structural"))?;
+                let structural = f32_image(path, seq, "structural", (w, h, &data, sum), (m, m))?;
+                let orientation = if params.uses_orientation() {
+                    let (w, h, data, sum) = blob(11)?.ok_or_else(|| missing("orientation"))?;
+                    Some(f32_image(
+                        path,
+                        seq,
+                        "orientation",
+                        (w, h, &data, sum),
+                        (m, 3 * m),
+                    )?)
+                } else {
+                    None
+                };
                 checkpoints.push(ReferenceCheckpoint::unloaded(
-                    checkpoint, structural, profile,
+                    checkpoint,
+                    structural,
+                    orientation,
+                    profile,
                 ));
             }
         }
@@ -360,13 +383,13 @@ fn check_header(path: &Path) -> Result<()> {
     Ok(())
 }
 
-fn read_scales(conn: &Connection, path: &Path) -> Result<PerMethod<f64>> {
+fn read_scales(conn: &Connection, path: &Path) -> Result<PerMember<f64>> {
     let corrupt = |message: String| Error::BaseCorrupt {
         path: path.to_path_buf(),
         message,
     };
     let sql = |e: rusqlite::Error| corrupt(e.to_string());
-    let mut scales = PerMethod::from_fn(|_| 1.0);
+    let mut scales = PerMember::from_fn(|_| 1.0);
     let mut st = conn
         .prepare("SELECT method, scale FROM scales")
         .map_err(sql)?;
@@ -375,7 +398,7 @@ fn read_scales(conn: &Connection, path: &Path) -> Result<PerMethod<f64>> {
         .map_err(sql)?;
     for row in rows {
         let (m, s) = row.map_err(sql)?;
-        let m: Method = m.parse().map_err(|e: Error| corrupt(e.to_string()))?;
+        let m: Member = m.parse().map_err(|e: Error| corrupt(e.to_string()))?;
         if !(s.is_finite() && s > 0.0) {
             return Err(corrupt(format!("scale of {m} is {s}")));
         }
@@ -384,13 +407,16 @@ fn read_scales(conn: &Connection, path: &Path) -> Result<PerMethod<f64>> {
     Ok(scales)
 }
 
+/// An image row of the `images` table: width, height, data, checksum.
+type Blob = (i64, i64, Vec<u8>, i64);
+
 /// Checks a blob (checksum, size) and decodes an f32 image of `side`².
 fn f32_image(
     path: &Path,
     seq: usize,
     kind: &str,
     (w, h, data, sum): (i64, i64, &[u8], i64),
-    side: usize,
+    (ew, eh): (usize, usize),
 ) -> Result<GrayImage> {
     let corrupt = |message: String| Error::BaseCorrupt {
         path: path.to_path_buf(),
@@ -399,9 +425,9 @@ fn f32_image(
     if fnv1a64(data) as i64 != sum {
         return Err(corrupt("checksum mismatch".into()));
     }
-    if w as usize != side || h as usize != side || data.len() != 4 * side * side {
+    if w as usize != ew || h as usize != eh || data.len() != 4 * ew * eh {
         return Err(corrupt(format!(
-            "{w}×{h} ({} bytes), expected {side}×{side}",
+            "{w}×{h} ({} bytes), expected {ew}×{eh}",
             data.len()
         )));
     }
@@ -409,7 +435,7 @@ fn f32_image(
         .chunks_exact(4)
         .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
         .collect();
-    GrayImage::new(side, side, px).map_err(|e| corrupt(e.to_string()))
+    GrayImage::new(ew, eh, px).map_err(|e| corrupt(e.to_string()))
 }
 
 /// Reads and checks checkpoint `seq`'s fine image (`side`²).

@@ -1,0 +1,93 @@
+//! Representations of the structural image (docs/design.md §10): what the
+//! N×N image C_s holds.
+//!
+//! - **Brightness** (the paper's): the z-scored grey level.
+//! - **Orientation**: local structure, which survives a change of band,
+//!   season or light where brightness does not (vegetation is dark in the
+//!   visible and bright in near-infrared, but its edges stay): three
+//!   channels — the gradient magnitude m and the doubled-angle pair
+//!   m·cos 2φ, m·sin 2φ (φ the gradient direction; doubling makes the pair
+//!   blind to the sign of the contrast) — computed at two samples per
+//!   structural pixel, smoothed by a 3×3 binomial filter and averaged over
+//!   each structural pixel ([`orientation_channels`]). It is the first
+//!   circular harmonic of a CFOG-like orientation histogram (Ye et al.,
+//!   IEEE TGRS 2019, doi:10.1109/TGRS.2019.2924684); a rotation by θ
+//!   rotates the pair by 2θ.
+//!
+//! A multi-channel structural image is one [`GrayImage`] with the channels
+//! stacked vertically (width M, height M·channels).
+
+use serde::{Deserialize, Serialize};
+
+use super::patch::orientation_channels;
+use super::raster::GrayImage;
+use crate::error::Result;
+
+/// What a structural image represents.
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize,
+)]
+#[serde(rename_all = "lowercase")]
+pub enum Representation {
+    /// The z-scored grey level (one channel).
+    #[default]
+    Brightness,
+    /// Gradient magnitude and doubled-angle orientation (three channels).
+    Orientation,
+}
+
+impl Representation {
+    /// Both, in order.
+    pub const ALL: [Representation; 2] = [Representation::Brightness, Representation::Orientation];
+
+    /// Channels of the structural image.
+    pub fn channels(self) -> usize {
+        match self {
+            Representation::Brightness => 1,
+            Representation::Orientation => 3,
+        }
+    }
+
+    /// Code on the command line and in files: `brightness`, `orientation`.
+    pub fn code(self) -> &'static str {
+        match self {
+            Representation::Brightness => "brightness",
+            Representation::Orientation => "orientation",
+        }
+    }
+}
+
+impl std::str::FromStr for Representation {
+    type Err = crate::error::Error;
+    fn from_str(s: &str) -> Result<Self> {
+        match s.trim().to_ascii_lowercase().as_str() {
+            "brightness" | "b" => Ok(Representation::Brightness),
+            "orientation" | "o" => Ok(Representation::Orientation),
+            _ => Err(crate::error::Error::invalid(
+                "representation",
+                s,
+                "expected brightness or orientation",
+            )),
+        }
+    }
+}
+
+/// The orientation structural image of a region seen at two samples per
+/// structural pixel (`twice`, side 2M): the three channels of
+/// [`orientation_channels`], 2×2 block means, stacked (M × 3M).
+pub fn orientation_image(twice: &GrayImage) -> Result<GrayImage> {
+    let (w, h) = (twice.width() / 2, twice.height() / 2);
+    let mut out = Vec::with_capacity(3 * w * h);
+    for ch in orientation_channels(twice) {
+        for y in 0..h {
+            for x in 0..w {
+                let s = ch.get(2 * x, 2 * y)
+                    + ch.get(2 * x + 1, 2 * y)
+                    + ch.get(2 * x, 2 * y + 1)
+                    + ch.get(2 * x + 1, 2 * y + 1);
+                out.push(s / 4.0);
+            }
+        }
+    }
+    GrayImage::new(w, 3 * h, out)
+}
