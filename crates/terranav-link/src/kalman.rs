@@ -60,6 +60,7 @@ impl Kalman {
             initial_bias_sigma_m_s2: 0.0,
             gyro_noise_deg_s_rthz: 0.0,
             gating: self.gating,
+            ..EstimatorConfig::default()
         }
     }
 

@@ -1,6 +1,8 @@
 //! A linear Kalman filter for position, velocity and accelerometer bias in
 //! the local frame (x east, y north, z up), with a separate heading filter
-//! (gyro yaw rate predicts, magnetometer corrects).
+//! ([`super::heading`]: heading, magnetometer bias and gyro bias; the gyro
+//! yaw rate predicts, the magnetometer and the heading observations of
+//! terrain fixes correct).
 //!
 //! State x = (p_x, p_y, p_z, v_x, v_y, v_z, b_f, b_r, b_u): position (m),
 //! velocity (m/s) and the accelerometer bias in the body-level frame
@@ -18,6 +20,8 @@
 //! normalised innovation squared (NIS) against the χ² quantile at 99.9 %:
 //! an outlier is reported and not applied.
 
+use super::heading::{HeadingFilter, HeadingNoise};
+
 /// χ² quantiles at 99.9 % for 1, 2 and 3 degrees of freedom.
 pub const CHI2_999: [f64; 3] = [10.828, 13.816, 16.266];
 
@@ -32,6 +36,15 @@ pub struct EstimatorConfig {
     pub initial_bias_sigma_m_s2: f64,
     /// Gyro white noise on the yaw rate, deg/s/√Hz.
     pub gyro_noise_deg_s_rthz: f64,
+    /// Initial 1σ of the gyro's yaw-rate bias, deg/s (0: not estimated).
+    pub gyro_bias_sigma_deg_s: f64,
+    /// Random walk of the gyro's yaw-rate bias, deg/s/√s.
+    pub gyro_bias_walk_deg_s_rts: f64,
+    /// Initial 1σ of the magnetometer's heading bias b_m, degrees (0: not
+    /// estimated, the magnetometer then measures the heading itself).
+    pub mag_bias_sigma_deg: f64,
+    /// Random walk of the magnetometer's bias, deg/√s.
+    pub mag_bias_walk_deg_rts: f64,
     /// Whether updates are gated by the χ² test ([`CHI2_999`]).
     pub gating: bool,
 }
@@ -43,6 +56,10 @@ impl Default for EstimatorConfig {
             bias_walk_m_s3_rthz: 1e-4,
             initial_bias_sigma_m_s2: 0.05,
             gyro_noise_deg_s_rthz: 0.05,
+            gyro_bias_sigma_deg_s: 0.0,
+            gyro_bias_walk_deg_s_rts: 0.0,
+            mag_bias_sigma_deg: 0.0,
+            mag_bias_walk_deg_rts: 0.0,
             gating: true,
         }
     }
@@ -80,14 +97,15 @@ pub struct Estimator {
     config: EstimatorConfig,
     x: [f64; N],
     p: Mat,
-    heading_deg: f64,
-    heading_var_deg2: f64,
+    heading: HeadingFilter,
 }
 
 impl Estimator {
     /// A filter at `position_m` with 1σ `position_sigma_m` (each axis), at
     /// rest with 1σ `velocity_sigma_m_s`, heading `heading_deg` with 1σ
-    /// `heading_sigma_deg`.
+    /// `heading_sigma_deg`, the magnetometer and gyro biases at 0 with the
+    /// configured σ (uncorrelated; see
+    /// [`Estimator::align_heading_to_magnetometer`]).
     pub fn new(
         config: EstimatorConfig,
         position_m: [f64; 3],
@@ -108,8 +126,12 @@ impl Estimator {
             config,
             x,
             p,
-            heading_deg: heading_deg.rem_euclid(360.0),
-            heading_var_deg2: heading_sigma_deg.powi(2),
+            heading: HeadingFilter::new(
+                heading_deg,
+                heading_sigma_deg,
+                config.mag_bias_sigma_deg,
+                config.gyro_bias_sigma_deg_s,
+            ),
         }
     }
 
@@ -149,12 +171,41 @@ impl Estimator {
 
     /// Heading estimate, degrees clockwise from north in [0, 360).
     pub fn heading_deg(&self) -> f64 {
-        self.heading_deg
+        self.heading.heading_deg()
     }
 
-    /// 1σ of the heading, degrees.
+    /// 1σ of the heading, degrees (it includes the uncertainty of the
+    /// magnetometer bias: between heading observations the heading is the
+    /// magnetometer's minus the estimated bias).
     pub fn heading_sigma_deg(&self) -> f64 {
-        self.heading_var_deg2.max(0.0).sqrt()
+        self.heading.sigma(0)
+    }
+
+    /// Estimate of the magnetometer's heading bias b_m, degrees (the
+    /// magnetometer reads ψ + b_m).
+    pub fn mag_bias_deg(&self) -> f64 {
+        self.heading.mag_bias_deg()
+    }
+
+    /// 1σ of [`Estimator::mag_bias_deg`], degrees.
+    pub fn mag_bias_sigma_deg(&self) -> f64 {
+        self.heading.sigma(1)
+    }
+
+    /// Estimate of the gyro's yaw-rate bias, deg/s.
+    pub fn gyro_bias_deg_s(&self) -> f64 {
+        self.heading.gyro_bias_deg_s()
+    }
+
+    /// 1σ of [`Estimator::gyro_bias_deg_s`], deg/s.
+    pub fn gyro_bias_sigma_deg_s(&self) -> f64 {
+        self.heading.sigma(2)
+    }
+
+    /// Covariance of the heading filter's state (ψ in degrees, b_m in
+    /// degrees, b_g in deg/s).
+    pub fn heading_covariance(&self) -> [[f64; 3]; 3] {
+        self.heading.covariance()
     }
 
     /// Dead reckoning over `dt_s` seconds with the measured acceleration
@@ -168,7 +219,7 @@ impl Estimator {
         }
         let dt = dt_s;
         // R(ψ̂): body (forward, right, up) → local (east, north, up).
-        let (sn, cs) = self.heading_deg.to_radians().sin_cos();
+        let (sn, cs) = self.heading_deg().to_radians().sin_cos();
         let r = [[sn, cs, 0.0], [cs, -sn, 0.0], [0.0, 0.0, 1.0]];
         let b = [self.x[6], self.x[7], self.x[8]];
         for i in 0..3 {
@@ -202,38 +253,41 @@ impl Estimator {
     }
 
     /// Heading prediction over `dt_s` with the gyro's yaw rate (deg/s,
-    /// clockwise positive).
+    /// clockwise positive), less the estimated gyro bias.
     pub fn predict_heading(&mut self, dt_s: f64, yaw_rate_deg_s: f64) {
-        if !(dt_s.is_finite() && dt_s > 0.0 && yaw_rate_deg_s.is_finite()) {
-            return;
-        }
-        self.heading_deg = (self.heading_deg + yaw_rate_deg_s * dt_s).rem_euclid(360.0);
-        self.heading_var_deg2 += self.config.gyro_noise_deg_s_rthz.powi(2) * dt_s;
+        let c = &self.config;
+        let noise = HeadingNoise {
+            gyro_deg_s_rthz: c.gyro_noise_deg_s_rthz,
+            mag_bias_walk_deg_rts: c.mag_bias_walk_deg_rts,
+            gyro_bias_walk_deg_s_rts: c.gyro_bias_walk_deg_s_rts,
+        };
+        self.heading.predict(dt_s, yaw_rate_deg_s, &noise);
     }
 
-    /// Magnetometer heading update (degrees, 1σ `sigma_deg`), the innovation
-    /// wrapped to (−180°, 180°].
+    /// The heading from one magnetometer reading `heading_deg` (white noise
+    /// 1σ `sigma_deg`) less the estimated bias, with the covariance that
+    /// couples it to the bias (for the start: the reading's bias is the
+    /// heading's error).
+    pub fn align_heading_to_magnetometer(&mut self, heading_deg: f64, sigma_deg: f64) {
+        self.heading.align_to_magnetometer(heading_deg, sigma_deg);
+    }
+
+    /// Magnetometer update: the reading `heading_deg` is ψ + b_m plus white
+    /// noise of 1σ `sigma_deg` (with no bias state, `sigma_deg` must cover
+    /// the bias too); the innovation wrapped to (−180°, 180°]; gated.
     pub fn update_heading(&mut self, heading_deg: f64, sigma_deg: f64) -> Update {
-        let r = sigma_deg.powi(2);
-        let nu = wrap_deg(heading_deg - self.heading_deg);
-        let s = self.heading_var_deg2 + r;
-        if !(nu.is_finite() && s > 0.0) {
-            return Update {
-                nis: f64::NAN,
-                applied: false,
-            };
-        }
-        let nis = nu * nu / s;
-        if self.config.gating && nis > CHI2_999[0] {
-            return Update {
-                nis,
-                applied: false,
-            };
-        }
-        let k = self.heading_var_deg2 / s;
-        self.heading_deg = (self.heading_deg + k * nu).rem_euclid(360.0);
-        self.heading_var_deg2 *= 1.0 - k;
-        Update { nis, applied: true }
+        self.heading
+            .update_magnetometer(heading_deg, sigma_deg, self.config.gating)
+    }
+
+    /// A heading observation of a terrain fix (degrees, 1σ `sigma_deg`):
+    /// the heading the query's geometric correction used plus the fix's
+    /// heading correction ([`crate::localization::Fix::heading_correction_deg`],
+    /// docs/design.md §10). It observes ψ alone, so together with the
+    /// magnetometer it makes the magnetometer bias observable. Gated.
+    pub fn update_heading_fix(&mut self, heading_deg: f64, sigma_deg: f64) -> Update {
+        self.heading
+            .update_heading(heading_deg, sigma_deg, self.config.gating)
     }
 
     /// A checkpoint fix at (`x_m`, `y_m`) with 1σ `sigma_m` per axis (see

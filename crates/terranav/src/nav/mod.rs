@@ -10,6 +10,7 @@
 
 pub mod estimator;
 pub mod guidance;
+pub mod heading;
 
 pub use estimator::{Estimator, EstimatorConfig, Update, fix_sigma_m};
 pub use guidance::{Guidance, Phase, ReturnMode, Target};

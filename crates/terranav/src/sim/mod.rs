@@ -38,7 +38,8 @@ use crate::imagery::ViewGeometry;
 use crate::io::base::{BaseParams, ReferenceBase};
 use crate::io::map::Map;
 use crate::io::route::{Checkpoint, Route, Waypoint};
-use crate::localization::{Recognizer, SearchOptions};
+use crate::localization::{MAX_HEADING_SIGMA_DEG, PoseUncertainty, Recognizer, SearchOptions};
+use crate::nav::estimator::wrap_deg;
 use crate::nav::{Estimator, EstimatorConfig, Guidance, Phase, fix_sigma_m};
 
 pub use report::{Figures, FixRecord, Summary, TraceRow};
@@ -216,6 +217,50 @@ impl Mission {
 /// Fewest candidates of a recognition (so κ compares several places).
 pub const GATE_MIN: usize = 5;
 
+/// Smallest σ of the heading the pose search is given, degrees: below it
+/// the filter's σ is not trusted (the lattice then spans ±3°).
+pub const HEADING_SIGMA_FLOOR_DEG: f64 = 1.0;
+/// Smallest σ of the altitude the pose search is given, relative.
+pub const ALTITUDE_SIGMA_FLOOR: f64 = 0.01;
+/// Smallest σ of a fix's heading observation, degrees.
+pub const HEADING_FIX_SIGMA_FLOOR_DEG: f64 = 0.2;
+
+/// The pose uncertainty a frame is recognised with (docs/design.md §10):
+/// the scenario's `[recognition]` overrides, else the heading σ of the
+/// estimator (which includes the magnetometer bias's), floored at
+/// [`HEADING_SIGMA_FLOOR_DEG`] and capped at a third of
+/// [`MAX_HEADING_SIGMA_DEG`] (the lattice's ±3σ), and the barometer's
+/// error at `t_s` — white noise and the random walk of its bias,
+/// √(σ² + drift²·t) — relative to `altitude_m`, floored at
+/// [`ALTITUDE_SIGMA_FLOOR`].
+pub fn search_pose(
+    s: &Scenario,
+    estimator_heading_sigma_deg: f64,
+    altitude_m: f64,
+    t_s: f64,
+) -> PoseUncertainty {
+    let heading = s.recognition.heading_sigma_deg.unwrap_or_else(|| {
+        let h = if estimator_heading_sigma_deg.is_finite() {
+            estimator_heading_sigma_deg
+        } else {
+            MAX_HEADING_SIGMA_DEG
+        };
+        h.clamp(HEADING_SIGMA_FLOOR_DEG, MAX_HEADING_SIGMA_DEG / 3.0)
+    });
+    let altitude = s.recognition.altitude_sigma.unwrap_or_else(|| {
+        let b = &s.baro;
+        let sigma_m = b.sigma_m.hypot(b.drift_m_rts * t_s.max(0.0).sqrt());
+        (sigma_m / altitude_m.max(1.0)).clamp(
+            ALTITUDE_SIGMA_FLOOR,
+            crate::localization::MAX_ALTITUDE_SIGMA / 3.0,
+        )
+    });
+    PoseUncertainty {
+        heading_sigma_deg: heading,
+        altitude_sigma: altitude,
+    }
+}
+
 struct Runner<'a> {
     m: &'a Mission,
     rng: ChaCha8Rng,
@@ -247,6 +292,7 @@ impl<'a> Runner<'a> {
         let imu = Imu::new(s.imu.grade, rng);
         let mut baro = Baro::new(s.baro.sigma_m, s.baro.drift_m_rts);
         let mag = Magnetometer::new(s.magnetometer.sigma_deg, s.magnetometer.bias_sigma_deg, rng);
+        let biases = (mag.bias_deg, imu.gyro_bias_deg_s);
         let gnss = Gnss {
             sigma_h_m: s.gnss.sigma_h_m,
             sigma_v_m: s.gnss.sigma_v_m,
@@ -294,20 +340,22 @@ impl<'a> Runner<'a> {
             accel_noise_m_s2_rthz: spec.accel_noise_m_s2_rthz.max(0.02),
             bias_walk_m_s3_rthz: 1e-3,
             initial_bias_sigma_m_s2: spec.accel_bias_m_s2.max(0.005),
-            gyro_noise_deg_s_rthz: (spec.gyro_noise_deg_s_rthz + spec.gyro_bias_deg_s).max(0.005),
+            gyro_noise_deg_s_rthz: spec.gyro_noise_deg_s_rthz.max(0.005),
+            // The heading filter estimates the gyro's and the
+            // magnetometer's biases (nav::heading); the magnetometer's is
+            // learned from the fixes' heading corrections.
+            gyro_bias_sigma_deg_s: spec.gyro_bias_deg_s.max(0.005),
+            gyro_bias_walk_deg_s_rts: 1e-4,
+            mag_bias_sigma_deg: s.magnetometer.bias_sigma_deg.max(0.05),
+            mag_bias_walk_deg_rts: 0.002,
             gating: true,
         };
         let floor = |v: f64| v.max(0.05);
         let p0 = gnss.measure(m.home, rng);
         let h0 = mag.measure(first_heading, rng);
-        let mut tan = Estimator::new(
-            est_cfg,
-            p0,
-            floor(s.gnss.sigma_h_m),
-            0.1,
-            h0,
-            floor(s.magnetometer.sigma_deg + s.magnetometer.bias_sigma_deg),
-        );
+        let mag_sigma = floor(s.magnetometer.sigma_deg);
+        let mut tan = Estimator::new(est_cfg, p0, floor(s.gnss.sigma_h_m), 0.1, h0, mag_sigma);
+        tan.align_heading_to_magnetometer(h0, mag_sigma);
         let mut ins = tan.clone();
         let model = CameraModel::from_scenario(&s.camera);
         let mut drift = Drift::default();
@@ -371,9 +419,8 @@ impl<'a> Runner<'a> {
             }
             if step.is_multiple_of(mag_every) {
                 let h = mag.measure(truth.heading_deg, rng);
-                let sigma = floor(s.magnetometer.sigma_deg + s.magnetometer.bias_sigma_deg);
                 for e in [&mut tan, &mut ins] {
-                    e.update_heading(h, sigma);
+                    e.update_heading(h, mag_sigma);
                 }
             }
             drift.step(&model, dt, rng);
@@ -435,6 +482,14 @@ impl<'a> Runner<'a> {
                         error_m: f64::NAN,
                         wrong: false,
                         note: String::new(),
+                        search_heading_sigma_deg: f64::NAN,
+                        search_altitude_sigma: f64::NAN,
+                        heading_correction_deg: f64::NAN,
+                        heading_sigma_deg: f64::NAN,
+                        true_heading_correction_deg: f64::NAN,
+                        heading_applied: false,
+                        scale_correction: f64::NAN,
+                        true_scale_correction: f64::NAN,
                     };
                     match camera::render(cam_map, &model, &pose, &drift, rng) {
                         Err(e) => {
@@ -450,8 +505,14 @@ impl<'a> Runner<'a> {
                                 roll_deg: roll + att * normal(rng),
                                 pitch_deg: pitch + att * normal(rng),
                             };
+                            let pose = search_pose(s, tan.heading_sigma_deg(), view.altitude_m, t);
+                            record.search_heading_sigma_deg = pose.heading_sigma_deg;
+                            record.search_altitude_sigma = pose.altitude_sigma;
+                            record.true_heading_correction_deg =
+                                wrap_deg(truth.heading_deg - view.heading_deg);
+                            record.true_scale_correction = truth.position_m[2] / view.altitude_m;
                             let located = rec
-                                .query(&frame, &view)
+                                .query_with_pose(&frame, &view, &pose)
                                 .and_then(|q| rec.locate_among(&q, &gate));
                             match located {
                                 Err(e) => {
@@ -466,6 +527,10 @@ impl<'a> Runner<'a> {
                                     record.accepted = fix.accepted;
                                     record.error_m = (fix.x_m - truth.position_m[0])
                                         .hypot(fix.y_m - truth.position_m[1]);
+                                    record.heading_correction_deg = fix.heading_correction_deg;
+                                    record.heading_sigma_deg =
+                                        fix.heading_sigma_deg.unwrap_or(f64::NAN);
+                                    record.scale_correction = fix.scale_correction;
                                     if fix.accepted {
                                         let sigma = fix_sigma_m(fix.reliability, nav.fix_sigma_m);
                                         let u = tan.update_fix(fix.x_m, fix.y_m, sigma);
@@ -477,6 +542,18 @@ impl<'a> Runner<'a> {
                                     if record.applied {
                                         last_seq = Some(fix.seq);
                                         missed = 0;
+                                        // The heading the frame was
+                                        // corrected with plus the pose
+                                        // search's correction: an
+                                        // observation of ψ, which teaches
+                                        // the filter the magnetometer bias.
+                                        if let Some(sigma) = fix.heading_sigma_deg {
+                                            let u = tan.update_heading_fix(
+                                                view.heading_deg + fix.heading_correction_deg,
+                                                sigma.max(HEADING_FIX_SIGMA_FLOOR_DEG),
+                                            );
+                                            record.heading_applied = u.applied;
+                                        }
                                     } else {
                                         missed += 1;
                                     }
@@ -521,6 +598,7 @@ impl<'a> Runner<'a> {
                     &ins,
                     target.phase,
                     lost_at.is_none(),
+                    biases,
                 ));
             }
             if target.phase == Phase::Landed {
@@ -538,6 +616,7 @@ impl<'a> Runner<'a> {
             &ins,
             guidance.phase(),
             lost_at.is_none(),
+            biases,
         ));
         let p = truth.position_m;
         let home = m.home;
@@ -568,6 +647,10 @@ impl<'a> Runner<'a> {
                 .filter(|f| f.seq.is_some() && !f.applied)
                 .count(),
             fixes_wrong: fixes.iter().filter(|f| f.wrong).count(),
+            heading_fixes_applied: fixes.iter().filter(|f| f.heading_applied).count(),
+            mag_bias_deg: mag.bias_deg,
+            mag_bias_estimate_deg: tan.mag_bias_deg(),
+            mag_bias_sigma_deg: tan.mag_bias_sigma_deg(),
         };
         Ok(Run {
             summary,
@@ -577,6 +660,8 @@ impl<'a> Runner<'a> {
     }
 }
 
+/// The trace row of this step; `biases` are the true magnetometer (deg)
+/// and gyro (deg/s) biases.
 fn self_row(
     t: f64,
     truth: &Vehicle,
@@ -584,6 +669,7 @@ fn self_row(
     ins: &Estimator,
     phase: Phase,
     gnss: bool,
+    biases: (f64, f64),
 ) -> TraceRow {
     let p = truth.position_m;
     let e = tan.position();
@@ -600,5 +686,11 @@ fn self_row(
         sigma_m: tan.horizontal_sigma_m(),
         heading_deg: truth.heading_deg,
         est_heading_deg: tan.heading_deg(),
+        heading_sigma_deg: tan.heading_sigma_deg(),
+        mag_bias_deg: tan.mag_bias_deg(),
+        mag_bias_sigma_deg: tan.mag_bias_sigma_deg(),
+        true_mag_bias_deg: biases.0,
+        gyro_bias_deg_s: tan.gyro_bias_deg_s(),
+        true_gyro_bias_deg_s: biases.1,
     }
 }

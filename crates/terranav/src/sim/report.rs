@@ -1,7 +1,8 @@
 //! The report of a run: `summary.json`, `trace.csv`, `fixes.csv` and PNG
 //! plots (the map with the route, checkpoints and the true, estimated and
 //! INS-only trajectories; the position error against time for both; the
-//! reliability κ of each fix against time), all written atomically; and the
+//! reliability κ of each fix against time; the magnetometer bias estimate
+//! against time with its truth), all written atomically; and the
 //! Monte-Carlo table (median and 95th percentile of each figure).
 
 use std::fmt::Write as _;
@@ -56,6 +57,19 @@ pub struct Summary {
     pub fixes_rejected: usize,
     /// Applied fixes farther than `navigation.wrong_fix_m` from the truth.
     pub fixes_wrong: usize,
+    /// Heading observations of applied fixes applied to the heading filter
+    /// (passed its χ² gate).
+    #[serde(default)]
+    pub heading_fixes_applied: usize,
+    /// The magnetometer's simulated bias, degrees.
+    #[serde(default)]
+    pub mag_bias_deg: f64,
+    /// The terrain-aided estimator's estimate of it at the end, degrees.
+    #[serde(default)]
+    pub mag_bias_estimate_deg: f64,
+    /// 1σ of that estimate, degrees.
+    #[serde(default)]
+    pub mag_bias_sigma_deg: f64,
 }
 
 /// One processed camera frame.
@@ -89,6 +103,24 @@ pub struct FixRecord {
     pub wrong: bool,
     /// Why there is no fix.
     pub note: String,
+    /// σ of the heading the pose search covered (±3σ), degrees.
+    pub search_heading_sigma_deg: f64,
+    /// σ of the altitude the pose search covered (±3σ), relative.
+    pub search_altitude_sigma: f64,
+    /// Heading correction of the fix, degrees (true heading = the query's
+    /// heading + this).
+    pub heading_correction_deg: f64,
+    /// Its σ, degrees (NaN when the heading was not searched).
+    pub heading_sigma_deg: f64,
+    /// What the heading correction should be: true heading − the query's
+    /// heading, degrees.
+    pub true_heading_correction_deg: f64,
+    /// The heading observation was applied to the heading filter.
+    pub heading_applied: bool,
+    /// Scale correction of the fix (true altitude = the query's × this).
+    pub scale_correction: f64,
+    /// What it should be: true altitude / the query's altitude.
+    pub true_scale_correction: f64,
 }
 
 /// One trace sample.
@@ -116,17 +148,29 @@ pub struct TraceRow {
     pub heading_deg: f64,
     /// Estimated heading, degrees.
     pub est_heading_deg: f64,
+    /// 1σ of the estimated heading, degrees.
+    pub heading_sigma_deg: f64,
+    /// Estimated magnetometer bias, degrees.
+    pub mag_bias_deg: f64,
+    /// 1σ of the estimated magnetometer bias, degrees.
+    pub mag_bias_sigma_deg: f64,
+    /// The simulated magnetometer bias, degrees.
+    pub true_mag_bias_deg: f64,
+    /// Estimated gyro yaw-rate bias, deg/s.
+    pub gyro_bias_deg_s: f64,
+    /// The simulated gyro yaw-rate bias, deg/s.
+    pub true_gyro_bias_deg_s: f64,
 }
 
 /// The trace as CSV text.
 pub fn trace_csv(trace: &[TraceRow]) -> String {
     let mut s = String::from(
-        "t_s,phase,gnss,x_m,y_m,z_m,est_x_m,est_y_m,est_z_m,ins_x_m,ins_y_m,ins_z_m,error_m,ins_error_m,sigma_m,heading_deg,est_heading_deg\n",
+        "t_s,phase,gnss,x_m,y_m,z_m,est_x_m,est_y_m,est_z_m,ins_x_m,ins_y_m,ins_z_m,error_m,ins_error_m,sigma_m,heading_deg,est_heading_deg,heading_sigma_deg,mag_bias_deg,mag_bias_sigma_deg,true_mag_bias_deg,gyro_bias_deg_s,true_gyro_bias_deg_s\n",
     );
     for r in trace {
         let _ = writeln!(
             s,
-            "{:.2},{},{},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.2},{:.2}",
+            "{:.2},{},{},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.2},{:.2},{:.3},{:.3},{:.3},{:.3},{:.5},{:.5}",
             r.t_s,
             r.phase.name(),
             u8::from(r.gnss),
@@ -143,7 +187,13 @@ pub fn trace_csv(trace: &[TraceRow]) -> String {
             r.ins_error_m,
             r.sigma_m,
             r.heading_deg,
-            r.est_heading_deg
+            r.est_heading_deg,
+            r.heading_sigma_deg,
+            r.mag_bias_deg,
+            r.mag_bias_sigma_deg,
+            r.true_mag_bias_deg,
+            r.gyro_bias_deg_s,
+            r.true_gyro_bias_deg_s
         );
     }
     s
@@ -152,12 +202,12 @@ pub fn trace_csv(trace: &[TraceRow]) -> String {
 /// The processed frames as CSV text.
 pub fn fixes_csv(fixes: &[FixRecord]) -> String {
     let mut s = String::from(
-        "t_s,phase,seq,x_m,y_m,true_x_m,true_y_m,reliability,accepted,applied,nis,error_m,wrong,note\n",
+        "t_s,phase,seq,x_m,y_m,true_x_m,true_y_m,reliability,accepted,applied,nis,error_m,wrong,note,search_heading_sigma_deg,search_altitude_sigma,heading_correction_deg,heading_sigma_deg,true_heading_correction_deg,heading_applied,scale_correction,true_scale_correction\n",
     );
     for f in fixes {
         let _ = writeln!(
             s,
-            "{:.2},{},{},{:.3},{:.3},{:.3},{:.3},{:.4},{},{},{:.3},{:.3},{},\"{}\"",
+            "{:.2},{},{},{:.3},{:.3},{:.3},{:.3},{:.4},{},{},{:.3},{:.3},{},\"{}\",{:.3},{:.4},{:.3},{:.3},{:.3},{},{:.5},{:.5}",
             f.t_s,
             f.phase.name(),
             f.seq.map_or(String::new(), |q| q.to_string()),
@@ -171,7 +221,15 @@ pub fn fixes_csv(fixes: &[FixRecord]) -> String {
             f.nis,
             f.error_m,
             u8::from(f.wrong),
-            f.note.replace('"', "'")
+            f.note.replace('"', "'"),
+            f.search_heading_sigma_deg,
+            f.search_altitude_sigma,
+            f.heading_correction_deg,
+            f.heading_sigma_deg,
+            f.true_heading_correction_deg,
+            u8::from(f.heading_applied),
+            f.scale_correction,
+            f.true_scale_correction
         );
     }
     s
@@ -179,7 +237,7 @@ pub fn fixes_csv(fixes: &[FixRecord]) -> String {
 
 /// Writes the report of `run` into `dir` (created if missing):
 /// `summary.json`, `trace.csv`, `fixes.csv`, `map.png`, `error.png`,
-/// `reliability.png`.
+/// `reliability.png`, `heading.png`.
 ///
 /// # Errors
 /// [`Error::Io`] for the folder or a file; [`Error::Plot`] when a plot
@@ -199,6 +257,7 @@ pub fn write_report(dir: &Path, mission: &Mission, run: &Run) -> Result<()> {
     plot_map(&dir.join("map.png"), mission, run)?;
     plot_error(&dir.join("error.png"), run)?;
     plot_reliability(&dir.join("reliability.png"), run)?;
+    plot_heading_bias(&dir.join("heading.png"), run)?;
     Ok(())
 }
 
@@ -322,6 +381,40 @@ pub fn plot_reliability(path: &Path, run: &Run) -> Result<()> {
     )
 }
 
+/// The terrain-aided estimator's magnetometer bias b̂_m ± 2σ against time,
+/// with the simulated bias.
+///
+/// # Errors
+/// As [`line_chart`].
+pub fn plot_heading_bias(path: &Path, run: &Run) -> Result<()> {
+    let series = |name: &str, f: &dyn Fn(&TraceRow) -> f64| Series {
+        name: name.into(),
+        points: run.trace.iter().map(|r| (r.t_s, f(r))).collect(),
+    };
+    let s = &run.summary;
+    line_chart(
+        path,
+        &LineChart {
+            title: format!(
+                "Magnetometer bias: simulated {:.2}°, estimated {:.2}° ± {:.2}° at the end",
+                s.mag_bias_deg, s.mag_bias_estimate_deg, s.mag_bias_sigma_deg
+            ),
+            x_label: "time, s".into(),
+            y_label: "bias, degrees".into(),
+            series: vec![
+                series("estimate", &|r| r.mag_bias_deg),
+                series("estimate + 2σ", &|r| {
+                    r.mag_bias_deg + 2.0 * r.mag_bias_sigma_deg
+                }),
+                series("estimate − 2σ", &|r| {
+                    r.mag_bias_deg - 2.0 * r.mag_bias_sigma_deg
+                }),
+                series("simulated", &|r| r.true_mag_bias_deg),
+            ],
+        },
+    )
+}
+
 /// One row of the Monte-Carlo table.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Stat {
@@ -351,7 +444,7 @@ pub fn percentile(v: &[f64], q: f64) -> f64 {
 /// Median, 95th percentile and maximum of each figure over `runs`.
 pub fn monte_carlo(runs: &[Summary]) -> Vec<Stat> {
     type Figure = (&'static str, fn(&Summary) -> f64);
-    let figures: [Figure; 11] = [
+    let figures: [Figure; 14] = [
         ("TAN RMSE (m)", |s| s.tan.rmse_m),
         ("TAN max error (m)", |s| s.tan.max_error_m),
         ("TAN final distance to home (m)", |s| {
@@ -365,6 +458,13 @@ pub fn monte_carlo(runs: &[Summary]) -> Vec<Stat> {
         ("fixes accepted", |s| s.fixes_accepted as f64),
         ("fixes rejected", |s| s.fixes_rejected as f64),
         ("fixes wrong", |s| s.fixes_wrong as f64),
+        ("heading fixes applied", |s| s.heading_fixes_applied as f64),
+        ("magnetometer bias error at landing (deg)", |s| {
+            (s.mag_bias_estimate_deg - s.mag_bias_deg).abs()
+        }),
+        ("magnetometer bias σ at landing (deg)", |s| {
+            s.mag_bias_sigma_deg
+        }),
         ("time without GNSS (s)", |s| s.gnss_loss_s),
         ("distance flown (m)", |s| s.distance_flown_m),
     ];

@@ -60,6 +60,9 @@ pub struct Scenario {
     /// Terrain-aided navigation.
     #[serde(default)]
     pub navigation: NavigationSection,
+    /// Pose uncertainty of the recognition.
+    #[serde(default)]
+    pub recognition: RecognitionSection,
     /// Simulation.
     #[serde(default)]
     pub sim: SimSection,
@@ -325,6 +328,19 @@ impl Default for NavigationSection {
     }
 }
 
+/// `[recognition]`: the uncertainty of the heading and altitude that the
+/// pose search covers (±3σ, docs/design.md §10). Each key is an override;
+/// by default both come from the navigation ([`super::search_pose`]: the
+/// estimator's heading σ, the barometer's error).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RecognitionSection {
+    /// σ of the heading, degrees (0..=45; 0 = trust the heading).
+    pub heading_sigma_deg: Option<f64>,
+    /// σ of the altitude above ground, a fraction (0..=0.25; 0 = trust it).
+    pub altitude_sigma: Option<f64>,
+}
+
 /// `[sim]`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -501,6 +517,29 @@ impl Scenario {
             "navigation.trigger_fraction",
             self.navigation.trigger_fraction,
         )?;
+        let within = |key: &str, v: f64, max: f64, unit: &str| -> Result<()> {
+            if v.is_finite() && (0.0..=max).contains(&v) {
+                Ok(())
+            } else {
+                Err(err(key, format!("{v} must be a σ within 0..={max}{unit}")))
+            }
+        };
+        if let Some(h) = self.recognition.heading_sigma_deg {
+            within(
+                "recognition.heading_sigma_deg",
+                h,
+                crate::localization::MAX_HEADING_SIGMA_DEG,
+                " degrees",
+            )?;
+        }
+        if let Some(a) = self.recognition.altitude_sigma {
+            within(
+                "recognition.altitude_sigma",
+                a,
+                crate::localization::MAX_ALTITUDE_SIGMA,
+                " (a fraction of the altitude)",
+            )?;
+        }
         if self.sim.runs == 0 {
             return Err(err("sim.runs", "must be ≥ 1".into()));
         }
@@ -569,6 +608,46 @@ mod tests {
             msg.contains("flight.speed_m_s") && msg.contains("line 6"),
             "{msg}"
         );
+    }
+
+    #[test]
+    fn recognition_overrides_are_validated_by_key_and_line() {
+        let text =
+            format!("{MINIMAL}[recognition]\nheading_sigma_deg = 2\naltitude_sigma = 0.02\n");
+        let s = Scenario::parse(&text, Path::new("s.toml")).unwrap();
+        assert_eq!(s.recognition.heading_sigma_deg, Some(2.0));
+        assert_eq!(s.recognition.altitude_sigma, Some(0.02));
+        assert_eq!(
+            Scenario::parse(MINIMAL, Path::new("s.toml"))
+                .unwrap()
+                .recognition,
+            RecognitionSection::default()
+        );
+        for (extra, key, line) in [
+            (
+                "heading_sigma_deg = 50",
+                "recognition.heading_sigma_deg",
+                "line 6",
+            ),
+            (
+                "heading_sigma_deg = -1",
+                "recognition.heading_sigma_deg",
+                "line 6",
+            ),
+            (
+                "altitude_sigma = 0.3",
+                "recognition.altitude_sigma",
+                "line 6",
+            ),
+        ] {
+            let text = format!("{MINIMAL}[recognition]\n{extra}\n");
+            let e = Scenario::parse(&text, Path::new("s.toml")).unwrap_err();
+            let msg = e.to_string();
+            assert!(
+                msg.contains(key) && msg.contains(line) && msg.contains("s.toml"),
+                "{msg}"
+            );
+        }
     }
 
     #[test]
