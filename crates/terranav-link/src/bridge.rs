@@ -35,6 +35,19 @@
 //! fix and VISION_POSITION_ESTIMATE (which has no quality field) is not
 //! sent. `reset_counter` is incremented when an accepted fix lies farther
 //! than max(`jump_m`, 3σ) from the prediction.
+//!
+//! # Heading
+//! The attitude sent is the autopilot's own with variance
+//! [`messages::ATTITUDE_VARIANCE_RAD2`] (not a measurement), except once
+//! per accepted fix whose pose search measured the heading
+//! ([`terranav::localization::Fix::heading_correction_deg`], docs/design.md
+//! §10): the next ODOMETRY and VISION_POSITION_ESTIMATE carry yaw = the
+//! autopilot's yaw + the fix's heading correction, with the correction's
+//! variance. Once, because the correction is relative to the autopilot's yaw
+//! at the frame's capture: sent with every message, an autopilot fusing it
+//! would fuse the same correction again and again (and, having moved its
+//! yaw towards it, be pushed past it). Roll and pitch stay the autopilot's
+//! with the large variance.
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -195,6 +208,17 @@ pub fn sigma_from_reliability(kappa: f64, gsd_m: f64, fix_sigma_px: f64) -> f64 
     fix_sigma_px * gsd_m / kappa.max(0.01)
 }
 
+/// An angle wrapped to (−π, π].
+pub fn wrap_pi(a: f64) -> f64 {
+    let tau = std::f64::consts::TAU;
+    let w = (a + std::f64::consts::PI).rem_euclid(tau) - std::f64::consts::PI;
+    if w == -std::f64::consts::PI {
+        std::f64::consts::PI
+    } else {
+        w
+    }
+}
+
 /// One frame for the localisation thread.
 struct Job {
     index: usize,
@@ -205,7 +229,13 @@ struct Job {
 }
 
 enum Outcome {
-    Accepted { x_m: f64, y_m: f64, kappa: f64 },
+    Accepted {
+        x_m: f64,
+        y_m: f64,
+        kappa: f64,
+        /// Heading correction and its σ, degrees, when searched.
+        heading: Option<(f64, f64)>,
+    },
     Rejected,
     Failed(String),
 }
@@ -234,6 +264,9 @@ fn localize(localizer: &mut Localizer, job: &Job) -> Outcome {
             x_m: fix.x_m,
             y_m: fix.y_m,
             kappa: fix.reliability,
+            heading: fix
+                .heading_sigma_deg
+                .map(|sigma| (fix.heading_correction_deg, sigma)),
         },
         Ok(_) | Err(_) => Outcome::Rejected,
     }
@@ -354,6 +387,9 @@ pub fn run(
     let mut failed = false;
     let mut last_quality: i8 = -1;
     let mut reset_counter: u8 = 0;
+    // The heading correction (rad) and its σ of the last accepted fix, until
+    // it has been sent once.
+    let mut heading_to_send: Option<(f64, f64)> = None;
     let mut silent = false;
     let mut waiting_note = started + Duration::from_secs(5);
     let mut tick: u32 = 0;
@@ -487,8 +523,14 @@ pub fn run(
             s.frames.latency_ms_max = s.frames.latency_ms_max.max(latency_ms);
             last_done = Some(now);
             match d.outcome {
-                Outcome::Accepted { x_m, y_m, kappa } => {
+                Outcome::Accepted {
+                    x_m,
+                    y_m,
+                    kappa,
+                    heading,
+                } => {
                     s.frames.accepted += 1;
+                    heading_to_send = heading.map(|(c, sigma)| (c.to_radians(), sigma.to_radians()));
                     let sigma_m = sigma_from_reliability(kappa, gsd_m, config.fix_sigma_px);
                     if let Some(prior) = estimator.estimate(d.time_s) {
                         let jump = (x_m - prior.x_m).hypot(y_m - prior.y_m);
@@ -546,6 +588,13 @@ pub fn run(
             } else {
                 last_quality
             };
+            // The terrain fix's heading, once (module docs, "Heading").
+            let (yaw, yaw_sigma_rad) = match heading_to_send.take() {
+                Some((correction, sigma)) if quality > 0 && (e.odometry || e.vision) => {
+                    (wrap_pi(yaw + correction), Some(sigma))
+                }
+                _ => (yaw, None),
+            };
             let pose = Pose {
                 time_usec: (t * 1e6).round() as u64,
                 x_m: est.x_m,
@@ -557,6 +606,7 @@ pub fn run(
                 roll_rad: roll,
                 pitch_rad: pitch,
                 yaw_rad: yaw,
+                yaw_sigma_rad,
                 sigma_xy_m: est.sigma_m,
                 sigma_z_m: 10.0,
                 sigma_v_mps: est.sigma_v_mps,
@@ -636,6 +686,15 @@ mod tests {
         assert_eq!(quality_from_reliability(1.7), 100);
         assert!((sigma_from_reliability(0.5, 0.5, 1.0) - 1.0).abs() < 1e-12);
         assert!((sigma_from_reliability(0.0, 0.5, 1.0) - 50.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn angles_wrap_to_plus_minus_pi() {
+        use std::f64::consts::PI;
+        assert!((wrap_pi(PI + 0.1) - (-PI + 0.1)).abs() < 1e-12);
+        assert!((wrap_pi(-PI - 0.1) - (PI - 0.1)).abs() < 1e-12);
+        assert_eq!(wrap_pi(-PI), PI);
+        assert!((wrap_pi(0.25) - 0.25).abs() < 1e-15);
     }
 
     #[test]

@@ -21,9 +21,10 @@ use crate::signing::{IFLAG_SIGNED, Signer};
 /// Component id terranav uses by default: MAV_COMP_ID_VISUAL_INERTIAL_ODOMETRY.
 pub const DEFAULT_COMPONENT_ID: u8 = 197;
 
-/// Variance given to the attitude terms of the pose covariance, rad²: the
-/// attitude sent is the autopilot's own (terranav measures none), so it
-/// must not be fused as a measurement.
+/// Variance given to the attitude terms of the pose covariance that
+/// terranav does not measure, rad²: roll and pitch always, yaw when no
+/// terrain fix has measured it ([`Pose::yaw_sigma_rad`]). Those angles are
+/// the autopilot's own, so they must not be fused as a measurement.
 pub const ATTITUDE_VARIANCE_RAD2: f32 = 1.0;
 
 /// Frames messages as MAVLink 2 from one system/component with a sequence
@@ -107,7 +108,9 @@ pub fn message_name(message: &MavMessage) -> &'static str {
 
 /// The pose terranav streams: position, velocity and their uncertainty in
 /// the local frame (x east, y north, z up; metres, m/s), the autopilot's own
-/// attitude, and the quality of the terrain fix behind it.
+/// roll and pitch, its yaw (corrected by a terrain fix's heading correction
+/// when [`Pose::yaw_sigma_rad`] is set), and the quality of the terrain fix
+/// behind it.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Pose {
     /// Time of the estimate, µs (see [`crate::bridge`] for the time base).
@@ -128,8 +131,13 @@ pub struct Pose {
     pub roll_rad: f64,
     /// Pitch, rad (the autopilot's).
     pub pitch_rad: f64,
-    /// Yaw = heading, rad clockwise from north (the autopilot's).
+    /// Yaw = heading, rad clockwise from north: the autopilot's, or with
+    /// [`Pose::yaw_sigma_rad`] the autopilot's plus a terrain fix's heading
+    /// correction (docs/design.md §10).
     pub yaw_rad: f64,
+    /// 1σ of a yaw measured by a terrain fix, rad; `None`: the yaw is the
+    /// autopilot's own and gets [`ATTITUDE_VARIANCE_RAD2`].
+    pub yaw_sigma_rad: Option<f64>,
     /// 1σ of the horizontal position, metres (per axis).
     pub sigma_xy_m: f64,
     /// 1σ of the vertical position, metres.
@@ -159,13 +167,18 @@ fn covariance(diagonal: [f32; 6]) -> [f32; 21] {
     c
 }
 
-/// Pose covariance (x, y, z, roll, pitch, yaw), NED order.
+/// Pose covariance (x, y, z, roll, pitch, yaw), NED order: roll and pitch
+/// [`ATTITUDE_VARIANCE_RAD2`], yaw σ² when measured.
 fn pose_covariance(p: &Pose) -> [f32; 21] {
     let xy = (p.sigma_xy_m * p.sigma_xy_m) as f32;
     let z = (p.sigma_z_m * p.sigma_z_m) as f32;
     let a = ATTITUDE_VARIANCE_RAD2;
-    covariance([xy, xy, z, a, a, a])
+    let yaw = p.yaw_sigma_rad.map_or(a, |s| (s * s) as f32);
+    covariance([xy, xy, z, a, a, yaw])
 }
+
+/// Index of the yaw variance in the pose covariance.
+pub const YAW_VARIANCE_INDEX: usize = upper_triangle_diagonal(5);
 
 /// Quaternion (w, x, y, z) of roll, pitch, yaw (ZYX, NED to body FRD).
 pub fn quaternion(roll: f64, pitch: f64, yaw: f64) -> [f32; 4] {
@@ -214,9 +227,10 @@ pub fn odometry(p: &Pose) -> MavMessage {
     })
 }
 
-/// VISION_POSITION_ESTIMATE (#102): NED position, the autopilot's attitude,
-/// the pose covariance and `reset_counter` (extension fields). It has no
-/// quality field, so it is not sent while the quality is −1.
+/// VISION_POSITION_ESTIMATE (#102): NED position, the autopilot's roll and
+/// pitch, the yaw of the [`Pose`], the pose covariance and `reset_counter`
+/// (extension fields). It has no quality field, so it is not sent while the
+/// quality is −1.
 pub fn vision_position_estimate(p: &Pose) -> MavMessage {
     MavMessage::VISION_POSITION_ESTIMATE(VISION_POSITION_ESTIMATE_DATA {
         usec: p.time_usec,
@@ -427,6 +441,7 @@ mod tests {
             roll_rad: 0.0,
             pitch_rad: 0.0,
             yaw_rad: std::f64::consts::FRAC_PI_2,
+            yaw_sigma_rad: None,
             sigma_xy_m: 1.0,
             sigma_z_m: 10.0,
             sigma_v_mps: 1.0,
@@ -447,6 +462,28 @@ mod tests {
         );
         assert_eq!(o.pose_covariance[0], 1.0);
         assert_eq!(o.pose_covariance[11], 100.0);
+        // The attitude is the autopilot's: not a measurement.
+        for i in [15, 18, 20] {
+            assert_eq!(o.pose_covariance[i], ATTITUDE_VARIANCE_RAD2);
+        }
+        // A yaw measured by a terrain fix carries its variance; roll and
+        // pitch stay the autopilot's.
+        let measured = Pose {
+            yaw_sigma_rad: Some(0.01),
+            ..p
+        };
+        let MavMessage::ODOMETRY(o) = odometry(&measured) else {
+            panic!("not ODOMETRY")
+        };
+        assert_eq!(YAW_VARIANCE_INDEX, 20);
+        assert!((o.pose_covariance[20] - 1e-4).abs() < 1e-9);
+        assert_eq!(o.pose_covariance[15], ATTITUDE_VARIANCE_RAD2);
+        assert_eq!(o.pose_covariance[18], ATTITUDE_VARIANCE_RAD2);
+        let MavMessage::VISION_POSITION_ESTIMATE(v) = vision_position_estimate(&measured) else {
+            panic!("not VISION_POSITION_ESTIMATE")
+        };
+        assert!((v.covariance[20] - 1e-4).abs() < 1e-9);
+        assert_eq!(v.yaw, std::f32::consts::FRAC_PI_2);
     }
 
     #[test]

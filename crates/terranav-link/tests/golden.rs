@@ -35,6 +35,7 @@ fn zero_pose() -> Pose {
         roll_rad: 0.0,
         pitch_rad: 0.0,
         yaw_rad: 0.0,
+        yaw_sigma_rad: None,
         sigma_xy_m: 0.0,
         sigma_z_m: 0.0,
         sigma_v_mps: 0.0,
@@ -47,8 +48,9 @@ fn zero_pose() -> Pose {
 /// The messages of the golden file, in its order, from terranav's terms.
 fn ours() -> Vec<(&'static str, terranav_link::dialect::MavMessage)> {
     // ODOMETRY: 2.5 m east, 1.25 m south, 50 m up; moving 3 m/s east and
-    // 4 m/s north at yaw 0; σ_xy 2 m, σ_z 10 m, σ_v 0.5 m/s, σ_vz 10 m/s;
-    // quality 50 (κ = 0.5), two resets.
+    // 4 m/s north; heading east (yaw π/2) measured by a terrain fix with
+    // σ 0.01 rad; σ_xy 2 m, σ_z 10 m, σ_v 0.5 m/s, σ_vz 10 m/s; quality 50
+    // (κ = 0.5), two resets.
     let odometry = Pose {
         time_usec: 1_000_000,
         x_m: 2.5,
@@ -56,6 +58,8 @@ fn ours() -> Vec<(&'static str, terranav_link::dialect::MavMessage)> {
         z_m: 50.0,
         vx_mps: 3.0,
         vy_mps: 4.0,
+        yaw_rad: std::f64::consts::FRAC_PI_2,
+        yaw_sigma_rad: Some(0.01),
         sigma_xy_m: 2.0,
         sigma_z_m: 10.0,
         sigma_v_mps: 0.5,
@@ -65,7 +69,8 @@ fn ours() -> Vec<(&'static str, terranav_link::dialect::MavMessage)> {
         ..zero_pose()
     };
     // VISION_POSITION_ESTIMATE: 20 m west, 10 m north, 30 m up, the
-    // autopilot's attitude (0.125, −0.0625, 1.5) rad, σ_xy 0.5 m.
+    // autopilot's attitude (0.125, −0.0625, 1.5) rad (no heading measured),
+    // σ_xy 0.5 m.
     let vision = Pose {
         time_usec: 2_500_000,
         x_m: -20.0,
