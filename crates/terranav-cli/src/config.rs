@@ -25,7 +25,7 @@ impl PipelineConfig {
         let config = match path {
             None => PipelineConfig::default(),
             Some(path) => {
-                let text = std::fs::read_to_string(path)
+                let text = terranav::io::limits::read_toml_text(path)
                     .with_context(|| format!("cannot read config file {}", path.display()))?;
                 toml::from_str(&text)
                     .map_err(|e| anyhow::anyhow!("config file {}: {e}", path.display()))?

@@ -7,6 +7,7 @@ use clap::{Parser, Subcommand};
 
 mod cmd;
 mod config;
+mod limits;
 
 /// Terrain-referenced visual navigation for multicopters without GNSS.
 ///
@@ -19,6 +20,8 @@ mod config;
 struct Cli {
     #[command(subcommand)]
     command: Command,
+    #[command(flatten)]
+    limits: limits::LimitArgs,
 }
 
 #[derive(Subcommand)]
@@ -39,6 +42,7 @@ enum Command {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    cli.limits.apply();
     let result = match cli.command {
         Command::Signal(args) => cmd::signal::run(args),
         Command::Compare(args) => cmd::compare::run(args),

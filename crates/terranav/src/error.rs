@@ -177,6 +177,30 @@ pub enum Error {
         /// Name of the limit, e.g. `Limits::max_block_bytes`.
         name: String,
     },
+    /// A user file is over one of the input limits of
+    /// [`crate::io::limits`] (a decompression bomb, or a file far larger
+    /// than any real one): refused before the allocation it would cause.
+    #[error(
+        "{}: {what} is {value} {unit}, over the limit of {limit} {unit} ({name})",
+        path.display()
+    )]
+    InputLimit {
+        /// The file.
+        path: PathBuf,
+        /// What was declared or found, e.g. `the declared image size
+        /// 60000×60000`.
+        what: String,
+        /// Its size.
+        value: u64,
+        /// The limit.
+        limit: u64,
+        /// Unit of both, e.g. `px`, `bytes`.
+        unit: String,
+        /// Name of the limit and how to raise it, e.g. `the frame pixel
+        /// budget InputLimits::max_frame_pixels; raise it with
+        /// --max-frame-mpx`.
+        name: String,
+    },
     /// A band selector (`r`, `g`, `b`, `nir`, `grey` or an index) names no
     /// band of a raster.
     #[error("{}: band {band:?} cannot be resolved: {reason}", path.display())]

@@ -19,11 +19,11 @@
 use std::io::Cursor;
 use std::path::Path;
 
-use image::error::{DecodingError, ImageFormatHint};
-use image::{DynamicImage, ImageError, ImageReader};
+use image::DynamicImage;
 
 use crate::error::{Error, Result};
 use crate::imagery::{GrayImage, grayscale};
+use crate::io::limits::{self, ImageRole};
 use crate::io::tiff::{SampleType, Samples, TiffFile, Window};
 
 /// Reads an image file (PNG, JPEG or TIFF; 8-bit, 16-bit or float) as a
@@ -44,42 +44,26 @@ pub fn read_gray(path: &Path) -> Result<GrayImage> {
 /// the raw 16-bit values. The format is recognised from the file's content,
 /// not its name.
 ///
-/// Decoding runs with the `image` crate's default memory limits (PNG, JPEG)
-/// or the TIFF reader's [`crate::io::tiff::Limits`], so a file whose header
-/// claims a huge size is refused rather than allocated. A panic inside a
-/// decoder on a malformed file is caught and reported as a decoding error:
-/// the library does not panic on user data.
+/// The declared width × height (PNG/JPEG header, TIFF IFD) is checked
+/// against the frame pixel budget before decoding
+/// ([`crate::io::limits::InputLimits::max_frame_pixels`]), and a TIFF is
+/// read within the TIFF reader's [`crate::io::tiff::Limits`], so a file
+/// whose header claims a huge size is refused rather than allocated. A
+/// panic inside a decoder on a malformed file is caught and reported as a
+/// decoding error: the library does not panic on user data.
 ///
 /// # Errors
 /// [`crate::Error::Io`] when the file cannot be read,
 /// [`crate::Error::ImageDecode`] when it is not a decodable PNG/JPEG,
 /// [`crate::Error::GeoTiff`], [`crate::Error::TiffUnsupported`] or
 /// [`crate::Error::TiffLimit`] for a TIFF the reader refuses,
+/// [`crate::Error::InputLimit`] for an image over the frame pixel budget,
 /// [`crate::Error::EmptyImage`] for a 0×0 image.
 pub fn read_image(path: &Path) -> Result<DynamicImage> {
     if crate::io::tiff::is_tiff(path)? {
         return read_tiff_image(path);
     }
-    let bytes = std::fs::read(path).map_err(|source| Error::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
-    let decoded = std::panic::catch_unwind(|| {
-        ImageReader::new(Cursor::new(bytes.as_slice()))
-            .with_guessed_format()
-            .map_err(ImageError::IoError)?
-            .decode()
-    })
-    .unwrap_or_else(|_| {
-        Err(ImageError::Decoding(DecodingError::new(
-            ImageFormatHint::Unknown,
-            "the decoder panicked on this file",
-        )))
-    });
-    let image = decoded.map_err(|source| Error::ImageDecode {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    let image = limits::read_png_jpeg(path, ImageRole::Frame)?;
     if image.width() == 0 || image.height() == 0 {
         return Err(Error::EmptyImage {
             width: image.width() as usize,
@@ -91,8 +75,9 @@ pub fn read_image(path: &Path) -> Result<DynamicImage> {
 
 /// A TIFF's main image as a [`DynamicImage`] (see the module doc).
 fn read_tiff_image(path: &Path) -> Result<DynamicImage> {
-    let mut tif = TiffFile::open(path)?;
+    let mut tif = TiffFile::open_with_limits(path, limits::tiff_limits(ImageRole::Frame))?;
     let (w, h) = (tif.width(), tif.height());
+    limits::check_image_size(path, w, h, ImageRole::Frame)?;
     let (n, t, photometric) = (tif.band_count(), tif.sample_type(), tif.photometric());
     let refuse = |what: String| {
         Err(Error::TiffUnsupported {

@@ -36,6 +36,7 @@ use std::path::Path;
 
 use crate::error::{Error, Result};
 use crate::imagery::GrayImage;
+use crate::io::limits::{self, ImageRole};
 use crate::io::tiff::{ColorInterp, Limits, SampleType, Samples, TiffFile, Window};
 
 /// GeoKey ids used here.
@@ -113,16 +114,19 @@ fn geo_err(path: &Path, message: impl Into<String>) -> Error {
 }
 
 /// Reads the main image of a TIFF file (see [`crate::io::tiff`]): pixels (as
-/// gray), nodata mask and georeference, with the default [`Limits`].
+/// gray), nodata mask and georeference, within the map pixel budget.
 ///
 /// # Errors
 /// [`Error::Io`] when the file cannot be opened; [`Error::GeoTiff`] when it is
 /// not a well-formed TIFF or has inconsistent GeoTIFF tags;
 /// [`Error::TiffUnsupported`] for a layout the reader refuses, or a palette
 /// or CMYK image, or a rotated georeference; [`Error::TiffLimit`] for a map
-/// over the reader's limits.
+/// over the reader's limits; [`Error::InputLimit`] over the map pixel
+/// budget ([`crate::io::limits::InputLimits::max_map_pixels`]).
 pub fn read_geotiff(path: &Path) -> Result<GeoTiff> {
-    read_geotiff_with_limits(path, Limits::default())
+    let tif = TiffFile::open(path)?;
+    limits::check_image_size(path, tif.width(), tif.height(), ImageRole::Map)?;
+    read_geotiff_with_limits(path, limits::tiff_limits(ImageRole::Map))
 }
 
 /// [`read_geotiff`] with chosen limits: the map's pixel count must be within

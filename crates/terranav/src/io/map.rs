@@ -324,24 +324,11 @@ impl Map {
     ///
     /// # Errors
     /// [`Error::InvalidParameter`] when `gsd_m` is not positive and finite;
-    /// [`Error::Io`] / [`Error::ImageDecode`] naming the file.
+    /// [`Error::Io`] / [`Error::ImageDecode`] naming the file;
+    /// [`Error::InputLimit`] over the map pixel budget.
     pub fn from_png_jpeg(path: &Path, gsd_m: f64) -> Result<Map> {
         check_gsd(gsd_m)?;
-        let img = image::ImageReader::open(path)
-            .map_err(|source| Error::Io {
-                path: path.to_path_buf(),
-                source,
-            })?
-            .with_guessed_format()
-            .map_err(|source| Error::Io {
-                path: path.to_path_buf(),
-                source,
-            })?
-            .decode()
-            .map_err(|source| Error::ImageDecode {
-                path: path.to_path_buf(),
-                source,
-            })?;
+        let img = crate::io::limits::read_png_jpeg(path, crate::io::limits::ImageRole::Map)?;
         let rgb = img.to_rgb32f();
         let (w, h) = (rgb.width() as usize, rgb.height() as usize);
         let data = rgb

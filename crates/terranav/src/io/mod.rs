@@ -9,6 +9,7 @@ pub mod base;
 pub mod footprint;
 pub mod frame;
 pub mod geotiff;
+pub mod limits;
 pub mod map;
 pub mod plot;
 pub mod tiff;

@@ -133,10 +133,7 @@ impl Route {
     /// route without a map that can convert lat/lon; the errors of
     /// [`Route::new`] for an empty or one-point route.
     pub fn read_csv(path: &Path, map: Option<&Map>) -> Result<Route> {
-        let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
+        let text = crate::io::limits::read_csv_text(path)?;
         Route::parse_csv(&text, path, map)
     }
 
@@ -403,10 +400,7 @@ pub struct FlightFrame {
 /// and column of a bad header, field, or an image file that does not exist,
 /// or for a file without rows.
 pub fn read_preliminary_flight(path: &Path) -> Result<Vec<FlightFrame>> {
-    let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    let text = crate::io::limits::read_csv_text(path)?;
     let table = Table::parse(&text, path)?;
     let names = ["image", "x_m", "y_m", "z_m", "heading_deg"];
     let Some(cols) = table.columns(&names) else {
@@ -463,8 +457,8 @@ impl<'a> Table<'a> {
     fn parse(text: &str, path: &'a Path) -> Result<Table<'a>> {
         let mut header: Option<(usize, Vec<String>)> = None;
         let mut rows = Vec::new();
-        for (i, raw) in text.lines().enumerate() {
-            let line = i + 1;
+        for item in crate::io::limits::csv_lines(text, path) {
+            let (line, raw) = item?;
             let content = raw.split('#').next().unwrap_or("").trim();
             let content = content.trim_start_matches('\u{feff}');
             if content.is_empty() {

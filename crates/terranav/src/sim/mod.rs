@@ -83,10 +83,7 @@ impl Mission {
     /// or the route's camera footprints leave the map.
     pub fn load(path: &Path) -> Result<Mission> {
         let scenario = Scenario::load(path)?;
-        let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
+        let text = crate::io::limits::read_toml_text(path)?;
         let map = Map::open(&scenario.map.path, scenario.map.gsd_m)
             .map_err(|e| Scenario::error(&text, path, "map.path", e.to_string()))?;
         let route = Route::read_csv(&scenario.route.path, Some(&map))

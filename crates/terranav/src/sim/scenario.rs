@@ -356,10 +356,7 @@ impl Scenario {
     /// naming the key and line for a syntax error, an unknown key, a wrong
     /// type or a value out of range.
     pub fn load(path: &Path) -> Result<Scenario> {
-        let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
+        let text = crate::io::limits::read_toml_text(path)?;
         let mut s = Scenario::parse(&text, path)?;
         let dir = path.parent().unwrap_or(Path::new(""));
         s.map.path = dir.join(&s.map.path);

@@ -304,8 +304,8 @@ struct PoseRow {
 /// columns (any order), `#` comments and blank lines skipped, image paths
 /// relative to the CSV's folder. Errors name the file, line and field.
 fn read_poses(path: &Path) -> anyhow::Result<Vec<PoseRow>> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("--poses {}", path.display()))?;
+    let text = terranav::io::limits::read_csv_text(path)
+        .with_context(|| format!("--poses {}", path.display()))?;
     let at = |line: usize| format!("{} line {line}", path.display());
     let mut lines = text
         .lines()

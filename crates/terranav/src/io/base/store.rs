@@ -199,6 +199,7 @@ impl ReferenceBase {
                 });
             }
         }
+        crate::io::limits::check_base_text(&conn, path)?;
         let meta = |key: &str| -> Result<String> {
             conn.query_row("SELECT value FROM meta WHERE key = ?1", [key], |r| r.get(0))
                 .map_err(|e| corrupt(format!("meta key {key:?}: {e}")))
@@ -234,6 +235,7 @@ impl ReferenceBase {
         let global_profile = meta("global_profile")?;
         Profile::from_json(&global_profile).map_err(|e| corrupt(e.to_string()))?;
         let scales = read_scales(&conn, path)?;
+        crate::io::limits::check_base_blobs(&conn, path, params.structural_px(), params.fine_px())?;
 
         let mut checkpoints = Vec::new();
         {
