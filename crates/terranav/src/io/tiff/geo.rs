@@ -144,7 +144,7 @@ fn parse_keys(dir: &[u64], doubles: &[f64], ascii: &str, path: &Path) -> Result<
         return Err(malformed(path, "GeoKeyDirectory has fewer than 4 values"));
     }
     let n = dir[3] as usize;
-    if dir.len() < 4 + 4 * n {
+    if n > (dir.len() - 4) / 4 {
         return Err(malformed(
             path,
             format!(
@@ -165,14 +165,17 @@ fn parse_keys(dir: &[u64], doubles: &[f64], ascii: &str, path: &Path) -> Result<
         let value = match loc {
             0 => GeoKeyValue::Short(vec![off as u16]),
             l if l == u64::from(tag::GEO_KEY_DIRECTORY) => {
-                let s = dir.get(off..off + count).ok_or_else(bad)?;
+                let s = dir.get(off..off.saturating_add(count)).ok_or_else(bad)?;
                 GeoKeyValue::Short(s.iter().map(|&v| v as u16).collect())
             }
             l if l == u64::from(tag::GEO_DOUBLE_PARAMS) => {
-                GeoKeyValue::Double(doubles.get(off..off + count).ok_or_else(bad)?.to_vec())
+                let d = doubles
+                    .get(off..off.saturating_add(count))
+                    .ok_or_else(bad)?;
+                GeoKeyValue::Double(d.to_vec())
             }
             l if l == u64::from(tag::GEO_ASCII_PARAMS) => {
-                let s = ascii.get(off..off + count).ok_or_else(bad)?;
+                let s = ascii.get(off..off.saturating_add(count)).ok_or_else(bad)?;
                 GeoKeyValue::Ascii(s.trim_end_matches('|').to_string())
             }
             _ => continue,

@@ -84,7 +84,9 @@ impl Layout {
             return Err(malformed(path, "SamplesPerPixel is 0"));
         }
         let samples = samples as usize;
-        let bits = all(tag::BITS_PER_SAMPLE)?.unwrap_or_else(|| vec![1]);
+        let bits = all(tag::BITS_PER_SAMPLE)?
+            .filter(|v| !v.is_empty())
+            .unwrap_or_else(|| vec![1]);
         if bits.iter().any(|&b| b != bits[0]) {
             return Err(unsupported(
                 path,
@@ -92,7 +94,9 @@ impl Layout {
             ));
         }
         let bits = bits[0];
-        let formats = all(tag::SAMPLE_FORMAT)?.unwrap_or_else(|| vec![1]);
+        let formats = all(tag::SAMPLE_FORMAT)?
+            .filter(|v| !v.is_empty())
+            .unwrap_or_else(|| vec![1]);
         if formats.iter().any(|&f| f != formats[0]) {
             return Err(unsupported(
                 path,
