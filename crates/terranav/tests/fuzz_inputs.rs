@@ -309,7 +309,7 @@ fn check_base(bytes: &[u8]) -> Result<(), String> {
 
 /// Recomputes the CRC of every complete PNG chunk, so that a mutation
 /// inside a chunk reaches the decoder instead of its CRC check.
-fn fix_png_crcs(d: &mut Vec<u8>) {
+fn fix_png_crcs(d: &mut [u8]) {
     if !d.starts_with(b"\x89PNG") {
         return;
     }
@@ -558,12 +558,79 @@ fn fuzz_reference_base() {
     setup();
     Target {
         name: "base",
-        seeds: vec![base_seed()],
+        seeds: vec![seed_base_file().to_vec()],
         dict: &[b"\xff\xff\xff\xff", b"\0\0\0\0", b"\x81\x80\x80\x80\x00"],
         fixup: None,
         check: &check_base,
     }
     .run(fuzz_common::cases(2000));
+}
+
+/// The base of [`base_seed`], built once.
+fn seed_base_file() -> &'static [u8] {
+    static SEED: OnceLock<Vec<u8>> = OnceLock::new();
+    SEED.get_or_init(base_seed)
+}
+
+/// The parameters' JSON (`meta.params`) put into a copy of the seed base,
+/// which is then opened, its fine images read and verified.
+fn check_base_params(bytes: &[u8]) -> Result<(), String> {
+    setup();
+    let path = scratch("params.tnav");
+    std::fs::write(&path, seed_base_file()).unwrap();
+    let text = String::from_utf8_lossy(bytes);
+    let conn = rusqlite::Connection::open(&path).unwrap();
+    conn.execute("UPDATE meta SET value = ?1 WHERE key = 'params'", [&*text])
+        .unwrap();
+    drop(conn);
+    check_base(&std::fs::read(&path).unwrap())
+}
+
+fn base_params_seed() -> Vec<u8> {
+    let conn = rusqlite::Connection::open(scratch("seed.tnav")).unwrap();
+    conn.query_row("SELECT value FROM meta WHERE key = 'params'", [], |r| {
+        r.get::<_, String>(0)
+    })
+    .unwrap()
+    .into_bytes()
+}
+
+const JSON_DICT: &[&[u8]] = &[
+    b"1e-300",
+    b"1e300",
+    b"-1",
+    b"0",
+    b"0.0",
+    b"1e-12",
+    b"null",
+    b"true",
+    b"[]",
+    b"{}",
+    b"\"",
+    b",",
+    b":",
+    b"18446744073709551615",
+    b"4294967296",
+    b"65536",
+    b"-0",
+    b"\"size\":",
+    b"\"fraction\":",
+    b"\"fine_factor\":",
+    b"\"search_fraction\":",
+];
+
+#[test]
+fn fuzz_base_params_json() {
+    setup();
+    seed_base_file();
+    Target {
+        name: "base_params",
+        seeds: vec![base_params_seed()],
+        dict: JSON_DICT,
+        fixup: None,
+        check: &check_base_params,
+    }
+    .run(fuzz_common::cases(1500));
 }
 
 // ---- the corpus and the bombs --------------------------------------------
@@ -588,7 +655,7 @@ fn corpus(target: &str) -> Vec<(PathBuf, Vec<u8>)> {
 #[test]
 fn corpus_replays() {
     setup();
-    let targets: [(&str, &dyn Fn(&[u8]) -> Result<(), String>); 8] = [
+    let targets: [(&str, &fuzz_common::Check); 9] = [
         ("png_jpeg", &check_png_jpeg),
         ("tiff_frame", &check_frame_file),
         ("bombs", &check_frame_file),
@@ -597,6 +664,7 @@ fn corpus_replays() {
         ("flight", &check_flight),
         ("scenario", &check_scenario),
         ("base", &check_base),
+        ("base_params", &check_base_params),
     ];
     let mut n = 0;
     for (target, check) in targets {

@@ -488,7 +488,7 @@ pub(crate) fn check_base_blobs(
         .map(Some)
         .or_else(|e| match e {
             rusqlite::Error::QueryReturnedNoRows => Ok(None),
-            e => Err(corrupt(e.to_string())),
+            e => Err(corrupt(format!("the sizes of the image blobs: {e}"))),
         })?;
     match found {
         Some((seq, kind, n)) => {

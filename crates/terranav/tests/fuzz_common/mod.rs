@@ -73,6 +73,10 @@ pub enum Mutation {
     Splice(Pos, Pos, usize),
     /// Inserts a token of the format's dictionary (repeated 1–64 times).
     Token(Pos, Index, u8),
+    /// Replaces the word (a run of letters, digits and `.+-_`) around a
+    /// position by a token of the dictionary: a number or a name of a text
+    /// format becomes another.
+    Word(Pos, Index),
 }
 
 fn pos() -> impl Strategy<Value = Pos> {
@@ -91,6 +95,7 @@ fn mutation() -> impl Strategy<Value = Mutation> {
         1 => (pos(), 1usize..64).prop_map(|(p, n)| Mutation::Delete(p, n)),
         1 => (pos(), pos(), 1usize..256).prop_map(|(a, b, n)| Mutation::Splice(a, b, n)),
         2 => (pos(), any::<Index>(), 1u8..65).prop_map(|(p, t, n)| Mutation::Token(p, t, n)),
+        2 => (pos(), any::<Index>()).prop_map(|(p, t)| Mutation::Word(p, t)),
     ]
 }
 
@@ -164,6 +169,18 @@ pub fn apply(seed: &[u8], muts: &[Mutation], dict: &[&[u8]]) -> Vec<u8> {
                 let i = p.at(&d, &hot).min(d.len());
                 d.splice(i..i, token);
             }
+            Mutation::Word(p, t) if !dict.is_empty() && !d.is_empty() => {
+                let word = |b: u8| b.is_ascii_alphanumeric() || b".+-_".contains(&b);
+                let i = p.at(&d, &hot);
+                let (mut a, mut b) = (i, i);
+                while a > 0 && word(d[a - 1]) {
+                    a -= 1;
+                }
+                while b < d.len() && word(d[b]) {
+                    b += 1;
+                }
+                d.splice(a..b, dict[t.index(dict.len())].iter().copied());
+            }
             _ => {}
         }
     }
@@ -197,6 +214,9 @@ pub fn config(cases: u32) -> Config {
     }
 }
 
+/// A property of an input: `Err` names what went wrong.
+pub type Check = dyn Fn(&[u8]) -> Result<(), String>;
+
 /// A fuzz target: seeds, dictionary, an optional fix-up applied to half of
 /// the mutated inputs (e.g. recomputing PNG chunk CRCs so the mutation
 /// reaches the decoder), and the property.
@@ -208,9 +228,9 @@ pub struct Target<'a> {
     /// Tokens of the format.
     pub dict: &'a [&'a [u8]],
     /// Applied to half of the mutated inputs.
-    pub fixup: Option<fn(&mut Vec<u8>)>,
+    pub fixup: Option<fn(&mut [u8])>,
     /// The property: `Err` names what went wrong.
-    pub check: &'a dyn Fn(&[u8]) -> Result<(), String>,
+    pub check: &'a Check,
 }
 
 impl Target<'_> {

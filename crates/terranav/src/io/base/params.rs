@@ -14,6 +14,10 @@ use crate::pipeline::SignalConfig;
 /// 4N = 128 samples across the query's working area at N = 32.
 pub const DEFAULT_FINE_FACTOR: usize = 4;
 
+/// Largest side of a fine image, pixels (a guard on the sizes a damaged
+/// or absurd parameter set would give).
+const MAX_FINE_PX: usize = 1 << 16;
+
 /// Methods used when none are named: all six.
 pub const DEFAULT_METHODS: [Method; 6] = Method::ALL;
 
@@ -125,6 +129,21 @@ impl BaseParams {
                 "fine_factor",
                 self.fine_factor,
                 "must be 2..=8 samples per structural pixel",
+            ));
+        }
+        // The fine side in f64 first (R = search_fraction · N / fraction):
+        // a tiny working-area fraction would overflow the sizes.
+        let n = self.signal.size as f64;
+        let r = (self.search_fraction * n / self.signal.working_area.fraction).ceil();
+        let fine = self.fine_factor as f64 * (n + 2.0 * r);
+        if fine.is_nan() || fine > MAX_FINE_PX as f64 {
+            return Err(Error::invalid(
+                "signal.working_area.fraction",
+                self.signal.working_area.fraction,
+                format!(
+                    "gives a fine image of {fine:.0}² px, over {MAX_FINE_PX}² (search_fraction {} of N = {})",
+                    self.search_fraction, self.signal.size
+                ),
             ));
         }
         Ok(())
