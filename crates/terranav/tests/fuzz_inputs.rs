@@ -49,6 +49,7 @@ const TEST_LIMITS: InputLimits = InputLimits {
 fn setup() {
     static ONCE: Once = Once::new();
     ONCE.call_once(|| {
+        remove_stale_scratch();
         limits::set_input_limits(TEST_LIMITS);
         HEAP.set_limit(HEAP.allocated() + HEAP_BUDGET)
             .expect("heap already above the budget");
@@ -59,17 +60,40 @@ fn repo() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
 }
 
-/// A scratch file for `name` (one per target, so parallel tests do not
-/// share one).
-fn scratch(name: &str) -> PathBuf {
+fn scratch_root() -> PathBuf {
     // Memory-backed where there is one: thousands of small writes.
     let shm = Path::new("/dev/shm");
-    let tmp = if shm.is_dir() {
+    if shm.is_dir() {
         shm.to_path_buf()
     } else {
         std::env::temp_dir()
+    }
+}
+
+/// Removes the scratch folders of earlier runs whose process has ended
+/// (Linux: no `/proc/PID`).
+fn remove_stale_scratch() {
+    let Ok(entries) = std::fs::read_dir(scratch_root()) else {
+        return;
     };
-    let dir = tmp.join(format!("terranav-fuzz-{}", std::process::id()));
+    for e in entries.flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        if let Some(pid) = name.strip_prefix("terranav-fuzz-")
+            && Path::new("/proc/self").exists()
+            && !Path::new("/proc").join(pid).exists()
+        {
+            let _ = std::fs::remove_dir_all(e.path());
+        }
+    }
+}
+
+/// A scratch file `name` of this thread (tests run in parallel).
+fn scratch(name: &str) -> PathBuf {
+    let thread = format!("{:?}", std::thread::current().id())
+        .replace(|c: char| !c.is_ascii_alphanumeric(), "");
+    let dir = scratch_root()
+        .join(format!("terranav-fuzz-{}", std::process::id()))
+        .join(thread);
     std::fs::create_dir_all(&dir).unwrap();
     dir.join(name)
 }
@@ -587,7 +611,9 @@ fn check_base_params(bytes: &[u8]) -> Result<(), String> {
 }
 
 fn base_params_seed() -> Vec<u8> {
-    let conn = rusqlite::Connection::open(scratch("seed.tnav")).unwrap();
+    let path = scratch("params-seed.tnav");
+    std::fs::write(&path, seed_base_file()).unwrap();
+    let conn = rusqlite::Connection::open(&path).unwrap();
     conn.query_row("SELECT value FROM meta WHERE key = 'params'", [], |r| {
         r.get::<_, String>(0)
     })

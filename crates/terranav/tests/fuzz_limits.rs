@@ -62,6 +62,7 @@ fn csv_files_over_their_limits_are_refused_naming_file_line_and_limit() {
     let wide = format!("image,x_m,y_m,z_m,heading_deg{}\n", ",extra".repeat(20));
     std::fs::write(&flight, wide).unwrap();
     refused(read_preliminary_flight(&flight), &flight, "max_csv_fields");
+    let _ = std::fs::remove_dir_all(dir);
 }
 
 #[test]
@@ -71,6 +72,7 @@ fn a_scenario_over_1_mib_is_refused() {
     let text = format!("# {}\n[map]\npath = \"m.tif\"\n", "x".repeat(1 << 20));
     std::fs::write(&path, text).unwrap();
     refused(Scenario::load(&path), &path, "InputLimits::max_toml_bytes");
+    let _ = std::fs::remove_dir_all(dir);
 }
 
 #[test]
@@ -94,6 +96,13 @@ fn sql(path: &Path, statement: &str) {
     conn.execute_batch(statement).unwrap();
 }
 
+/// Removes the folder of a test's base.
+fn remove(base: &Path) {
+    if let Some(dir) = base.parent() {
+        let _ = std::fs::remove_dir_all(dir);
+    }
+}
+
 fn written_base(name: &str) -> std::path::PathBuf {
     let (_, base) = common::small_base(7);
     let path = temp_dir(name).join("base.tnav");
@@ -113,6 +122,7 @@ fn a_base_text_value_over_the_limit_is_refused_before_reading() {
         &path,
         "InputLimits::max_base_text_bytes",
     );
+    remove(&path);
 }
 
 #[test]
@@ -129,6 +139,7 @@ fn a_blob_of_another_size_than_its_parameters_give_is_refused_before_reading() {
         "{err}"
     );
     assert!(err.contains("expected 10824 bytes"), "{err}");
+    remove(&path);
 }
 
 #[test]
@@ -155,4 +166,5 @@ fn a_blob_claiming_more_bytes_than_the_file_has_is_refused_before_reading() {
     let text = err.to_string();
     assert!(matches!(err, Error::BaseCorrupt { .. }), "{text}");
     assert!(text.contains("the sizes of the image blobs"), "{text}");
+    remove(&path);
 }
