@@ -514,7 +514,7 @@ mod tests {
         let path = Path::new("r.csv");
         let long = format!(
             "x_m,y_m\n1,2\n{}\n3,4\n",
-            "9".repeat(DEFAULT_MAX_CSV_LINE_BYTES)
+            "9".repeat(DEFAULT_MAX_CSV_LINE_BYTES + 1)
         );
         let items: Vec<_> = csv_lines(&long, path).collect();
         assert_eq!(items.len(), 3);
