@@ -459,9 +459,10 @@ fn decompression_bombs_are_refused_naming_the_limit() {
         .read(0, &[1], Window::new(0, 0, 60_000, 60_000))
         .unwrap_err();
     assert!(err.to_string().contains("Limits::max_samples"), "{err}");
+    // As a map, the map pixel budget refuses it first (io::limits).
     let err = Map::open(&p, Some(1.0)).unwrap_err();
-    assert!(matches!(err, Error::TiffLimit { .. }), "{err}");
-    assert!(err.to_string().contains("Limits::max_samples"), "{err}");
+    assert!(matches!(err, Error::InputLimit { .. }), "{err}");
+    assert!(err.to_string().contains("max_map_pixels"), "{err}");
     // A tighter budget is honoured too.
     let small = Limits {
         max_samples: 100,
