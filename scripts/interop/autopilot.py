@@ -13,7 +13,13 @@ against the expected fixes that the Rust test computed with the library:
   at --rate-hz, GPS_INPUT at --gps-rate-hz;
 - fields: positions against the ground truth at each message's time_usec,
   quality and covariance against the fixes, the external fixes one by one,
-  the global origin.
+  the global origin;
+- attitude: roll and pitch the autopilot's with variance 1 rad²; the yaw
+  the autopilot's with variance 1 rad², except in the messages that carry a
+  terrain fix's heading (once per accepted fix whose pose search measured
+  it): yaw = the autopilot's + that fix's heading correction, variance = the
+  correction's σ² (ODOMETRY's quaternion and pose covariance,
+  VISION_POSITION_ESTIMATE's yaw and covariance).
 
 Trust (issue 15):
 - --signing-key FILE: pymavlink's own MAVLink 2 signing (MAVLink.signing)
@@ -120,6 +126,9 @@ class Node:
                         "badsig_count": sg.badsig_count, "unsigned_count": sg.unsigned_count,
                         "reject_count": sg.reject_count},
             "external_fixes": self.external_fixes(),
+            # ODOMETRY whose yaw is a terrain fix's measured heading.
+            "measured_headings": sum(1 for _, _, m in self.got if m.get_type() == "ODOMETRY"
+                                     and m.pose_covariance[YAW_VARIANCE] != 1.0),
         }
 
 
@@ -317,6 +326,41 @@ def rate_ok(name, times, want_hz, failures, tol=0.2):
         failures.append(f"{name}: {hz:.2f} Hz, expected {want_hz} Hz ± {tol:.0%}")
 
 
+YAW_VARIANCE = 20  # index of the yaw variance in the 21-element upper triangle
+ROLL_VARIANCE, PITCH_VARIANCE = 15, 18
+
+
+def quaternion_yaw(q):
+    """Yaw of a (w, x, y, z) quaternion (ZYX, NED to body FRD), rad."""
+    w, x, y, z = q
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+def wrap_pi(a):
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def yaw_ok(yaw, cov, exp, fixes):
+    """None when the yaw and its variance are the autopilot's (1 rad²) or
+    a fix's measured heading; else what is wrong. Returns (error, measured)."""
+    if cov[ROLL_VARIANCE] != 1.0 or cov[PITCH_VARIANCE] != 1.0:
+        return f"roll/pitch variance {cov[ROLL_VARIANCE]}, {cov[PITCH_VARIANCE]} (want 1 rad²)", False
+    v = cov[YAW_VARIANCE]
+    if v == 1.0:
+        if abs(wrap_pi(yaw - exp["heading_rad"])) > 1e-5:
+            return f"yaw {yaw} with variance 1 rad² is not the autopilot's {exp['heading_rad']}", False
+        return None, False
+    for f in fixes:
+        s = f["heading_sigma_rad"]
+        if s is None:
+            continue
+        if (abs(v - s * s) <= 1e-5 * s * s
+                and abs(wrap_pi(yaw - exp["heading_rad"] - f["heading_correction_rad"])) < 1e-5):
+            return None, True
+    return (f"yaw {yaw} with variance {v} is no fix's heading (autopilot's "
+            f"{exp['heading_rad']} + correction)"), False
+
+
 def check(exp, got, bad, m):
     failures = []
     types = count_types(got)
@@ -355,6 +399,7 @@ def check(exp, got, bad, m):
     tol = exp["position_tolerance_m"]
     last_reset = 0
     n_good = 0
+    n_measured = 0
     for _, o in by("ODOMETRY"):
         if o.frame_id != mav.MAV_FRAME_LOCAL_FRD or o.child_frame_id != mav.MAV_FRAME_BODY_FRD:
             failures.append(f"ODOMETRY frames {o.frame_id}/{o.child_frame_id}")
@@ -372,6 +417,11 @@ def check(exp, got, bad, m):
         if not (c[0] == c[6] and c[0] >= min_var * (1 - 1e-6) and c[11] > 0):
             failures.append(f"ODOMETRY covariance {c[0]}, {c[6]}, {c[11]} (σ_min² = {min_var})")
             break
+        why, measured = yaw_ok(quaternion_yaw(o.q), c, exp, fixes)
+        if why:
+            failures.append(f"ODOMETRY at t = {o.time_usec} µs: {why}")
+            break
+        n_measured += measured
         if o.quality > 0:
             n_good += 1
             east, north = truth(o.time_usec)
@@ -389,6 +439,10 @@ def check(exp, got, bad, m):
                 break
     if n_good == 0:
         failures.append("no ODOMETRY with quality > 0")
+    # Each measured heading once: at most one ODOMETRY per fix carrying it.
+    n_headings = sum(1 for f in fixes if f["heading_sigma_rad"] is not None)
+    if n_headings and not 1 <= n_measured <= n_headings:
+        failures.append(f"{n_measured} ODOMETRY carry a measured heading for {n_headings} fixes")
     odo = by("ODOMETRY")
     if odo and odo[-1][1].quality != fixes[-1]["quality"]:
         failures.append(
@@ -399,8 +453,12 @@ def check(exp, got, bad, m):
         if math.hypot(v.x - north, v.y - east) > 3.0 * math.sqrt(v.covariance[0]) + tol:
             failures.append(f"VISION_POSITION_ESTIMATE at {v.usec}: ({v.y}, {v.x}) vs ({east}, {north})")
             break
-        if not (v.covariance[0] >= min_var * (1 - 1e-6)) or abs(v.yaw - exp["heading_rad"]) > 1e-6:
-            failures.append(f"VISION_POSITION_ESTIMATE covariance {v.covariance[0]} or yaw {v.yaw}")
+        if not (v.covariance[0] >= min_var * (1 - 1e-6)):
+            failures.append(f"VISION_POSITION_ESTIMATE covariance {v.covariance[0]}")
+            break
+        why, _ = yaw_ok(v.yaw, v.covariance, exp, fixes)
+        if why:
+            failures.append(f"VISION_POSITION_ESTIMATE at {v.usec}: {why}")
             break
 
     lat0, lon0 = exp["truth_lat_lon_t0"]

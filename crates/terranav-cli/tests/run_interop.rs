@@ -62,6 +62,19 @@ fn pymavlink_autopilot_receives_the_expected_fixes_at_the_expected_rates() {
     let written = n(&summary["link"]["frames_sent"]);
     assert_eq!(written, n(&report["received"]), "{summary}\n{report}");
     assert_eq!(n(&report["bad_data"]), 0);
+    // The pose search measured the heading of the fixes; each went to the
+    // autopilot once, in ODOMETRY's quaternion with its variance (the
+    // values are checked by autopilot.py against the fixes).
+    let headings = fixes
+        .iter()
+        .filter(|f| !f["heading_sigma_rad"].is_null())
+        .count() as u64;
+    assert!(headings >= 1, "no fix measured the heading");
+    let measured = n(&report["measured_headings"]);
+    assert!(
+        (1..=headings).contains(&measured),
+        "{measured} of {headings}"
+    );
     // No signing: nothing signed, nothing refused; the first autopilot
     // heard was followed, with the warning.
     assert_eq!(n(&rx["signed"]), 0, "{rx}");

@@ -530,7 +530,8 @@ pub fn run(
                     heading,
                 } => {
                     s.frames.accepted += 1;
-                    heading_to_send = heading.map(|(c, sigma)| (c.to_radians(), sigma.to_radians()));
+                    heading_to_send =
+                        heading.map(|(c, sigma)| (c.to_radians(), sigma.to_radians()));
                     let sigma_m = sigma_from_reliability(kappa, gsd_m, config.fix_sigma_px);
                     if let Some(prior) = estimator.estimate(d.time_s) {
                         let jump = (x_m - prior.x_m).hypot(y_m - prior.y_m);

@@ -165,7 +165,7 @@ pub struct Scenario {
     pub frames_dir: PathBuf,
     pub expect_path: PathBuf,
     /// The library's accepted fixes (frame, x_m, y_m, kappa, quality,
-    /// sigma_m, lat_e7, lon_e7).
+    /// sigma_m, lat_e7, lon_e7, heading_correction_rad, heading_sigma_rad).
     pub fixes: Vec<serde_json::Value>,
 }
 
@@ -220,6 +220,10 @@ impl Scenario {
                 "sigma_m": gsd_m / kappa.max(0.01),
                 "lat_e7": (lat * 1e7).round() as i64,
                 "lon_e7": (lon * 1e7).round() as i64,
+                // The pose search's heading: the bridge sends the
+                // autopilot's yaw + this, with this σ², once.
+                "heading_correction_rad": fix.heading_correction_deg.to_radians(),
+                "heading_sigma_rad": fix.heading_sigma_deg.map(f64::to_radians),
             }));
         }
         assert!(
