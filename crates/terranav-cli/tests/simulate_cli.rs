@@ -60,6 +60,17 @@ fn simulate_runs_a_monte_carlo_series_and_writes_the_report() {
     let runs = std::fs::read_to_string(out_dir.join("runs.csv")).unwrap();
     assert_eq!(runs.lines().count(), 3, "{runs}");
     assert!(runs.lines().nth(1).unwrap().starts_with("5,1,"), "{runs}");
+    // The magnetometer bias per run (simulated, estimated, σ) at the end.
+    let header = runs.lines().next().unwrap();
+    assert!(
+        header.ends_with(
+            ",fixes_wrong,heading_fixes_applied,mag_bias_deg,mag_bias_estimate_deg,mag_bias_sigma_deg"
+        ),
+        "{runs}"
+    );
+    for line in runs.lines().skip(1) {
+        assert_eq!(line.split(',').count(), header.split(',').count(), "{runs}");
+    }
     let trace = std::fs::read_to_string(out_dir.join("trace.csv")).unwrap();
     assert!(trace.starts_with("t_s,phase,gnss,x_m,y_m,z_m,est_x_m"));
 }

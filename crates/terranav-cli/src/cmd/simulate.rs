@@ -144,12 +144,12 @@ pub fn simulate(
         );
         let _ = writeln!(text, "{}", table(&stats));
         let mut csv = String::from(
-            "seed,completed,duration_s,distance_flown_m,gnss_loss_s,tan_rmse_m,tan_max_error_m,tan_final_distance_to_home_m,ins_rmse_m,ins_max_error_m,ins_final_distance_to_home_m,frames,frames_off_map,frames_without_fix,fixes_accepted,fixes_rejected,fixes_wrong\n",
+            "seed,completed,duration_s,distance_flown_m,gnss_loss_s,tan_rmse_m,tan_max_error_m,tan_final_distance_to_home_m,ins_rmse_m,ins_max_error_m,ins_final_distance_to_home_m,frames,frames_off_map,frames_without_fix,fixes_accepted,fixes_rejected,fixes_wrong,heading_fixes_applied,mag_bias_deg,mag_bias_estimate_deg,mag_bias_sigma_deg\n",
         );
         for s in &summaries {
             let _ = writeln!(
                 csv,
-                "{},{},{:.2},{:.1},{:.2},{:.4},{:.4},{:.4},{:.3},{:.3},{:.3},{},{},{},{},{},{}",
+                "{},{},{:.2},{:.1},{:.2},{:.4},{:.4},{:.4},{:.3},{:.3},{:.3},{},{},{},{},{},{},{},{:.4},{:.4},{:.4}",
                 s.seed,
                 u8::from(s.completed),
                 s.duration_s,
@@ -166,7 +166,11 @@ pub fn simulate(
                 s.frames_without_fix,
                 s.fixes_accepted,
                 s.fixes_rejected,
-                s.fixes_wrong
+                s.fixes_wrong,
+                s.heading_fixes_applied,
+                s.mag_bias_deg,
+                s.mag_bias_estimate_deg,
+                s.mag_bias_sigma_deg
             );
         }
         terranav::io::write_atomic(&out.join("runs.csv"), csv.as_bytes())?;
