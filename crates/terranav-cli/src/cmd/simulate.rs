@@ -16,9 +16,11 @@ use terranav::sim::report::{Stat, monte_carlo, write_report};
 /// controller, and the vehicle comes home along T⁻¹. Beside it, in the same
 /// run on the same sensor samples, INS-only dead reckoning.
 ///
-/// Writes summary.json, trace.csv, fixes.csv, map.png, error.png and
-/// reliability.png to --out (of the first run); with --runs N > 1 also
-/// runs.csv and montecarlo.json, and prints the median and 95th percentile
+/// Writes summary.json, trace.csv, fixes.csv, map.png, error.png,
+/// reliability.png and heading.png (the magnetometer bias estimate) to
+/// --out (of the first run); with --runs N > 1 also runs.csv (one row per
+/// run, with its simulated and estimated magnetometer bias) and
+/// montecarlo.json, and prints the median and 95th percentile
 /// of each figure.
 #[derive(clap::Args)]
 pub struct Args {
@@ -53,7 +55,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let outcome = simulate(&mission, seed, runs, &args.out, true)?;
     print!("{}", outcome.text);
     println!(
-        "reference base of {} checkpoints built in {built_s:.1} s; report in {}/ (map.png, error.png, reliability.png, summary.json, trace.csv)",
+        "reference base of {} checkpoints built in {built_s:.1} s; report in {}/ (map.png, error.png, reliability.png, heading.png, summary.json, trace.csv)",
         mission.checkpoints().len(),
         args.out.display()
     );
