@@ -1,7 +1,8 @@
 //! The closed loop of §3.6 in simulation over the bundled Atlanta
 //! orthophoto: zero noise follows the route, GNSS throughout keeps the
 //! estimate within GNSS accuracy, the estimator is consistent in the loop,
-//! terrain-aided flight comes home, and water seen by the camera is rejected
+//! terrain-aided flight comes home, a magnetometer bias is learned from the
+//! fixes' heading corrections, and water seen by the camera is rejected
 //! (dead reckoning instead of a jump). The renderer's tilt agrees with the
 //! geometric correction of §3.2 (an independent implementation).
 
@@ -135,6 +136,32 @@ fn terrain_aided_flight_comes_home_and_its_error_stays_within_three_sigma() {
     }
     let share = inside as f64 / total as f64;
     assert!(share >= 0.95, "within 3σ in {share} of the steps");
+}
+
+/// The issue-11 condition on the short route: a magnetometer bias drawn
+/// with σ 5°. The fixes' heading corrections (pose search with σ from the
+/// estimator) teach the heading filter the bias; with the pose search off
+/// (`[recognition]` σ = 0) nothing measures the heading and the bias stays
+/// at its prior.
+#[test]
+fn a_magnetometer_bias_is_learned_from_the_fixes_heading_corrections() {
+    let biased = "[magnetometer]\nbias_sigma_deg = 5.0\n";
+    let mission = Mission::new(scenario(biased), atlanta(), route()).unwrap();
+    for seed in 1..=2 {
+        let s = mission.run(seed).unwrap().summary;
+        assert!(s.completed, "seed {seed}");
+        assert_eq!(s.fixes_wrong, 0, "seed {seed}: {s:?}");
+        assert!(s.heading_fixes_applied > 20, "seed {seed}: {s:?}");
+        assert!(s.mag_bias_sigma_deg < 0.5, "seed {seed}: {s:?}");
+        let err = (s.mag_bias_estimate_deg - s.mag_bias_deg).abs();
+        assert!(err <= 3.0 * s.mag_bias_sigma_deg, "seed {seed}: {s:?}");
+        assert!(s.tan.rmse_m < 3.0, "seed {seed}: {s:?}");
+    }
+    let off = format!("{biased}[recognition]\nheading_sigma_deg = 0\naltitude_sigma = 0\n");
+    let mission = Mission::new(scenario(&off), atlanta(), route()).unwrap();
+    let s = mission.run(1).unwrap().summary;
+    assert_eq!(s.heading_fixes_applied, 0, "{s:?}");
+    assert!(s.mag_bias_sigma_deg > 4.0, "{s:?}");
 }
 
 #[test]
