@@ -16,9 +16,11 @@ use terranav::sim::report::{Stat, monte_carlo, write_report};
 /// controller, and the vehicle comes home along T⁻¹. Beside it, in the same
 /// run on the same sensor samples, INS-only dead reckoning.
 ///
-/// Writes summary.json, trace.csv, fixes.csv, map.png, error.png and
-/// reliability.png to --out (of the first run); with --runs N > 1 also
-/// runs.csv and montecarlo.json, and prints the median and 95th percentile
+/// Writes summary.json, trace.csv, fixes.csv, map.png, error.png,
+/// reliability.png and heading.png (the magnetometer bias estimate) to
+/// --out (of the first run); with --runs N > 1 also runs.csv (one row per
+/// run, with its simulated and estimated magnetometer bias) and
+/// montecarlo.json, and prints the median and 95th percentile
 /// of each figure.
 #[derive(clap::Args)]
 pub struct Args {
@@ -53,7 +55,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let outcome = simulate(&mission, seed, runs, &args.out, true)?;
     print!("{}", outcome.text);
     println!(
-        "reference base of {} checkpoints built in {built_s:.1} s; report in {}/ (map.png, error.png, reliability.png, summary.json, trace.csv)",
+        "reference base of {} checkpoints built in {built_s:.1} s; report in {}/ (map.png, error.png, reliability.png, heading.png, summary.json, trace.csv)",
         mission.checkpoints().len(),
         args.out.display()
     );
@@ -144,12 +146,12 @@ pub fn simulate(
         );
         let _ = writeln!(text, "{}", table(&stats));
         let mut csv = String::from(
-            "seed,completed,duration_s,distance_flown_m,gnss_loss_s,tan_rmse_m,tan_max_error_m,tan_final_distance_to_home_m,ins_rmse_m,ins_max_error_m,ins_final_distance_to_home_m,frames,frames_off_map,frames_without_fix,fixes_accepted,fixes_rejected,fixes_wrong\n",
+            "seed,completed,duration_s,distance_flown_m,gnss_loss_s,tan_rmse_m,tan_max_error_m,tan_final_distance_to_home_m,ins_rmse_m,ins_max_error_m,ins_final_distance_to_home_m,frames,frames_off_map,frames_without_fix,fixes_accepted,fixes_rejected,fixes_wrong,heading_fixes_applied,mag_bias_deg,mag_bias_estimate_deg,mag_bias_sigma_deg\n",
         );
         for s in &summaries {
             let _ = writeln!(
                 csv,
-                "{},{},{:.2},{:.1},{:.2},{:.4},{:.4},{:.4},{:.3},{:.3},{:.3},{},{},{},{},{},{}",
+                "{},{},{:.2},{:.1},{:.2},{:.4},{:.4},{:.4},{:.3},{:.3},{:.3},{},{},{},{},{},{},{},{:.4},{:.4},{:.4}",
                 s.seed,
                 u8::from(s.completed),
                 s.duration_s,
@@ -166,7 +168,11 @@ pub fn simulate(
                 s.frames_without_fix,
                 s.fixes_accepted,
                 s.fixes_rejected,
-                s.fixes_wrong
+                s.fixes_wrong,
+                s.heading_fixes_applied,
+                s.mag_bias_deg,
+                s.mag_bias_estimate_deg,
+                s.mag_bias_sigma_deg
             );
         }
         terranav::io::write_atomic(&out.join("runs.csv"), csv.as_bytes())?;
