@@ -53,24 +53,39 @@ impl QueryPatch {
         let n = signal.size;
         let inner = PATCH_FACTOR * n;
         let fraction = signal.working_area.fraction;
-        // Largest side whose working area stays within the shorter side.
-        let side = ((inner as f64 / fraction).floor() as usize).max(inner);
-        let side = side - (side - inner) % 2;
-        let config = ImageryConfig {
-            size: side,
-            working_area: WorkingArea {
-                fraction: (fraction * side as f64 / inner as f64).min(1.0),
-                ..signal.working_area
-            },
-            quantization_levels: None,
-            ..*signal
-        };
-        let patch = structural_image(frame, config, Some(view))?;
-        Ok(QueryPatch {
-            patch,
-            n,
-            channels: std::sync::OnceLock::new(),
-        })
+        // Largest side whose working area stays within the shorter side;
+        // where that much of it falls outside the frame (a rotated view, a
+        // frame taken low), smaller sides in steps of 2 m down to the working
+        // area itself: hypotheses reaching past the patch take its border.
+        let largest = ((inner as f64 / fraction).floor() as usize).max(inner);
+        let largest = largest - (largest - inner) % 2;
+        let step = ((largest - inner) / 8).max(2);
+        let step = step + step % 2;
+        let mut side = largest;
+        loop {
+            let config = ImageryConfig {
+                size: side,
+                working_area: WorkingArea {
+                    fraction: (fraction * side as f64 / inner as f64).min(1.0),
+                    ..signal.working_area
+                },
+                quantization_levels: None,
+                ..*signal
+            };
+            match structural_image(frame, config, Some(view)) {
+                Ok(patch) => {
+                    return Ok(QueryPatch {
+                        patch,
+                        n,
+                        channels: std::sync::OnceLock::new(),
+                    });
+                }
+                Err(Error::WorkingAreaOutsideFrame { .. }) if side > inner => {
+                    side = side.saturating_sub(step).max(inner);
+                }
+                Err(e) => return Err(e),
+            }
+        }
     }
 
     /// The raw patch.

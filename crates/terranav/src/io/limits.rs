@@ -445,8 +445,9 @@ pub(crate) fn check_base_text(conn: &rusqlite::Connection, path: &Path) -> Resul
 }
 
 /// Checks every image blob of a reference base before any is read: a
-/// structural image is `4 · m²` bytes, a fine image `8 + f²` (`m`, `f`:
-/// the sides its parameters give), and neither can be larger than the file
+/// structural image is `4 · m²` bytes, an orientation image (three
+/// channels stacked) `12 · m²`, a fine image `8 + f²` (`m`, `f`: the
+/// sides its parameters give), and none can be larger than the file
 /// (SQLite gives the lengths without loading the blobs). So no blob read
 /// later allocates more than its parameters and the file allow.
 ///
@@ -471,6 +472,7 @@ pub(crate) fn check_base_blobs(
         .len();
     let (m, f) = (structural_px as u128, fine_px as u128);
     let (structural, fine) = (4 * m * m, 8 + f * f);
+    let orientation = 3 * structural;
     if structural.max(fine) > u128::from(file_len) {
         return Err(corrupt(format!(
             "its parameters give images of {m}² and {f}² px ({structural} and {fine} bytes), more than the file's {file_len} bytes"
@@ -480,9 +482,10 @@ pub(crate) fn check_base_blobs(
         .query_row(
             "SELECT seq, kind, length(data) FROM images
              WHERE NOT ((kind = 'structural' AND length(data) = ?1)
-                     OR (kind = 'fine' AND length(data) = ?2))
+                     OR (kind = 'fine' AND length(data) = ?2)
+                     OR (kind = 'orientation' AND length(data) = ?3))
              LIMIT 1",
-            [structural as i64, fine as i64],
+            [structural as i64, fine as i64, orientation as i64],
             |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?)),
         )
         .map(Some)
@@ -495,7 +498,8 @@ pub(crate) fn check_base_blobs(
             let expected = match kind.as_str() {
                 "structural" => format!("{structural} bytes ({m}×{m} f32)"),
                 "fine" => format!("{fine} bytes (8 + {f}×{f})"),
-                _ => "kind structural or fine".into(),
+                "orientation" => format!("{orientation} bytes ({m}×3·{m} f32)"),
+                _ => "kind structural, orientation or fine".into(),
             };
             Err(corrupt(format!(
                 "checkpoint {seq} {kind} image: the blob has {n} bytes, expected {expected} (file: {file_len} bytes)"
