@@ -75,7 +75,7 @@ fn adequacy_json_is_a_profile_whose_weights_sum_to_one() {
         .fold(0.0, f64::max);
     let w_sel = rows
         .iter()
-        .find(|r| r["method"].as_str() == Some(selected))
+        .find(|r| r["member"].as_str() == Some(selected))
         .map(|r| r["weight"].as_f64().unwrap())
         .unwrap();
     assert!(

@@ -164,7 +164,9 @@ pub fn parse_methods(list: &str) -> Result<Vec<Method>> {
 /// A member of the ensemble (docs/design.md §10): a recognition method on
 /// one representation of the structural image. The paper's six members are
 /// the six methods on brightness.
+/// Serialised as its code (`"am"`, `"am-o"`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(into = "String", try_from = "String")]
 pub struct Member {
     /// The distance D_k.
     pub method: Method,
@@ -243,6 +245,19 @@ impl std::str::FromStr for Member {
             }),
             None => Ok(Member::from(t.parse::<Method>()?)),
         }
+    }
+}
+
+impl From<Member> for String {
+    fn from(m: Member) -> String {
+        m.code()
+    }
+}
+
+impl TryFrom<String> for Member {
+    type Error = Error;
+    fn try_from(s: String) -> Result<Member> {
+        s.parse()
     }
 }
 
