@@ -268,7 +268,7 @@ pub fn evaluate(
             if truth == Some(fix.index) {
                 acc.correct += 1;
             }
-            if fix.reliability >= threshold {
+            if fix.accepted {
                 acc.accepted_all += 1;
                 if truth.is_some() {
                     acc.accepted += 1;

@@ -252,6 +252,13 @@ pub struct Recognition {
 /// A position fix.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct Fix {
+    /// Whether the members of each representation, alone, also rank P*
+    /// first among the top candidates ([`Recognizer::locate`]'s consistency
+    /// check): a fix whose representations disagree is not accepted,
+    /// whatever κ (the brightness and the structure of the frame point at
+    /// different places: a change of appearance the weights did not
+    /// foresee). True for single methods and NCC.
+    pub consistent: bool,
     /// Index of P* in the base.
     pub index: usize,
     /// Sequence number of P*.

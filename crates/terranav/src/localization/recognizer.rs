@@ -323,7 +323,7 @@ impl Recognizer {
             .candidates
             .first()
             .ok_or_else(|| Error::invalid("candidates", "none", "no checkpoint passes the gate"))?;
-        let fix = self.fix(
+        let mut fix = self.fix(
             q,
             best.index,
             best.offset_px,
@@ -331,7 +331,43 @@ impl Recognizer {
             rec.reliability,
             best.d_a,
         )?;
+        if fix.accepted && !self.representations_agree(q, &rec.candidates) {
+            fix.consistent = false;
+            fix.accepted = false;
+        }
         Ok((fix, rec))
+    }
+
+    /// The consistency check of the members (issue 11): for each
+    /// representation the members use, the mean of its members' scaled
+    /// distances D_k / s_k (equal weights: the adequacy weights come from
+    /// families of the map's own appearance) at each of `candidates`
+    /// (their offsets and poses); true when every representation ranks the
+    /// first candidate first (a representation with no finite distance at
+    /// it abstains), or when there is one representation or one candidate.
+    fn representations_agree(&self, q: &Query, candidates: &[Candidate]) -> bool {
+        let mut reps: Vec<Representation> = self.members.iter().map(|m| m.representation).collect();
+        reps.dedup();
+        if reps.len() < 2 || candidates.len() < 2 {
+            return true;
+        }
+        let rows: Vec<CheckpointDistances> = candidates
+            .iter()
+            .map(|c| self.distances_at(q, q.lattice.nearest(c.pose), c.index, c.offset_px))
+            .collect();
+        reps.iter().all(|&r| {
+            let score = |row: &CheckpointDistances| {
+                let group: Vec<f64> = self
+                    .members
+                    .iter()
+                    .filter(|m| m.representation == r)
+                    .map(|&m| row.distances.get(m) / self.base.scales.get(m))
+                    .collect();
+                group.iter().sum::<f64>() / group.len() as f64
+            };
+            let first = score(&rows[0]);
+            !first.is_finite() || rows[1..].iter().all(|row| !(score(row) < first))
+        })
     }
 }
 

@@ -196,6 +196,7 @@ impl Recognizer {
             offset_m,
             reliability,
             accepted: reliability >= self.options.min_reliability,
+            consistent: true,
             score,
             heading_correction_deg: 0.0,
             heading_sigma_deg: None,
