@@ -252,13 +252,12 @@ fn base_info_shows_global_and_per_checkpoint_adequacy() {
     let global = b.global().unwrap();
     assert!(global.assessed, "{global:?}");
     // Measured weights, not the equal placeholder of schema 1.
-    let w: Vec<f64> = terranav::Method::ALL
-        .iter()
-        .map(|&m| *global.weights.get(m))
-        .collect();
-    assert!(w.iter().any(|&x| (x - 1.0 / 6.0).abs() > 1e-3), "{w:?}");
+    let members = b.params.members();
+    assert_eq!(members.len(), 9, "six methods on brightness, AM, DM, FT on orientation");
+    let w: Vec<f64> = members.iter().map(|&m| *global.weights.get(m)).collect();
+    assert!(w.iter().any(|&x| (x - 1.0 / 9.0).abs() > 1e-3), "{w:?}");
     assert!((w.iter().sum::<f64>() - 1.0).abs() < 1e-9, "{w:?}");
-    for m in terranav::Method::ALL {
+    for m in members {
         assert!(
             o.contains(&format!("{:<6}  {:.4}", m.label(), global.weights.get(m))),
             "{o}"
