@@ -1,5 +1,7 @@
 //! `terranav`: the command-line tool. Parses arguments, calls the library,
-//! prints, and maps errors to a non-zero exit code.
+//! prints, and maps errors to a non-zero exit code (each cause of an error
+//! once, [`out::chain`]); a closed standard output (`terranav … | head -1`)
+//! ends it quietly with status 0 ([`out::is_closed_stdout`]).
 
 use std::process::ExitCode;
 
@@ -7,6 +9,7 @@ use clap::{Parser, Subcommand};
 
 mod cmd;
 mod config;
+mod out;
 
 /// Terrain-referenced visual navigation for multicopters without GNSS.
 ///
@@ -55,8 +58,9 @@ fn main() -> ExitCode {
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
+        Err(err) if out::is_closed_stdout(&err) => ExitCode::SUCCESS,
         Err(err) => {
-            eprintln!("terranav: error: {err:#}");
+            eprintln!("terranav: error: {}", out::chain(&err));
             ExitCode::FAILURE
         }
     }

@@ -3,6 +3,7 @@
 
 use std::path::{Path, PathBuf};
 
+use crate::out::{out, outln};
 use anyhow::Context;
 use terranav::adequacy::{self, AdequacyConfig, AdequacyProfile, Alpha, CriterionNormalization};
 use terranav::family::{FamilyKind, ShiftAxis, ShiftMode};
@@ -150,10 +151,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         plot(dir, &profile)?;
     }
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&profile)?);
+        outln!("{}", serde_json::to_string_pretty(&profile)?)?;
         return Ok(());
     }
-    println!(
+    outln!(
         "{}: {}×{} px, base {}×{} px (centre square, area-resampled), {}",
         args.image.display(),
         original.width(),
@@ -161,8 +162,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         base.width(),
         base.height(),
         describe_windows(&profile),
-    );
-    print_profile(&profile);
+    )?;
+    print_profile(&profile)?;
     Ok(())
 }
 
@@ -191,7 +192,7 @@ fn f(v: f64) -> String {
 }
 
 /// Prints the tables of a profile (Tables 1–4, C5, Φ, M*, w).
-pub fn print_profile(p: &AdequacyProfile) {
+pub fn print_profile(p: &AdequacyProfile) -> Result<(), crate::out::StdoutError> {
     let steps: Vec<f64> = p.rows[0].steps.iter().map(|s| s.step).collect();
     for (i, step) in steps.iter().enumerate() {
         let table = match (i, steps.len()) {
@@ -199,26 +200,31 @@ pub fn print_profile(p: &AdequacyProfile) {
             (1, 2) => " (cf. Table 2, d2)",
             _ => "",
         };
-        println!("\nstep h = {step}{table}: criteria, lower is better");
-        println!("{:<6}{:>9}{:>9}{:>9}", "method", "C1", "C2", "C3");
+        outln!("\nstep h = {step}{table}: criteria, lower is better")?;
+        outln!("{:<6}{:>9}{:>9}{:>9}", "method", "C1", "C2", "C3")?;
         for r in &p.rows {
             let c = r.steps[i].criteria;
-            println!("{:<6}{}{}{}", r.method.label(), f(c.c1), f(c.c2), f(c.c3));
+            outln!("{:<6}{}{}{}", r.method.label(), f(c.c1), f(c.c2), f(c.c3))?;
         }
     }
     if p.rows.iter().all(|r| r.sensitivity.is_some()) {
-        println!(
+        outln!(
             "\nsensitivity u_i = C_i(d2)/C_i(d1), d1 = {}, d2 = {} (cf. Table 3); C4 = 1/u_k",
             steps[0],
             steps[steps.len() - 1]
-        );
-        println!(
+        )?;
+        outln!(
             "{:<6}{:>9}{:>9}{:>9}{:>9}{:>9}",
-            "method", "u_1", "u_2", "u_3", "u_k", "C4"
-        );
+            "method",
+            "u_1",
+            "u_2",
+            "u_3",
+            "u_k",
+            "C4"
+        )?;
         for r in &p.rows {
             if let Some(s) = r.sensitivity {
-                println!(
+                outln!(
                     "{:<6}{}{}{}{}{}",
                     r.method.label(),
                     f(s.u1),
@@ -226,38 +232,49 @@ pub fn print_profile(p: &AdequacyProfile) {
                     f(s.u3),
                     f(s.uk),
                     f(s.c4())
-                );
+                )?;
             }
         }
-        println!(
+        outln!(
             "\nper-criterion weights u_i(m)/Σ_r u_i(r) (the paper's Table 4 rule; higher u, higher weight)"
-        );
-        print!("{:<10}", "criterion");
+        )?;
+        out!("{:<10}", "criterion")?;
         for r in &p.rows {
-            print!("{:>9}", r.method.label());
+            out!("{:>9}", r.method.label())?;
         }
-        println!();
+        outln!()?;
         for (i, name) in ["C1", "C2", "C3", "C4 (u_k)"].iter().enumerate() {
-            print!("{name:<10}");
+            out!("{name:<10}")?;
             for r in &p.rows {
-                print!("{}", f(r.sensitivity_weights.map_or(f64::NAN, |w| w[i])));
+                out!("{}", f(r.sensitivity_weights.map_or(f64::NAN, |w| w[i])))?;
             }
-            println!();
+            outln!()?;
         }
     }
-    println!(
+    outln!(
         "\nintegral score Φ_k = Σ α_i Ĉ_ik (eq. 3), α = {}, normalisation by {:?}; w_k by eq. (6), ε = {:e}",
-        p.alpha, p.normalization, p.epsilon
-    );
-    println!(
+        p.alpha,
+        p.normalization,
+        p.epsilon
+    )?;
+    outln!(
         "{:<6}{:>9}{:>9}{:>9}{:>9}{:>9}{:>9}{:>9}{:>9}{:>11}",
-        "method", "C1", "C2", "C3", "C4", "C5", "Φ_k", "w_k", "rank", "scale s_k"
-    );
+        "method",
+        "C1",
+        "C2",
+        "C3",
+        "C4",
+        "C5",
+        "Φ_k",
+        "w_k",
+        "rank",
+        "scale s_k"
+    )?;
     let ranking = p.ranking();
     for r in &p.rows {
         let c = |i: usize| r.criteria[i].map_or("        –".to_string(), f);
         let rank = ranking.iter().position(|m| *m == r.method).unwrap_or(0) + 1;
-        println!(
+        outln!(
             "{:<6}{}{}{}{}{}{}{}{:>9}{:>11.4e}",
             r.method.label(),
             c(0),
@@ -269,15 +286,16 @@ pub fn print_profile(p: &AdequacyProfile) {
             f(r.weight),
             rank,
             r.scale
-        );
+        )?;
     }
-    println!(
+    outln!(
         "(C1–C3 are the mean over the steps; C5 the fraction of perturbed members not identified among decoy places)"
-    );
-    println!(
+    )?;
+    outln!(
         "\nselected method M* = argmin Φ_k (eq. 4): {}",
         p.selected.label()
-    );
+    )?;
+    Ok(())
 }
 
 fn plot(dir: &Path, p: &AdequacyProfile) -> anyhow::Result<()> {

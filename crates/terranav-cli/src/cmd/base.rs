@@ -9,6 +9,7 @@ use terranav::io::map::Map;
 use terranav::io::route::Route;
 
 use crate::config::PipelineConfig;
+use crate::out::outln;
 
 /// Build or inspect a reference base.
 #[derive(clap::Args)]
@@ -161,7 +162,7 @@ fn build(args: BuildArgs) -> anyhow::Result<()> {
         0 => String::new(),
         n => format!(" ({n} skipped: closer than {min_separation} m to another)"),
     };
-    println!(
+    outln!(
         "{}: {} checkpoints every {} m{skipped} at {} m, frame {}×{} px, GSD {:.3} m/px, methods {}",
         args.out.display(),
         base.checkpoints.len(),
@@ -176,7 +177,7 @@ fn build(args: BuildArgs) -> anyhow::Result<()> {
             .map(|m| m.code())
             .collect::<Vec<_>>()
             .join(",")
-    );
+    )?;
     Ok(())
 }
 
@@ -184,11 +185,11 @@ fn info(args: InfoArgs) -> anyhow::Result<()> {
     let base = ReferenceBase::open(&args.base, None)?;
     let size = std::fs::metadata(&args.base)?.len();
     let p = &base.params;
-    println!("base        {}", args.base.display());
-    println!("size        {:.1} MiB", size as f64 / (1024.0 * 1024.0));
-    println!("checkpoints {}", base.checkpoints.len());
+    outln!("base        {}", args.base.display())?;
+    outln!("size        {:.1} MiB", size as f64 / (1024.0 * 1024.0))?;
+    outln!("checkpoints {}", base.checkpoints.len())?;
     if let (Some(a), Some(b)) = (base.checkpoints.first(), base.checkpoints.last()) {
-        println!(
+        outln!(
             "  first     #{} at ({:.1}, {:.1}) m, last #{} at ({:.1}, {:.1}) m",
             a.checkpoint.seq,
             a.checkpoint.x_m,
@@ -196,26 +197,26 @@ fn info(args: InfoArgs) -> anyhow::Result<()> {
             b.checkpoint.seq,
             b.checkpoint.x_m,
             b.checkpoint.y_m
-        );
+        )?;
     }
     if let Some(line) = separation_line(&base) {
-        println!("{line}");
+        outln!("{line}")?;
     }
-    println!(
+    outln!(
         "camera      {}×{} px, hfov {}°, altitude {} m, GSD {:.3} m/px",
         p.frame_width_px,
         p.frame_height_px,
         p.hfov_deg,
         p.altitude_m,
         p.gsd_m()
-    );
-    println!(
+    )?;
+    outln!(
         "search      N = {}, working area {:.1} m, ±{} structural px (±{:.1} m)",
         p.window_px(),
         p.working_m(),
         p.search_radius_px(),
         p.search_radius_px() as f64 * p.window_pixel_m()
-    );
+    )?;
     let global = base.global()?;
     let profiles: Vec<Profile> = base
         .checkpoints
@@ -223,11 +224,11 @@ fn info(args: InfoArgs) -> anyhow::Result<()> {
         .map(|c| Profile::from_json(&c.profile))
         .collect::<Result<_, _>>()?;
     let assessed = profiles.iter().filter(|p| p.assessed).count();
-    println!(
+    outln!(
         "adequacy    global weights from the mean Φ of {assessed} of {} checkpoint profiles (project α, C5); per checkpoint: min / median / max weight, times selected M*",
         profiles.len()
-    );
-    println!("method  global  Φ       min     median  max     M*     scale");
+    )?;
+    outln!("method  global  Φ       min     median  max     M*     scale")?;
     for m in &p.methods {
         let w: Vec<f64> = profiles.iter().map(|q| *q.weights.get(*m)).collect();
         let (lo, hi) = w
@@ -241,7 +242,7 @@ fn info(args: InfoArgs) -> anyhow::Result<()> {
             .as_ref()
             .and_then(|f| *f.get(*m))
             .map_or("-".to_string(), |v| format!("{v:.4}"));
-        println!(
+        outln!(
             "{:<6}  {:.4}  {:<6}  {:.4}  {:.4}  {:.4}  {:<5}  {:.4}",
             m.label(),
             global.weights.get(*m),
@@ -251,9 +252,9 @@ fn info(args: InfoArgs) -> anyhow::Result<()> {
             hi,
             selected,
             base.scales.get(*m)
-        );
+        )?;
     }
-    println!("config      {}", serde_json::to_string(p)?);
+    outln!("config      {}", serde_json::to_string(p)?)?;
     Ok(())
 }
 

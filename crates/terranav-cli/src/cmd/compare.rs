@@ -11,6 +11,7 @@ use terranav::{Features, Method, Methods};
 
 use super::geometry::GeometryArgs;
 use crate::config::PipelineConfig;
+use crate::out::{out, outln};
 
 /// Compare images with a reference by the recognition methods.
 ///
@@ -120,9 +121,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         rows,
     };
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&report)?);
+        outln!("{}", serde_json::to_string_pretty(&report)?)?;
     } else {
-        print_table(&report);
+        print_table(&report)?;
     }
     Ok(())
 }
@@ -164,27 +165,28 @@ fn adaptive_row(
     ))
 }
 
-fn print_table(report: &Report) {
-    println!("Reference: {}", report.reference.display());
+fn print_table(report: &Report) -> Result<(), crate::out::StdoutError> {
+    outln!("Reference: {}", report.reference.display())?;
     for (i, image) in report.images.iter().enumerate() {
-        println!("L_{}: {}", i + 1, image.display());
+        outln!("L_{}: {}", i + 1, image.display())?;
     }
-    println!();
-    print!("{:<8}", "Method");
+    outln!()?;
+    out!("{:<8}", "Method")?;
     for i in 0..report.images.len() {
-        print!(" {:>12}", format!("L_{}", i + 1));
+        out!(" {:>12}", format!("L_{}", i + 1))?;
     }
-    println!();
+    outln!()?;
     for row in &report.rows {
-        print!("{:<8}", row.method);
+        out!("{:<8}", row.method)?;
         for d in &row.distances {
-            print!(" {:>12}", format_distance(*d));
+            out!(" {:>12}", format_distance(*d))?;
         }
         if let Some(w) = row.weight {
-            print!("   w = {w:.3}");
+            out!("   w = {w:.3}")?;
         }
-        println!();
+        outln!()?;
     }
+    Ok(())
 }
 
 /// Five significant digits, as the paper's tables.

@@ -1,6 +1,7 @@
 //! `terranav config`: prints the default pipeline configuration.
 
 use crate::config::PipelineConfig;
+use crate::out::out;
 
 /// Print the default pipeline configuration as TOML.
 ///
@@ -12,6 +13,6 @@ pub struct Args {}
 
 /// Runs `terranav config`.
 pub fn run(_args: Args) -> anyhow::Result<()> {
-    print!("{}", PipelineConfig::default().to_toml()?);
+    out!("{}", PipelineConfig::default().to_toml()?)?;
     Ok(())
 }

@@ -4,6 +4,7 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+use crate::out::{out, outln};
 use anyhow::Context;
 use terranav::sim::Mission;
 
@@ -49,7 +50,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             scenario.display()
         )
     })?;
-    println!(
+    outln!(
         "terranav demo: {} over {} — {:.0} m route, {} checkpoints, GNSS lost at {} s, return along T⁻¹",
         scenario.display(),
         mission.map().path().display(),
@@ -60,14 +61,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             .gnss
             .loss_time_s
             .map_or("(never)".to_string(), |t| format!("{t}")),
-    );
+    )?;
     let outcome = super::simulate::simulate(&mission, args.seed, args.runs, &args.out, true)?;
-    print!("{}", outcome.text);
-    println!(
+    out!("{}", outcome.text)?;
+    outln!(
         "plots: {0}/map.png (trajectories), {0}/error.png, {0}/reliability.png; data: {0}/summary.json, {0}/trace.csv, {0}/fixes.csv ({1:.1} s in all)",
         args.out.display(),
         started.elapsed().as_secs_f64()
-    );
+    )?;
     Ok(())
 }
 

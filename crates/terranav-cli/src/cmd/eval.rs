@@ -2,6 +2,7 @@
 
 use std::path::PathBuf;
 
+use crate::out::outln;
 use terranav::eval::{EvalConfig, Perturbation, evaluate};
 use terranav::io::base::ReferenceBase;
 use terranav::io::map::Map;
@@ -113,21 +114,21 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let report = evaluate(&map, &rec, &config, |d, _| bar.set_position(d as u64))?;
     bar.finish_and_clear();
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&report)?);
+        outln!("{}", serde_json::to_string_pretty(&report)?)?;
         return Ok(());
     }
-    println!(
+    outln!(
         "{} positives, {} negatives ({} without a usable frame), {} checkpoints, κ threshold {}",
         report.positives,
         report.negatives,
         report.no_query,
         rec.base().checkpoints.len(),
         report.min_reliability
-    );
-    println!("| estimator | top-1 | false fixes | accepted | median error (m) | time/frame (ms) |");
-    println!("|---|---|---|---|---|---|");
+    )?;
+    outln!("| estimator | top-1 | false fixes | accepted | median error (m) | time/frame (ms) |")?;
+    outln!("|---|---|---|---|---|---|")?;
     for r in &report.rows {
-        println!(
+        outln!(
             "| {} | {:.1} % | {:.1} % | {:.1} % | {:.2} | {:.2} |",
             r.name,
             100.0 * r.top1,
@@ -135,13 +136,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             100.0 * r.accepted,
             r.median_error_m,
             r.mean_time_ms
-        );
+        )?;
     }
-    println!(
+    outln!(
         "ensemble search: stage 1 kept {:.1} % of the checkpoints (shortlist {}), the lower bounds pruned {:.1} % of those before DTW (single-method times are the shared brute-force table)",
         100.0 * report.shortlisted_fraction,
         args.shortlist,
         100.0 * report.pruned_fraction
-    );
+    )?;
     Ok(())
 }

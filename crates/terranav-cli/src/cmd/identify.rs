@@ -9,6 +9,7 @@ use terranav::adequacy::{AdequacyConfig, Alpha, CriterionNormalization};
 use terranav::method::parse_methods;
 
 use super::adequacy::{DEFAULT_BASE_PX, family_kind, pipeline};
+use crate::out::{out, outln};
 
 /// Identify perturbed members of several landscapes among their bases, by
 /// each single method and by the adaptive ensemble (eq. 5), and compare the
@@ -111,28 +112,28 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     let eval = evaluate(&bases, &signal, &methods, &config, &alphas)?;
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&eval)?);
+        outln!("{}", serde_json::to_string_pretty(&eval)?)?;
         return Ok(());
     }
-    print_evaluation(&eval);
+    print_evaluation(&eval)?;
     Ok(())
 }
 
-fn print_evaluation(e: &Evaluation) {
-    println!(
+fn print_evaluation(e: &Evaluation) -> Result<(), crate::out::StdoutError> {
+    outln!(
         "{} landscapes × {} queries = {} queries; candidates: the {} base windows",
         e.landscapes.len(),
         e.queries_per_landscape,
         e.queries,
         e.landscapes.len()
-    );
+    )?;
     for (name, why) in &e.skipped {
-        println!("skipped {name}: {why}");
+        outln!("skipped {name}: {why}")?;
     }
-    println!("\ntop-1 identification rate");
-    println!("{:<34}{:>9}{:>9}  weights", "recogniser", "correct", "rate");
+    outln!("\ntop-1 identification rate")?;
+    outln!("{:<34}{:>9}{:>9}  weights", "recogniser", "correct", "rate")?;
     for (m, c) in &e.single {
-        println!("{:<34}{:>9}{:>8.1}%", m.label(), c, 100.0 * e.rate(*c));
+        outln!("{:<34}{:>9}{:>8.1}%", m.label(), c, 100.0 * e.rate(*c))?;
     }
     for r in &e.ensembles {
         let alpha = r.alpha.map_or(String::new(), |a| format!(", α = {a}"));
@@ -141,24 +142,24 @@ fn print_evaluation(e: &Evaluation) {
             .iter()
             .map(|(m, w)| format!("{}={w:.3}", m.code()))
             .collect();
-        println!(
+        outln!(
             "{:<34}{:>9}{:>8.1}%  {}",
             format!("{}{}", r.name, if alpha.is_empty() { "" } else { " *" }),
             r.correct,
             100.0 * e.rate(r.correct),
             w.join(" ")
-        );
+        )?;
         if !alpha.is_empty() {
-            println!("{:<34}    {}", "", alpha.trim_start_matches(", "));
+            outln!("{:<34}    {}", "", alpha.trim_start_matches(", "))?;
         }
     }
-    println!("\nranking of the methods (best first)");
+    outln!("\nranking of the methods (best first)")?;
     let rate: Vec<&str> = e.rate_ranking.iter().map(|m| m.label()).collect();
-    println!(
+    outln!(
         "{:<40}{}",
         "by measured identification rate",
         rate.join(" > ")
-    );
+    )?;
     for r in &e.phi_rankings {
         let by: Vec<String> = r
             .ranking
@@ -172,34 +173,36 @@ fn print_evaluation(e: &Evaluation) {
                 format!("{} ({phi:.3})", m.label())
             })
             .collect();
-        println!(
+        outln!(
             "{:<40}{}",
             format!("by mean Φ, α = {}", r.alpha),
             by.join(" < ")
-        );
+        )?;
         let sel: Vec<String> = r
             .selected_count
             .iter()
             .filter(|s| s.1 > 0)
             .map(|(m, c)| format!("{}×{c}", m.label()))
             .collect();
-        println!("{:<40}{}", "  M* per landscape", sel.join(", "));
-        println!(
+        outln!("{:<40}{}", "  M* per landscape", sel.join(", "))?;
+        outln!(
             "{:<40}{:.2}",
-            "  Spearman ρ(−Φ, rate)", r.spearman_with_rate
-        );
+            "  Spearman ρ(−Φ, rate)",
+            r.spearman_with_rate
+        )?;
     }
-    println!("\nper landscape: queries identified by each method, and M* (first α)");
-    print!("{:<36}", "landscape");
+    outln!("\nper landscape: queries identified by each method, and M* (first α)")?;
+    out!("{:<36}", "landscape")?;
     for (m, _) in &e.single {
-        print!("{:>6}", m.label());
+        out!("{:>6}", m.label())?;
     }
-    println!("{:>6}", "M*");
+    outln!("{:>6}", "M*")?;
     for ((name, row), p) in e.landscapes.iter().zip(&e.per_landscape).zip(&e.profiles) {
-        print!("{name:<36}");
+        out!("{name:<36}")?;
         for c in row {
-            print!("{c:>6}");
+            out!("{c:>6}")?;
         }
-        println!("{:>6}", p.selected.label());
+        outln!("{:>6}", p.selected.label())?;
     }
+    Ok(())
 }

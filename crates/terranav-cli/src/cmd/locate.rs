@@ -7,6 +7,7 @@ mod inputs;
 
 use std::path::PathBuf;
 
+use crate::out::outln;
 use anyhow::bail;
 use serde::Serialize;
 use terranav::ViewGeometry;
@@ -174,11 +175,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         ncc,
     };
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&report)?);
+        outln!("{}", serde_json::to_string_pretty(&report)?)?;
         return Ok(());
     }
     let f = &report.fix;
-    println!(
+    outln!(
         "fix {} : checkpoint #{} , position ({:.2}, {:.2}) m, offset ({:.2}, {:.2}) m, reliability κ = {:.3}, D_A = {:.4}",
         if f.accepted {
             "accepted"
@@ -192,23 +193,27 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         f.offset_m.1,
         f.reliability,
         f.score
-    );
-    println!("rank  checkpoint  D_A       at (x, y) m");
+    )?;
+    outln!("rank  checkpoint  D_A       at (x, y) m")?;
     for (i, c) in report.candidates.iter().enumerate() {
-        println!(
+        outln!(
             "{:>4}  #{:<9}  {:.5}  ({:.1}, {:.1})",
             i + 1,
             c.seq,
             c.d_a,
             c.x_m,
             c.y_m
-        );
+        )?;
     }
     if let Some(n) = &report.ncc {
-        println!(
+        outln!(
             "NCC baseline: checkpoint #{}, position ({:.2}, {:.2}) m, κ = {:.3}, 1 − ρ = {:.4}",
-            n.seq, n.x_m, n.y_m, n.reliability, n.score
-        );
+            n.seq,
+            n.x_m,
+            n.y_m,
+            n.reliability,
+            n.score
+        )?;
     }
     Ok(())
 }

@@ -9,6 +9,7 @@ use terranav::{Linearization, Signal};
 
 use super::geometry::GeometryArgs;
 use crate::config::PipelineConfig;
+use crate::out::outln;
 
 /// Turn a frame into its structural signal S(t) = 𝔍{C_s(x, y)} (paper eq. 1).
 ///
@@ -65,14 +66,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .unwrap_or_default();
     let title = format!("Structural signal S(t) of {name} ({})", args.linearize);
     write_signal(&signal, &args.out, args.plot.as_deref(), &title)?;
-    println!(
+    outln!(
         "{}: {} samples ({}, N = {}) written to {}",
         args.image.display(),
         signal.len(),
         args.linearize,
         config.signal.size,
         args.out.display()
-    );
+    )?;
     Ok(())
 }
 

@@ -5,6 +5,7 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+use crate::out::{out, outln};
 use anyhow::Context;
 use terranav::sim::Mission;
 use terranav::sim::report::{Stat, monte_carlo, write_report};
@@ -51,12 +52,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         anyhow::bail!("--runs 0: at least one run is needed");
     }
     let outcome = simulate(&mission, seed, runs, &args.out, true)?;
-    print!("{}", outcome.text);
-    println!(
+    out!("{}", outcome.text)?;
+    outln!(
         "reference base of {} checkpoints built in {built_s:.1} s; report in {}/ (map.png, error.png, reliability.png, summary.json, trace.csv)",
         mission.checkpoints().len(),
         args.out.display()
-    );
+    )?;
     Ok(())
 }
 

@@ -3,7 +3,7 @@
 //! the [`Localizer`] (paper §3.6) — as JSON lines or an atomically written
 //! CSV, with a progress bar on a terminal and a one-line summary.
 
-use std::io::{IsTerminal, Write};
+use std::io::IsTerminal;
 use std::time::Instant;
 
 use anyhow::bail;
@@ -14,6 +14,7 @@ use terranav::localization::{Fix, Localizer, LocalizerOptions, Recognizer};
 
 use super::inputs::{self, Item, Pose};
 use super::{Args, near_gate, search_options};
+use crate::out::outln;
 
 /// The columns of a row, in order (CSV header and JSON keys).
 pub const COLUMNS: [&str; 11] = [
@@ -160,14 +161,11 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let bar = progress_bar(items.len());
     let mut rows = Vec::with_capacity(items.len());
     let mut resampled = 0usize;
-    let stdout = std::io::stdout();
     for item in &items {
         let (row, was_resampled) = localise(args, &mut search, item)?;
         resampled += usize::from(was_resampled);
         if json_lines {
-            let mut out = stdout.lock();
-            writeln!(out, "{}", serde_json::to_string(&row)?)?;
-            out.flush()?;
+            outln!("{}", serde_json::to_string(&row)?)?;
         }
         rows.push(row);
         bar.inc(1);
