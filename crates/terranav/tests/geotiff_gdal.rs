@@ -15,7 +15,8 @@ use std::path::{Path, PathBuf};
 
 use serde_json::Value;
 use terranav::Error;
-use terranav::imagery::{SignalConfig, structural_image};
+use terranav::SignalConfig;
+use terranav::imagery::structural_image;
 use terranav::io::frame::read_gray;
 use terranav::io::map::Map;
 use terranav::io::tiff::{Band, Limits, Samples, TiffFile, Window};
