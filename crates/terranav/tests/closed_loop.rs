@@ -140,11 +140,12 @@ fn terrain_aided_flight_comes_home_and_its_error_stays_within_three_sigma() {
 #[test]
 fn water_seen_by_the_camera_is_rejected_and_dead_reckoning_takes_over() {
     let map = atlanta();
-    let base_map = Map::from_image("atlanta", map.image().clone(), None, map.gsd_x_m()).unwrap();
+    let base_map =
+        Map::from_image("atlanta", map.to_image().unwrap(), None, map.gsd_x_m()).unwrap();
     // Water: a band x ∈ [-40, 60] m across the whole map, one grey level
     // (the camera adds its noise and drift).
     let (w, h) = (map.width(), map.height());
-    let mut px = map.image().pixels().to_vec();
+    let mut px = map.to_image().unwrap().pixels().to_vec();
     for row in 0..h {
         for col in 0..w {
             let (x, _) = base_map.local_from_pixel(col as f64, row as f64);

@@ -342,8 +342,8 @@ fn tiled_lzw_copies_give_the_structural_signals_of_plain_copies() {
         let ma = Map::open(&dir.join(plain), None).unwrap();
         let mb = Map::open(&dir.join(coded), None).unwrap();
         assert_eq!(
-            ma.image().pixels(),
-            mb.image().pixels(),
+            ma.to_image().unwrap().pixels(),
+            mb.to_image().unwrap().pixels(),
             "{plain} vs {coded}"
         );
     }
@@ -459,7 +459,14 @@ fn decompression_bombs_are_refused_naming_the_limit() {
         .read(0, &[1], Window::new(0, 0, 60_000, 60_000))
         .unwrap_err();
     assert!(err.to_string().contains("Limits::max_samples"), "{err}");
-    let err = Map::open(&p, Some(1.0)).unwrap_err();
+    // As a map it is read by window: opening reads no pixels, a cut reads
+    // the tiles under it, and only reading it whole is over the budget.
+    let map = Map::open(&p, Some(1.0)).unwrap();
+    let cut = map
+        .cut_north_up((100.0, -50.0), (16.0, 16.0), (16, 16))
+        .unwrap();
+    assert!(cut.pixels().iter().all(|&v| v == 7.0 / 255.0));
+    let err = map.to_image().unwrap_err();
     assert!(matches!(err, Error::TiffLimit { .. }), "{err}");
     assert!(err.to_string().contains("Limits::max_samples"), "{err}");
     // A tighter budget is honoured too.

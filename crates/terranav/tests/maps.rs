@@ -68,7 +68,8 @@ fn atlanta_geotiff_has_the_readme_georeference() {
     // Meridian convergence east of the central meridian (−87°) in the north.
     assert!(map.true_north_deg().abs() > 1.0 && map.true_north_deg().abs() < 2.0);
     // 16-bit values scaled into [0, 1].
-    let px = map.image().pixels();
+    let img = map.to_image().unwrap();
+    let px = img.pixels();
     assert!(px.iter().all(|&v| (0.0..=1.0).contains(&v)));
     assert!(px.iter().any(|&v| v > 0.05));
 }
@@ -120,7 +121,13 @@ fn vegas_geographic_map_has_non_square_ground_pixels() {
     let (c, r) = map.pixel_from_local(x, y);
     assert!(close(c, -0.5, 1e-6) && close(r, -0.5, 1e-6), "{c} {r}");
     // 11-bit data stored as u16: scaled by 2047, so values span [0, 1].
-    let max = map.image().pixels().iter().cloned().fold(0.0f32, f32::max);
+    let max = map
+        .to_image()
+        .unwrap()
+        .pixels()
+        .iter()
+        .cloned()
+        .fold(0.0f32, f32::max);
     assert!(max > 0.25 && max <= 1.0, "{max}");
 }
 
@@ -159,10 +166,11 @@ fn landsat_web_mercator_map_reads_three_deflate_tiled_bands() {
     let (lat_c, lon_c) = map.lat_lon_from_local(0.0, 0.0).unwrap();
     assert!(close(lat_c, 37.773_903_408_053_29, 1e-9), "{lat_c}");
     assert!(close(lon_c, -122.340_974_639_302_94, 1e-9), "{lon_c}");
-    let px = map.image().pixels();
+    let whole = map.read_window(0, 0, map.width(), map.height()).unwrap();
+    let px = &whole.values;
     assert!(px.iter().all(|&v| (0.0..=1.0).contains(&v)));
     // Nodata 0 in all bands only at the tilted scene's borders, if at all.
-    if let Some(mask) = map.nodata_mask() {
+    if let Some(mask) = &whole.nodata {
         let frac = mask.iter().filter(|&&m| m).count() as f64 / mask.len() as f64;
         assert!(frac < 0.6, "{frac}");
     }
@@ -582,9 +590,10 @@ fn north_up_cut_at_the_maps_gsd_reproduces_its_pixels() {
     );
     let size = (w as f64 * map.gsd_x_m(), h as f64 * map.gsd_y_m());
     let cut = map.cut_north_up(centre, size, (w, h)).unwrap();
+    let img = map.to_image().unwrap();
     for j in 0..h {
         for i in 0..w {
-            assert_eq!(cut.get(i, j), map.image().get(c0 + i, r0 + j), "({i}, {j})");
+            assert_eq!(cut.get(i, j), img.get(c0 + i, r0 + j), "({i}, {j})");
         }
     }
     // Same on the non-square geographic map.
@@ -592,8 +601,9 @@ fn north_up_cut_at_the_maps_gsd_reproduces_its_pixels() {
     let centre = vegas.local_from_pixel(c0 as f64 + 31.5, r0 as f64 + 23.5);
     let size = (w as f64 * vegas.gsd_x_m(), h as f64 * vegas.gsd_y_m());
     let cut = vegas.cut_north_up(centre, size, (w, h)).unwrap();
-    assert_eq!(cut.get(5, 7), vegas.image().get(c0 + 5, r0 + 7));
-    assert_eq!(cut.get(63, 47), vegas.image().get(c0 + 63, r0 + 47));
+    let img = vegas.to_image().unwrap();
+    assert_eq!(cut.get(5, 7), img.get(c0 + 5, r0 + 7));
+    assert_eq!(cut.get(63, 47), img.get(c0 + 63, r0 + 47));
 }
 
 #[test]
@@ -604,17 +614,18 @@ fn cut_rotated_by_90_degrees_is_the_rotated_crop() {
     let centre = map.local_from_pixel(c0 as f64 + 9.5, r0 as f64 + 9.5);
     let size = (n as f64, n as f64);
     let east_up = map.cut(centre, 90.0, size, (n, n)).unwrap();
+    let img = map.to_image().unwrap();
     // Heading east: output up = east, output right = south.
     for j in 0..n {
         for i in 0..n {
-            let want = map.image().get(c0 + (n - 1 - j), r0 + i);
+            let want = img.get(c0 + (n - 1 - j), r0 + i);
             assert_eq!(east_up.get(i, j), want, "({i}, {j})");
         }
     }
     let south_up = map.cut(centre, 180.0, size, (n, n)).unwrap();
-    assert_eq!(south_up.get(0, 0), map.image().get(c0 + n - 1, r0 + n - 1));
+    assert_eq!(south_up.get(0, 0), img.get(c0 + n - 1, r0 + n - 1));
     let west_up = map.cut(centre, 270.0, size, (n, n)).unwrap();
-    assert_eq!(west_up.get(0, 0), map.image().get(c0, r0 + n - 1));
+    assert_eq!(west_up.get(0, 0), img.get(c0, r0 + n - 1));
 }
 
 #[test]
@@ -623,7 +634,8 @@ fn cut_bilinear_interpolates_between_pixels() {
     // Half a pixel right of a pixel centre: the mean of two neighbours.
     let (x, y) = map.local_from_pixel(10.5, 20.0);
     let cut = map.cut_north_up((x, y), (1.0, 1.0), (1, 1)).unwrap();
-    let want = (map.image().get(10, 20) + map.image().get(11, 20)) / 2.0;
+    let img = map.to_image().unwrap();
+    let want = (img.get(10, 20) + img.get(11, 20)) / 2.0;
     assert!((cut.get(0, 0) - want).abs() < 1e-3);
 }
 
@@ -792,13 +804,14 @@ fn four_band_float64_geotiff_is_bt601_of_the_first_three_with_nodata() {
     assert_eq!((map.width(), map.height()), (40, 30));
     assert_eq!(map.origin_crs(), (733_601.0, 3_725_139.0));
     assert!(close(map.gsd_x_m(), 2.0, 2e-3));
-    assert!(map.is_nodata(5, 0) && !map.is_nodata(6, 0));
+    assert!(map.is_nodata(5, 0).unwrap() && !map.is_nodata(6, 0).unwrap());
+    let img = map.to_image().unwrap();
     // Luma of (v, 2v, 3v) = 1.815 v; floats scaled by the largest |sample|.
     let scale = 100.0;
     let v = 3.0; // pixel k = 2
     let want = (0.299 * v + 0.587 * 2.0 * v + 0.114 * 3.0 * v) / scale;
-    assert!((f64::from(map.image().get(2, 0)) - want).abs() < 1e-6);
-    assert_eq!(map.image().get(5, 0), 0.0);
+    assert!((f64::from(img.get(2, 0)) - want).abs() < 1e-6);
+    assert_eq!(img.get(5, 0), 0.0);
 }
 
 #[test]
@@ -825,7 +838,8 @@ fn tiff_without_georeference_needs_a_gsd() {
     assert_eq!(map.crs(), Crs::Unreferenced);
     assert_eq!(map.bounds_m(), [-10.0, -10.0, 10.0, 10.0]);
     // Full 16-bit range: divided by 65535.
-    assert!((f64::from(map.image().get(9, 9)) - 99.0 * 600.0 / 65535.0).abs() < 1e-6);
+    let img = map.to_image().unwrap();
+    assert!((f64::from(img.get(9, 9)) - 99.0 * 600.0 / 65535.0).abs() < 1e-6);
 }
 
 #[test]
@@ -861,7 +875,8 @@ fn pixel_is_point_geographic_tiff_ties_the_pixel_centre() {
     // 1e-5° at 50° N: ≈ 0.717 m E–W, ≈ 1.112 m N–S.
     assert!(close(map.gsd_x_m(), 0.7169, 1e-3), "{}", map.gsd_x_m());
     assert!(close(map.gsd_y_m(), 1.1122, 1e-3), "{}", map.gsd_y_m());
-    assert!((map.image().get(3, 3) - 128.0 / 255.0).abs() < 1e-6);
+    let img = map.to_image().unwrap();
+    assert!((img.get(3, 3) - 128.0 / 255.0).abs() < 1e-6);
 }
 
 #[test]
@@ -874,4 +889,46 @@ fn home_can_be_moved_to_a_local_point_or_lat_lon() {
     let shifted = map.with_home_local(10.0, 20.0);
     let (x, y) = shifted.local_from_pixel(449.5, 449.5);
     assert!(close(x, -10.0, 1e-9) && close(y, -20.0, 1e-9));
+}
+
+#[test]
+fn a_map_read_by_window_gives_the_pixels_of_the_whole_file_decoded() {
+    use terranav::io::geotiff::read_geotiff;
+    use terranav::sim::camera::{CameraModel, Pose, render_geometry};
+    for name in [
+        "spacenet_atlanta_pan_0.5m.tif",
+        "spacenet_vegas_pan_0.3m.tif",
+    ] {
+        let path = aerial(name);
+        let windowed = Map::open(&path, None).unwrap();
+        let whole = Map::from_decoded_geotiff(&path, read_geotiff(&path).unwrap()).unwrap();
+        assert_eq!(windowed.to_image().unwrap(), whole.to_image().unwrap());
+        // Rotated cuts and tilted camera frames sample the same pixels.
+        let cut = |m: &Map| m.cut((12.3, -20.7), 33.0, (60.0, 45.0), (90, 70)).unwrap();
+        assert_eq!(cut(&windowed), cut(&whole), "{name}");
+        let model = CameraModel {
+            hfov_deg: 60.0,
+            resolution_px: 96,
+            blur_sigma_px: 0.0,
+            noise_sigma: 0.0,
+            brightness_drift: 0.0,
+            contrast_drift: 0.0,
+            drift_tau_s: 30.0,
+        };
+        let pose = Pose {
+            position_m: [-15.0, 22.0, 60.0],
+            heading_deg: 117.0,
+            roll_deg: 8.0,
+            pitch_deg: -11.0,
+        };
+        assert_eq!(
+            render_geometry(&windowed, &model, &pose).unwrap(),
+            render_geometry(&whole, &model, &pose).unwrap(),
+            "{name}"
+        );
+        let block = windowed.read_window(100, 200, 7, 5).unwrap();
+        let img = whole.to_image().unwrap();
+        assert_eq!((block.width, block.height), (7, 5));
+        assert_eq!(block.values[2 * 7 + 3], img.get(103, 202));
+    }
 }

@@ -157,52 +157,72 @@ impl Map {
         };
         let (dx, dy) = (sw / ow as f64, sh / oh as f64);
         let (mw, mh) = (self.width(), self.height());
-        let img = self.image();
-        let px = img.pixels();
-        let mask = self.nodata_mask();
-        let mut out = Vec::with_capacity(ow * oh);
-        let mut nodata = 0usize;
-        for j in 0..oh {
+        // The sample point of output pixel (i, j), in map pixels.
+        let point = |i: usize, j: usize| {
             let v = (oh as f64 / 2.0 - j as f64 - 0.5) * dy;
-            for i in 0..ow {
-                let u = (i as f64 + 0.5 - ow as f64 / 2.0) * dx;
-                let col = snap(c0 + u * c_r + v * c_f);
-                let row = snap(r0 + u * r_r + v * r_f);
-                if !(col >= -0.5 && row >= -0.5 && col <= mw as f64 - 0.5 && row <= mh as f64 - 0.5)
-                {
-                    return Err(self.outside("footprint", cx, cy));
-                }
-                let col = col.clamp(0.0, (mw - 1) as f64);
-                let row = row.clamp(0.0, (mh - 1) as f64);
-                let (i0, j0) = (col.floor() as usize, row.floor() as usize);
-                let (fx, fy) = (col - i0 as f64, row - j0 as f64);
-                let i1 = (i0 + 1).min(mw - 1);
-                let j1 = (j0 + 1).min(mh - 1);
-                let taps = [
-                    (i0, j0, (1.0 - fx) * (1.0 - fy)),
-                    (i1, j0, fx * (1.0 - fy)),
-                    (i0, j1, (1.0 - fx) * fy),
-                    (i1, j1, fx * fy),
-                ];
-                let mut value = 0.0f64;
-                let mut bad = false;
-                for (ti, tj, wgt) in taps {
-                    if wgt == 0.0 {
-                        continue;
-                    }
-                    let k = tj * mw + ti;
-                    if mask.is_some_and(|m| m[k]) {
-                        bad = true;
-                    }
-                    value += wgt * f64::from(px[k]);
-                }
-                if bad {
-                    nodata += 1;
-                    value = 0.0;
-                }
-                out.push(value as f32);
-            }
+            let u = (i as f64 + 0.5 - ow as f64 / 2.0) * dx;
+            (snap(c0 + u * c_r + v * c_f), snap(r0 + u * r_r + v * r_f))
+        };
+        // Pixel coordinates are affine in (i, j): the extremes are at the
+        // corners. Read those pixels (and the next ones for the bilinear
+        // taps) once.
+        let corners = [
+            point(0, 0),
+            point(ow - 1, 0),
+            point(0, oh - 1),
+            point(ow - 1, oh - 1),
+        ];
+        let span = |f: fn(&(f64, f64)) -> f64, max: usize| {
+            let lo = corners.iter().map(f).fold(f64::INFINITY, f64::min);
+            let hi = corners.iter().map(f).fold(f64::NEG_INFINITY, f64::max);
+            let clamp = |v: f64| v.clamp(0.0, (max - 1) as f64).floor() as usize;
+            (clamp(lo - 1e-5), (clamp(hi + 1e-5) + 1).min(max - 1))
+        };
+        let inside = |(col, row): (f64, f64)| {
+            col >= -0.5 && row >= -0.5 && col <= mw as f64 - 0.5 && row <= mh as f64 - 0.5
+        };
+        if !corners.iter().all(|&p| inside(p)) {
+            return Err(self.outside("footprint", cx, cy));
         }
+        let (i_lo, i_hi) = span(|p| p.0, mw);
+        let (j_lo, j_hi) = span(|p| p.1, mh);
+        let (out, nodata) = self.with_view((i_lo, j_lo, i_hi, j_hi), |view| {
+            let mut out = Vec::with_capacity(ow * oh);
+            let mut nodata = 0usize;
+            for j in 0..oh {
+                for i in 0..ow {
+                    let (col, row) = point(i, j);
+                    let col = col.clamp(0.0, (mw - 1) as f64);
+                    let row = row.clamp(0.0, (mh - 1) as f64);
+                    let (i0, j0) = (col.floor() as usize, row.floor() as usize);
+                    let (fx, fy) = (col - i0 as f64, row - j0 as f64);
+                    let i1 = (i0 + 1).min(mw - 1);
+                    let j1 = (j0 + 1).min(mh - 1);
+                    let taps = [
+                        (i0, j0, (1.0 - fx) * (1.0 - fy)),
+                        (i1, j0, fx * (1.0 - fy)),
+                        (i0, j1, (1.0 - fx) * fy),
+                        (i1, j1, fx * fy),
+                    ];
+                    let mut value = 0.0f64;
+                    let mut bad = false;
+                    for (ti, tj, wgt) in taps {
+                        if wgt == 0.0 {
+                            continue;
+                        }
+                        let (p, is_nodata) = view.at(ti, tj);
+                        bad |= is_nodata;
+                        value += wgt * f64::from(p);
+                    }
+                    if bad {
+                        nodata += 1;
+                        value = 0.0;
+                    }
+                    out.push(value as f32);
+                }
+            }
+            (out, nodata)
+        })?;
         let fraction = nodata as f64 / (ow * oh) as f64;
         if fraction > MAX_NODATA_FRACTION {
             return Err(Error::NoData {

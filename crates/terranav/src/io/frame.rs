@@ -24,7 +24,8 @@ use image::{DynamicImage, ImageError, ImageReader};
 
 use crate::error::{Error, Result};
 use crate::imagery::{GrayImage, grayscale};
-use crate::io::tiff::{SampleType, Samples, TiffFile, Window};
+use crate::io::geotiff::{GeoRaster, RasterOptions, Stretch};
+use crate::io::tiff::{Band, ColorInterp, SampleType, Samples, TiffFile, Window};
 
 /// Reads an image file (PNG, JPEG or TIFF; 8-bit, 16-bit or float) as a
 /// BT.601 grayscale frame (paper §3.2, `I(x, y) → C(x, y)`; see
@@ -37,6 +38,164 @@ use crate::io::tiff::{SampleType, Samples, TiffFile, Window};
 /// [`crate::Error::NonFinitePixel`] for a NaN or infinite float sample.
 pub fn read_gray(path: &Path) -> Result<GrayImage> {
     grayscale(&read_image(path)?)
+}
+
+/// How to read a frame: its band and, for a frame of more than 8 bits per
+/// sample, the stretch of its values (a base's, so frames and references
+/// are treated the same).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct FrameOptions {
+    /// The band: an index, or r, g, b, nir, grey by the file's colour
+    /// interpretation; `None`: BT.601 luma of a colour frame.
+    pub band: Option<Band>,
+    /// Applied to 16-bit and float samples (8-bit frames are always / 255).
+    pub stretch: Option<Stretch>,
+}
+
+/// [`read_gray`] with a chosen band and stretch ([`FrameOptions`]).
+///
+/// A TIFF frame is read by [`GeoRaster`] (any band of a multispectral
+/// file; its nodata value honoured); a PNG/JPEG frame's bands are gray
+/// (+ alpha) or red, green, blue (+ alpha). `grey` of a colour frame is
+/// its luma. A frame with nodata pixels (GDAL_NODATA, NaN) is refused:
+/// nodata is never terrain.
+///
+/// # Errors
+/// As [`read_gray`]; [`Error::UnknownBand`] for a band the frame does not
+/// have; [`Error::InvalidParameter`] (field `frame`) for a frame with
+/// nodata pixels.
+pub fn read_gray_with(path: &Path, options: &FrameOptions) -> Result<GrayImage> {
+    if options.band.is_none() && options.stretch.is_none() {
+        return read_gray(path);
+    }
+    if crate::io::tiff::is_tiff(path)? {
+        let tif = TiffFile::open(path)?;
+        let deep = tif.sample_type().bits() > 8;
+        drop(tif);
+        let mut raster = GeoRaster::open(
+            path,
+            &RasterOptions {
+                band: options.band.clone(),
+                stretch: options.stretch.filter(|_| deep),
+            },
+        )?;
+        let (w, h) = (raster.width(), raster.height());
+        let block = raster.read(Window::new(0, 0, w as u32, h as u32))?;
+        if let Some(m) = &block.nodata {
+            let n = m.iter().filter(|&&b| b).count();
+            return Err(Error::invalid(
+                "frame",
+                path.display(),
+                format!(
+                    "{n} of its {} pixels are nodata (its nodata value or NaN): nodata is never terrain",
+                    w * h
+                ),
+            ));
+        }
+        return GrayImage::new(w, h, block.values);
+    }
+    let image = read_image(path)?;
+    let channel = channel_of(&image, options.band.as_ref(), path)?;
+    gray_of(&image, channel, options.stretch)
+}
+
+/// The colour interpretation of a decoded image's channels.
+fn colors_of(image: &DynamicImage) -> Vec<ColorInterp> {
+    use ColorInterp as C;
+    match image.color().channel_count() {
+        1 => vec![C::Gray],
+        2 => vec![C::Gray, C::Alpha],
+        3 => vec![C::Red, C::Green, C::Blue],
+        _ => vec![C::Red, C::Green, C::Blue, C::Alpha],
+    }
+}
+
+/// The 0-based channel a band selector names in a decoded PNG/JPEG image,
+/// or `None` for the BT.601 luma (no selector, or `grey` of a colour
+/// image).
+///
+/// # Errors
+/// [`Error::UnknownBand`] listing the image's channels.
+pub(crate) fn channel_of(
+    image: &DynamicImage,
+    band: Option<&Band>,
+    path: &Path,
+) -> Result<Option<usize>> {
+    let colors = colors_of(image);
+    match band {
+        None => Ok(None),
+        Some(Band::Grey) if colors.len() >= 3 => Ok(None),
+        Some(b) => Ok(Some(
+            b.resolve(&colors, &vec![None; colors.len()], path)? - 1,
+        )),
+    }
+}
+
+/// Grey levels of one channel (or the luma) of a decoded image: 8-bit
+/// samples / 255; 16-bit and float samples through `stretch` (or / 65535
+/// and as they are without one).
+fn gray_of(
+    image: &DynamicImage,
+    channel: Option<usize>,
+    stretch: Option<Stretch>,
+) -> Result<GrayImage> {
+    use image::DynamicImage as D;
+    let (w, h) = (image.width() as usize, image.height() as usize);
+    let k = image.color().channel_count() as usize;
+    let pick = |p: &[f64]| match channel {
+        Some(c) => p[c],
+        None if k >= 3 => 0.299 * p[0] + 0.587 * p[1] + 0.114 * p[2],
+        None => p[0],
+    };
+    let (raw, unit): (Vec<f64>, f64) = match image {
+        D::ImageLuma8(_) | D::ImageLumaA8(_) | D::ImageRgb8(_) | D::ImageRgba8(_) => (
+            image.as_bytes().iter().map(|&v| f64::from(v)).collect(),
+            255.0,
+        ),
+        D::ImageLuma16(b) => (b.as_raw().iter().map(|&v| f64::from(v)).collect(), 65535.0),
+        D::ImageLumaA16(b) => (b.as_raw().iter().map(|&v| f64::from(v)).collect(), 65535.0),
+        D::ImageRgb16(b) => (b.as_raw().iter().map(|&v| f64::from(v)).collect(), 65535.0),
+        D::ImageRgba16(b) => (b.as_raw().iter().map(|&v| f64::from(v)).collect(), 65535.0),
+        other => {
+            let f = other.to_rgba32f();
+            let v: Vec<f64> = f.as_raw().iter().map(|&v| f64::from(v)).collect();
+            let channel = channel.map(|c| if k < 3 && c == 1 { 3 } else { c });
+            let px: Vec<f32> = v
+                .chunks_exact(4)
+                .map(|p| {
+                    let y = match channel {
+                        Some(c) => p[c],
+                        None => 0.299 * p[0] + 0.587 * p[1] + 0.114 * p[2],
+                    };
+                    stretch.map_or(y, |s| s.apply(y)) as f32
+                })
+                .collect();
+            return grayscale_checked(w, h, px);
+        }
+    };
+    let eight_bit = unit == 255.0;
+    let px: Vec<f32> = raw
+        .chunks_exact(k)
+        .map(|p| {
+            let y = pick(p);
+            match stretch {
+                Some(s) if !eight_bit => s.apply(y) as f32,
+                _ => (y / unit) as f32,
+            }
+        })
+        .collect();
+    grayscale_checked(w, h, px)
+}
+
+fn grayscale_checked(w: usize, h: usize, px: Vec<f32>) -> Result<GrayImage> {
+    if let Some(i) = px.iter().position(|v| !v.is_finite()) {
+        return Err(Error::NonFinitePixel {
+            x: i % w.max(1),
+            y: i / w.max(1),
+            value: px[i],
+        });
+    }
+    GrayImage::new(w, h, px)
 }
 
 /// Reads an image file (PNG, JPEG or TIFF) as decoded, with its own sample

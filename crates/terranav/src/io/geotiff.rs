@@ -36,7 +36,7 @@ use std::path::Path;
 
 use crate::error::{Error, Result};
 use crate::imagery::GrayImage;
-use crate::io::tiff::{ColorInterp, Limits, SampleType, Samples, TiffFile, Window};
+use crate::io::tiff::{Band, ColorInterp, Limits, SampleType, Samples, TiffFile, Window};
 
 /// GeoKey ids used here.
 const GT_MODEL_TYPE: u16 = 1024;
@@ -131,14 +131,8 @@ pub fn read_geotiff(path: &Path) -> Result<GeoTiff> {
 /// # Errors
 /// As [`read_geotiff`].
 pub fn read_geotiff_with_limits(path: &Path, limits: Limits) -> Result<GeoTiff> {
-    let mut tif = TiffFile::open_with_limits(path, limits)?;
-    if tif.photometric() == 3 {
-        return Err(Error::TiffUnsupported {
-            path: path.to_path_buf(),
-            feature: "a palette image (Photometric = 3) as a map".into(),
-        });
-    }
-    let (w, h) = (tif.width() as usize, tif.height() as usize);
+    let mut raster = GeoRaster::open_with_limits(path, &RasterOptions::default(), limits)?;
+    let (w, h) = (raster.width(), raster.height());
     let n = w * h;
     if n as u64 > limits.max_samples {
         return Err(Error::TiffLimit {
@@ -149,54 +143,294 @@ pub fn read_geotiff_with_limits(path: &Path, limits: Limits) -> Result<GeoTiff> 
             name: "Limits::max_samples".into(),
         });
     }
-    let bands = tif.band_count();
-    let used: Vec<usize> = if bands >= 3 { vec![1, 2, 3] } else { vec![1] };
-    let chunk = chunk_rows(&tif, used.len().max(bands));
-    let white_is_zero = tif.photometric() == 0;
-    let scale = value_scale(&mut tif, chunk)?;
-    // NaN samples are always nodata; a NaN nodata value adds nothing.
-    let nodata = tif.nodata(1).filter(|v| !v.is_nan());
-    let georeference = georeference(&tif, path)?;
-
+    let chunk = raster.chunk_rows();
     let mut data = Vec::with_capacity(n);
     let mut mask: Option<Vec<bool>> = None;
     for y0 in (0..h).step_by(chunk) {
         let rows = chunk.min(h - y0);
-        let win = Window::new(0, y0 as u32, w as u32, rows as u32);
-        let v = tif.read_f64(0, &used, win)?;
-        for p in 0..w * rows {
-            let raw: [f64; 3] = if used.len() == 3 {
+        let block = raster.read(Window::new(0, y0 as u32, w as u32, rows as u32))?;
+        if let Some(m) = &block.nodata {
+            let all = mask.get_or_insert_with(|| vec![false; n]);
+            all[y0 * w..y0 * w + m.len()].copy_from_slice(m);
+        }
+        data.extend_from_slice(&block.values);
+    }
+    let image = GrayImage::new(w, h, data)?;
+    Ok(GeoTiff {
+        image,
+        nodata_mask: mask,
+        bands: raster.tif.band_count(),
+        bits_per_sample: raster.tif.sample_type().bits(),
+        value_scale: raster.stretch.high - raster.stretch.low,
+        georeference: raster.georeference.clone(),
+    })
+}
+
+/// How a raster's samples become grey levels:
+/// `v = (y − low) / (high − low)`, clipped to [0, 1] when `clip`, where y
+/// is the sample of the band used (or the BT.601 luma of the red, green and
+/// blue samples).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Stretch {
+    /// The sample value that becomes 0.
+    pub low: f64,
+    /// The sample value that becomes 1 (> `low`).
+    pub high: f64,
+    /// Values outside [low, high] are clipped to [0, 1].
+    pub clip: bool,
+}
+
+impl Stretch {
+    /// `y` → grey level.
+    pub fn apply(&self, y: f64) -> f64 {
+        let v = (y - self.low) / (self.high - self.low);
+        if self.clip { v.clamp(0.0, 1.0) } else { v }
+    }
+
+    /// Checks that the range is finite and not empty.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] naming `stretch`.
+    pub fn validate(&self) -> Result<()> {
+        if self.low.is_finite() && self.high.is_finite() && self.high > self.low {
+            Ok(())
+        } else {
+            Err(Error::invalid(
+                "stretch",
+                format!("{}..{}", self.low, self.high),
+                "needs finite values with high > low",
+            ))
+        }
+    }
+}
+
+/// Which samples of a pixel make its grey level.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BandUse {
+    /// One band (1-based).
+    Single(usize),
+    /// BT.601 luma of the red, green and blue bands (1-based).
+    Luma([usize; 3]),
+}
+
+impl BandUse {
+    /// The bands read, 1-based.
+    pub fn bands(&self) -> Vec<usize> {
+        match *self {
+            BandUse::Single(b) => vec![b],
+            BandUse::Luma(rgb) => rgb.to_vec(),
+        }
+    }
+}
+
+/// How to read a raster: the band and the stretch (each chosen from the
+/// file when `None`).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct RasterOptions {
+    /// The band; `None`: see the module doc (gray, or the luma of red,
+    /// green and blue).
+    pub band: Option<Band>,
+    /// The stretch; `None`: the file's own (module doc).
+    pub stretch: Option<Stretch>,
+}
+
+/// Grey levels of a window of a raster, row-major, with the nodata flags
+/// (`None` when no pixel of the window is nodata; nodata pixels are 0).
+#[derive(Clone, Debug, PartialEq)]
+pub struct RasterBlock {
+    /// Grey levels.
+    pub values: Vec<f32>,
+    /// `true` where the pixel is nodata.
+    pub nodata: Option<Vec<bool>>,
+}
+
+/// A TIFF raster read as grey levels by window, on demand: the band (or
+/// luma) chosen, the stretch, the nodata value and the georeference, over
+/// [`TiffFile`]'s bounded cache of decoded blocks.
+#[derive(Debug)]
+pub struct GeoRaster {
+    tif: TiffFile,
+    band_use: BandUse,
+    white_is_zero: bool,
+    nodata: Option<f64>,
+    stretch: Stretch,
+    georeference: Option<GeoReference>,
+}
+
+impl GeoRaster {
+    /// Opens a TIFF as a raster of grey levels with the default [`Limits`].
+    ///
+    /// # Errors
+    /// As [`GeoRaster::open_with_limits`].
+    pub fn open(path: &Path, options: &RasterOptions) -> Result<GeoRaster> {
+        GeoRaster::open_with_limits(path, options, Limits::default())
+    }
+
+    /// Opens a TIFF (header and IFDs only; a u16 or float file without a
+    /// given stretch is scanned once for its largest value).
+    ///
+    /// # Errors
+    /// As [`read_geotiff`]; [`Error::UnknownBand`] for a band selector that
+    /// names no band; [`Error::InvalidParameter`] for an empty stretch.
+    pub fn open_with_limits(
+        path: &Path,
+        options: &RasterOptions,
+        limits: Limits,
+    ) -> Result<GeoRaster> {
+        let mut tif = TiffFile::open_with_limits(path, limits)?;
+        if tif.photometric() == 3 {
+            return Err(Error::TiffUnsupported {
+                path: path.to_path_buf(),
+                feature: "a palette image (Photometric = 3) as a map".into(),
+            });
+        }
+        let band_use = band_use(&tif, options.band.as_ref())?;
+        let white_is_zero = tif.photometric() == 0;
+        // NaN samples are always nodata; a NaN nodata value adds nothing.
+        let nodata = tif.nodata(1).filter(|v| !v.is_nan());
+        let georeference = georeference(&tif, path)?;
+        let stretch = match options.stretch {
+            Some(s) => {
+                s.validate()?;
+                s
+            }
+            None => {
+                let chunk = chunk_rows(&tif, tif.band_count());
+                Stretch {
+                    low: 0.0,
+                    high: value_scale(&mut tif, chunk)?,
+                    clip: false,
+                }
+            }
+        };
+        Ok(GeoRaster {
+            tif,
+            band_use,
+            white_is_zero,
+            nodata,
+            stretch,
+            georeference,
+        })
+    }
+
+    /// The file.
+    pub fn path(&self) -> &Path {
+        self.tif.path()
+    }
+
+    /// Width, pixels.
+    pub fn width(&self) -> usize {
+        self.tif.width() as usize
+    }
+
+    /// Height, pixels.
+    pub fn height(&self) -> usize {
+        self.tif.height() as usize
+    }
+
+    /// The underlying file.
+    pub fn tiff(&self) -> &TiffFile {
+        &self.tif
+    }
+
+    /// The bands that make a pixel's grey level.
+    pub fn band_use(&self) -> BandUse {
+        self.band_use
+    }
+
+    /// The stretch in use.
+    pub fn stretch(&self) -> Stretch {
+        self.stretch
+    }
+
+    /// The georeference, if the file has one.
+    pub fn georeference(&self) -> Option<&GeoReference> {
+        self.georeference.as_ref()
+    }
+
+    /// Rows per read of the whole width: about 8 MiB of f64 samples.
+    pub fn chunk_rows(&self) -> usize {
+        chunk_rows(
+            &self.tif,
+            self.band_use.bands().len().max(self.tif.band_count()),
+        )
+    }
+
+    /// The grey levels of a window (see [`Stretch`]; WhiteIsZero inverted;
+    /// a pixel is nodata when a sample used is NaN or every sample used
+    /// equals the nodata value).
+    ///
+    /// # Errors
+    /// The errors of [`TiffFile::read`].
+    pub fn read(&mut self, window: Window) -> Result<RasterBlock> {
+        let (y, nodata) = self.read_samples(window)?;
+        let values = y
+            .iter()
+            .zip(&nodata)
+            .map(|(&y, &bad)| {
+                if bad {
+                    return 0.0;
+                }
+                let mut v = self.stretch.apply(y);
+                if self.white_is_zero {
+                    v = 1.0 - v;
+                }
+                if v.is_finite() { v as f32 } else { 0.0 }
+            })
+            .collect();
+        Ok(RasterBlock {
+            values,
+            nodata: nodata.iter().any(|&b| b).then_some(nodata),
+        })
+    }
+
+    /// The samples y of a window before the stretch (the band's, or the
+    /// luma), with the nodata flags.
+    ///
+    /// # Errors
+    /// The errors of [`TiffFile::read`].
+    pub fn read_samples(&mut self, window: Window) -> Result<(Vec<f64>, Vec<bool>)> {
+        let bands = self.band_use.bands();
+        let v = self.tif.read_f64(0, &bands, window)?;
+        let nodata = self.nodata;
+        let n = v[0].len();
+        let mut y = Vec::with_capacity(n);
+        let mut bad = Vec::with_capacity(n);
+        for p in 0..n {
+            let raw: [f64; 3] = if bands.len() == 3 {
                 [v[0][p], v[1][p], v[2][p]]
             } else {
                 [v[0][p]; 3]
             };
             let is_nodata = raw.iter().any(|v| v.is_nan())
                 || nodata.is_some_and(|nd| raw.iter().all(|&v| v == nd));
-            if is_nodata {
-                mask.get_or_insert_with(|| vec![false; n])[y0 * w + p] = true;
-                data.push(0.0);
-                continue;
-            }
-            let y = if used.len() == 3 {
+            bad.push(is_nodata);
+            y.push(if bands.len() == 3 {
                 0.299 * raw[0] + 0.587 * raw[1] + 0.114 * raw[2]
             } else {
                 raw[0]
-            };
-            let mut v = y / scale;
-            if white_is_zero {
-                v = 1.0 - v;
-            }
-            data.push(if v.is_finite() { v as f32 } else { 0.0 });
+            });
         }
+        Ok((y, bad))
     }
-    let image = GrayImage::new(w, h, data)?;
-    Ok(GeoTiff {
-        image,
-        nodata_mask: mask,
-        bands,
-        bits_per_sample: tif.sample_type().bits(),
-        value_scale: scale,
-        georeference,
+}
+
+/// The bands of the module doc for a selector (or none).
+fn band_use(tif: &TiffFile, band: Option<&Band>) -> Result<BandUse> {
+    let luma = || {
+        let pick = |b: Band| tif.resolve_band(&b).ok();
+        match (pick(Band::Red), pick(Band::Green), pick(Band::Blue)) {
+            (Some(r), Some(g), Some(b)) => BandUse::Luma([r, g, b]),
+            _ => BandUse::Luma([1, 2, 3]),
+        }
+    };
+    let colour = tif.band_count() >= 3;
+    Ok(match band {
+        None if colour => luma(),
+        None => BandUse::Single(1),
+        Some(Band::Grey) if colour && tif.resolve_band(&Band::Grey).is_err() => luma(),
+        Some(b) => BandUse::Single(tif.resolve_band(b)?),
     })
 }
 

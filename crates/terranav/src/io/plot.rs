@@ -289,11 +289,20 @@ pub fn trajectory_map(
             .map_err(|e| plot_error(path, e))?;
         // The map in cells of k×k pixels (point-sampled), about 300 across.
         let (w, h) = (map.width(), map.height());
-        let k = w.max(h).div_ceil(300).max(1);
-        let px = map.image().pixels();
+        let (preview, k) = map.preview(300)?;
         // Linear stretch between the 2nd and 98th percentiles of the grey
-        // levels (the orthophotos are dark).
-        let mut sample: Vec<f32> = px.iter().step_by(k).copied().collect();
+        // levels (the orthophotos are dark): of every k-th pixel, or of the
+        // cells for a map too large to read whole.
+        let mut sample: Vec<f32> = if w * h <= 1 << 24 {
+            map.to_image()?
+                .pixels()
+                .iter()
+                .step_by(k)
+                .copied()
+                .collect()
+        } else {
+            preview.pixels().to_vec()
+        };
         sample.sort_by(f32::total_cmp);
         let at = |q: f64| sample[((sample.len() - 1) as f64 * q) as usize];
         let (lo, hi) = (at(0.02), at(0.98));
@@ -301,7 +310,8 @@ pub fn trajectory_map(
         let mut cells = Vec::new();
         for row in (0..h).step_by(k) {
             for col in (0..w).step_by(k) {
-                let v = (((px[row * w + col] - lo) / span).clamp(0.0, 1.0) * 255.0) as u8;
+                let cell = preview.get(col / k, row / k);
+                let v = (((cell - lo) / span).clamp(0.0, 1.0) * 255.0) as u8;
                 let (ax, ay) = map.local_from_pixel(col as f64 - 0.5, row as f64 - 0.5);
                 let (bx, by) = map.local_from_pixel((col + k) as f64 - 0.5, (row + k) as f64 - 0.5);
                 cells.push(Rectangle::new(

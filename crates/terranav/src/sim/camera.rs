@@ -93,7 +93,8 @@ pub struct Pose {
 ///
 /// # Errors
 /// [`Error::OutsideMap`] when a pixel's ground point leaves the map (the
-/// frame is over the map edge); [`Error::InvalidParameter`] for a height
+/// frame is over the map edge); [`Error::NoData`] when a pixel touches
+/// nodata; the errors of reading the map; [`Error::InvalidParameter`] for a height
 /// that is not positive, a zero resolution, a field of view outside
 /// (0°, 180°), or a view that does not see the ground.
 pub fn render_geometry(map: &Map, model: &CameraModel, pose: &Pose) -> Result<GrayImage> {
@@ -123,46 +124,96 @@ pub fn render_geometry(map: &Map, model: &CameraModel, pose: &Pose) -> Result<Gr
         (a - c0, b - r0)
     };
     let (mw, mh) = (map.width(), map.height());
-    let src = map.image().pixels();
-    let mut out = Vec::with_capacity(n * n);
-    for j in 0..n {
-        for i in 0..n {
-            let dc = [i as f64 - centre, j as f64 - centre, focal_px];
-            // nadir = R_cnᵀ · camera.
-            let dn = [
-                r[0][0] * dc[0] + r[1][0] * dc[1] + r[2][0] * dc[2],
-                r[0][1] * dc[0] + r[1][1] * dc[1] + r[2][1] * dc[2],
-                r[0][2] * dc[0] + r[1][2] * dc[1] + r[2][2] * dc[2],
-            ];
-            if dn[2] <= 1e-9 {
-                return Err(Error::invalid(
-                    "attitude",
-                    format!("roll {} pitch {}", pose.roll_deg, pose.pitch_deg),
-                    "the camera does not see the ground",
-                ));
-            }
-            let right = h * dn[0] / dn[2];
-            let back = h * dn[1] / dn[2];
-            // forward f = (sin ψ, cos ψ), right r = (cos ψ, −sin ψ).
-            let ex = right * c - back * s;
-            let ny = -right * s - back * c;
-            let col = c0 + ex * ce + ny * cn;
-            let row = r0 + ex * re + ny * rn;
-            if !(col >= -0.5 && row >= -0.5 && col <= mw as f64 - 0.5 && row <= mh as f64 - 0.5) {
-                return Err(map.outside("camera frame", x0 + ex, y0 + ny));
-            }
-            let col = col.clamp(0.0, (mw - 1) as f64);
-            let row = row.clamp(0.0, (mh - 1) as f64);
-            let (i0, j0) = (col.floor() as usize, row.floor() as usize);
-            let (fx, fy) = (col - i0 as f64, row - j0 as f64);
-            let i1 = (i0 + 1).min(mw - 1);
-            let j1 = (j0 + 1).min(mh - 1);
-            let v = (1.0 - fy)
-                * ((1.0 - fx) * f64::from(src[j0 * mw + i0]) + fx * f64::from(src[j0 * mw + i1]))
-                + fy * ((1.0 - fx) * f64::from(src[j1 * mw + i0])
-                    + fx * f64::from(src[j1 * mw + i1]));
-            out.push(v as f32);
+    // The ground point (map pixel) of frame pixel (i, j), or why none.
+    let ground = |i: usize, j: usize| -> Result<(f64, f64)> {
+        let dc = [i as f64 - centre, j as f64 - centre, focal_px];
+        // nadir = R_cnᵀ · camera.
+        let dn = [
+            r[0][0] * dc[0] + r[1][0] * dc[1] + r[2][0] * dc[2],
+            r[0][1] * dc[0] + r[1][1] * dc[1] + r[2][1] * dc[2],
+            r[0][2] * dc[0] + r[1][2] * dc[1] + r[2][2] * dc[2],
+        ];
+        if dn[2] <= 1e-9 {
+            return Err(Error::invalid(
+                "attitude",
+                format!("roll {} pitch {}", pose.roll_deg, pose.pitch_deg),
+                "the camera does not see the ground",
+            ));
         }
+        let right = h * dn[0] / dn[2];
+        let back = h * dn[1] / dn[2];
+        // forward f = (sin ψ, cos ψ), right r = (cos ψ, −sin ψ).
+        let ex = right * c - back * s;
+        let ny = -right * s - back * c;
+        let col = c0 + ex * ce + ny * cn;
+        let row = r0 + ex * re + ny * rn;
+        if !(col >= -0.5 && row >= -0.5 && col <= mw as f64 - 0.5 && row <= mh as f64 - 0.5) {
+            return Err(map.outside("camera frame", x0 + ex, y0 + ny));
+        }
+        Ok((col, row))
+    };
+    // The rays are affine in (i, j) and the ground is a plane: the frame's
+    // footprint is the convex quadrilateral of its corners' ground points.
+    // Read those map pixels once.
+    let mut lo = (f64::INFINITY, f64::INFINITY);
+    let mut hi = (f64::NEG_INFINITY, f64::NEG_INFINITY);
+    for (i, j) in [(0, 0), (n - 1, 0), (0, n - 1), (n - 1, n - 1)] {
+        let Ok((col, row)) = ground(i, j) else {
+            // Report the first pixel (in raster order) that has no ground
+            // point on the map.
+            for j in 0..n {
+                for i in 0..n {
+                    ground(i, j)?;
+                }
+            }
+            continue;
+        };
+        lo = (lo.0.min(col), lo.1.min(row));
+        hi = (hi.0.max(col), hi.1.max(row));
+    }
+    let cell = |v: f64, max: usize| v.clamp(0.0, (max - 1) as f64).floor() as usize;
+    let window = (
+        cell(lo.0 - 1e-6, mw),
+        cell(lo.1 - 1e-6, mh),
+        (cell(hi.0 + 1e-6, mw) + 1).min(mw - 1),
+        (cell(hi.1 + 1e-6, mh) + 1).min(mh - 1),
+    );
+    let (out, nodata) = map.with_view(window, |view| -> Result<(Vec<f32>, usize)> {
+        let mut out = Vec::with_capacity(n * n);
+        let mut nodata = 0usize;
+        for j in 0..n {
+            for i in 0..n {
+                let (col, row) = ground(i, j)?;
+                let col = col.clamp(0.0, (mw - 1) as f64);
+                let row = row.clamp(0.0, (mh - 1) as f64);
+                let (i0, j0) = (col.floor() as usize, row.floor() as usize);
+                let (fx, fy) = (col - i0 as f64, row - j0 as f64);
+                let i1 = (i0 + 1).min(mw - 1);
+                let j1 = (j0 + 1).min(mh - 1);
+                let taps = [
+                    view.at(i0, j0),
+                    view.at(i1, j0),
+                    view.at(i0, j1),
+                    view.at(i1, j1),
+                ];
+                nodata += usize::from(taps.iter().any(|t| t.1));
+                let [p00, p10, p01, p11] = taps.map(|t| f64::from(t.0));
+                let v =
+                    (1.0 - fy) * ((1.0 - fx) * p00 + fx * p10) + fy * ((1.0 - fx) * p01 + fx * p11);
+                out.push(v as f32);
+            }
+        }
+        Ok((out, nodata))
+    })??;
+    if nodata > 0 {
+        // Nodata is never terrain: the frame is refused, not filled in.
+        return Err(Error::NoData {
+            map: map.path().to_path_buf(),
+            x_m: x0,
+            y_m: y0,
+            fraction: nodata as f64 / (n * n) as f64,
+            max_fraction: 0.0,
+        });
     }
     GrayImage::new(n, n, out)
 }
