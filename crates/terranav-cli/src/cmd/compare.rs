@@ -47,6 +47,9 @@ pub struct Args {
     /// Geometry of the images (applied to the reference and every image).
     #[command(flatten)]
     pub geometry: GeometryArgs,
+    /// The band of the reference and every image.
+    #[command(flatten)]
+    pub band: super::BandArg,
     /// Print JSON instead of a table.
     #[arg(long)]
     pub json: bool,
@@ -77,9 +80,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let methods_used = terranav::method::parse_methods(&args.methods).context("--methods")?;
     let methods = Methods::new(&config.methods)?;
     let view = args.geometry.view()?;
+    let options = args.band.frames();
 
     let prepare = |path: &PathBuf| -> anyhow::Result<Vec<Features>> {
-        let cs = super::frame_structural_image(path, &config, view.as_ref())?;
+        let cs = super::frame_structural_image(path, &config, view.as_ref(), &options)?;
         Ok(methods_used
             .iter()
             .map(|&m| {
@@ -108,8 +112,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         })
         .collect();
     if methods_used.len() > 1 && !args.no_adaptive {
-        let (adaptive, weights) =
-            adaptive_row(&args.reference, &config, &methods, &methods_used, &rows)?;
+        let (adaptive, weights) = adaptive_row(
+            &args.reference,
+            &options,
+            &config,
+            &methods,
+            &methods_used,
+            &rows,
+        )?;
         for (row, (_, w)) in rows.iter_mut().zip(&weights) {
             row.weight = Some(*w);
         }
@@ -132,12 +142,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 /// landscape (global weights and scales of its artificial families).
 fn adaptive_row(
     reference: &std::path::Path,
+    options: &terranav::io::frame::FrameOptions,
     config: &PipelineConfig,
     methods: &Methods,
     methods_used: &[Method],
     rows: &[Row],
 ) -> anyhow::Result<(Row, Vec<(Method, f64)>)> {
-    let frame = terranav::io::frame::read_gray(reference)?;
+    let frame = terranav::io::frame::read_gray_with(reference, options)?;
     let base = terranav::family::square_base(&frame, super::adequacy::DEFAULT_BASE_PX)?;
     let adequacy = AdequacyConfig {
         methods: methods_used.to_vec(),

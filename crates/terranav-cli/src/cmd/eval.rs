@@ -3,8 +3,10 @@
 use std::path::PathBuf;
 
 use crate::out::outln;
+use anyhow::Context;
 use terranav::eval::{EvalConfig, Perturbation, evaluate};
 use terranav::io::base::ReferenceBase;
+use terranav::io::geotiff::{RasterOptions, StretchRule};
 use terranav::io::map::Map;
 use terranav::localization::{Recognizer, SearchOptions, Weighting};
 
@@ -65,6 +67,9 @@ pub struct Args {
     /// Print JSON.
     #[arg(long)]
     pub json: bool,
+    /// The map's band (default: the band the base was built from).
+    #[command(flatten)]
+    pub band: super::BandArg,
 }
 
 /// `--weighting` of `locate` and `eval`.
@@ -88,7 +93,22 @@ impl From<WeightingArg> for Weighting {
 /// Runs `terranav eval`.
 pub fn run(args: Args) -> anyhow::Result<()> {
     let base = ReferenceBase::open(&args.base, None)?;
-    let map = Map::open(&args.map, args.gsd_m)?;
+    // The map is read as the base's references were: its band and stretch.
+    let source = &base.params.source;
+    let band = match (&args.band.band, &source.band) {
+        (Some(b), _) => Some(b.clone()),
+        (None, Some(b)) => Some(
+            b.parse()
+                .with_context(|| format!("the base's band {b:?}"))?,
+        ),
+        (None, None) => None,
+    };
+    let options = RasterOptions {
+        band,
+        stretch: source.stretch,
+        rule: StretchRule::default(),
+    };
+    let map = Map::open_with(&args.map, args.gsd_m, &options)?;
     let rec = Recognizer::new(
         base,
         SearchOptions {

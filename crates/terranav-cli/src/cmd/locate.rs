@@ -96,6 +96,22 @@ pub struct Args {
     /// Search on one thread (no rayon), as the benchmarks measure.
     #[arg(long)]
     pub single_thread: bool,
+    /// The frames' band (frames of more than 8 bits also go through the
+    /// base's stretch).
+    #[command(flatten)]
+    pub band: super::BandArg,
+}
+
+/// How frames are read for `base`: the band asked for, and the stretch
+/// the base's references were read with.
+pub fn frame_options(
+    band: &super::BandArg,
+    base: &ReferenceBase,
+) -> terranav::io::frame::FrameOptions {
+    terranav::io::frame::FrameOptions {
+        band: band.band.clone(),
+        stretch: base.params.source.stretch,
+    }
 }
 
 impl Args {
@@ -134,7 +150,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         bail!("--heading-deg and --altitude-m are required with one FRAME (or give --poses)");
     };
     let base = ReferenceBase::open(&args.base, None)?;
-    let frame = terranav::io::frame::read_gray(&args.frame[0])?;
+    let frame =
+        terranav::io::frame::read_gray_with(&args.frame[0], &frame_options(&args.band, &base))?;
     let p = base.params.clone();
     let view = ViewGeometry::level(heading_deg, altitude_m, p.hfov_deg);
     let among = near_gate(&args, &base)?;

@@ -41,6 +41,8 @@ pub struct Args {
     pub size: Option<usize>,
     #[command(flatten)]
     pub geometry: GeometryArgs,
+    #[command(flatten)]
+    pub band: super::BandArg,
     /// Output CSV with columns t,s (written atomically).
     #[arg(long, value_name = "FILE")]
     pub out: PathBuf,
@@ -57,7 +59,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     config.validate(args.config.as_deref())?;
     let view = args.geometry.view()?;
-    let signal = super::frame_signal(&args.image, &config, view.as_ref(), args.linearize)?;
+    let signal = super::frame_signal(
+        &args.image,
+        &config,
+        view.as_ref(),
+        &args.band.frames(),
+        args.linearize,
+    )?;
 
     let name = args
         .image

@@ -13,8 +13,9 @@ use crate::imagery::GrayImage;
 use crate::io::map::Map;
 
 /// Largest fraction of a cut's pixels that may touch nodata map pixels before
-/// [`Map::cut`] fails with [`Error::NoData`].
-pub const MAX_NODATA_FRACTION: f64 = 0.01;
+/// [`Map::cut`] fails with [`Error::NoData`]: none. Nodata is never taken
+/// for terrain, so a reference or a simulated frame over it is refused.
+pub const MAX_NODATA_FRACTION: f64 = 0.0;
 
 /// A nadir pinhole camera: horizontal field of view and resolution, square
 /// pixels.
@@ -105,8 +106,8 @@ impl Map {
     ///
     /// # Errors
     /// [`Error::OutsideMap`] (naming the centre) when a sample point leaves
-    /// the map; [`Error::NoData`] when more than [`MAX_NODATA_FRACTION`] of
-    /// the output pixels touch nodata map pixels (those get value 0);
+    /// the map; [`Error::NoData`] when an output pixel touches a nodata map
+    /// pixel ([`MAX_NODATA_FRACTION`]); the errors of reading a TIFF map;
     /// [`Error::InvalidParameter`] for a non-finite centre or heading, a size
     /// that is not positive and finite, or a zero output size.
     pub fn cut(
@@ -271,6 +272,73 @@ impl Map {
             (camera.width_px, camera.height_px),
         )
     }
+}
+
+/// The frame pixel (x right, y down; pixel centres at integers) that sees
+/// the ground point `east_m`, `north_m` metres from the nadir point, for a
+/// pinhole camera of `width_px` × `height_px` with `view` (heading, height
+/// above the flat ground, horizontal field of view, roll and pitch; the
+/// conventions of [`crate::imagery::ViewGeometry`], principal point at the
+/// frame centre). `None` when the point is behind the camera.
+pub fn frame_pixel_of_ground(
+    view: &crate::imagery::ViewGeometry,
+    (width_px, height_px): (usize, usize),
+    (east_m, north_m): (f64, f64),
+) -> Option<(f64, f64)> {
+    let (s, c) = view.heading_deg.to_radians().sin_cos();
+    // forward f = (sin ψ, cos ψ), right r = (cos ψ, −sin ψ).
+    let right = east_m * c - north_m * s;
+    let back = -(east_m * s + north_m * c);
+    let dn = [right, back, view.altitude_m];
+    let r = tilt_rotation(view.roll_deg.to_radians(), view.pitch_deg.to_radians());
+    // camera = R_cn · nadir.
+    let dc: Vec<f64> = (0..3)
+        .map(|i| r[i][0] * dn[0] + r[i][1] * dn[1] + r[i][2] * dn[2])
+        .collect();
+    if dc[2] <= 1e-9 {
+        return None;
+    }
+    let focal_px = (width_px as f64 / 2.0) / (view.hfov_deg.to_radians() / 2.0).tan();
+    Some((
+        (width_px as f64 - 1.0) / 2.0 + focal_px * dc[0] / dc[2],
+        (height_px as f64 - 1.0) / 2.0 + focal_px * dc[1] / dc[2],
+    ))
+}
+
+/// R_cn, directions of the level (nadir) camera → the tilted camera
+/// (image x right, y down, z along the optical axis; body axes
+/// forward–right–down; roll right side down positive, pitch nose up
+/// positive): the rotation of the geometric correction of
+/// [`crate::imagery`].
+pub(crate) fn tilt_rotation(roll: f64, pitch: f64) -> [[f64; 3]; 3] {
+    let (sr, cr) = roll.sin_cos();
+    let (sp, cp) = pitch.sin_cos();
+    let rx = [[1.0, 0.0, 0.0], [0.0, cr, -sr], [0.0, sr, cr]];
+    let ry = [[cp, 0.0, sp], [0.0, 1.0, 0.0], [-sp, 0.0, cp]];
+    let level_from_body = mul3(&ry, &rx);
+    let body_from_camera = [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]];
+    let level_from_camera = mul3(&level_from_body, &body_from_camera);
+    mul3(&transpose3(&level_from_camera), &body_from_camera)
+}
+
+fn mul3(a: &[[f64; 3]; 3], b: &[[f64; 3]; 3]) -> [[f64; 3]; 3] {
+    let mut c = [[0.0; 3]; 3];
+    for i in 0..3 {
+        for j in 0..3 {
+            c[i][j] = (0..3).map(|k| a[i][k] * b[k][j]).sum();
+        }
+    }
+    c
+}
+
+fn transpose3(a: &[[f64; 3]; 3]) -> [[f64; 3]; 3] {
+    let mut t = [[0.0; 3]; 3];
+    for i in 0..3 {
+        for j in 0..3 {
+            t[i][j] = a[j][i];
+        }
+    }
+    t
 }
 
 /// Rounds pixel coordinates within 1e-6 of an integer to it, so cuts on the

@@ -24,7 +24,7 @@ use image::{DynamicImage, ImageError, ImageReader};
 
 use crate::error::{Error, Result};
 use crate::imagery::{GrayImage, grayscale};
-use crate::io::geotiff::{GeoRaster, RasterOptions, Stretch};
+use crate::io::geotiff::{GeoRaster, RasterOptions, Stretch, StretchRule};
 use crate::io::tiff::{Band, ColorInterp, SampleType, Samples, TiffFile, Window};
 
 /// Reads an image file (PNG, JPEG or TIFF; 8-bit, 16-bit or float) as a
@@ -65,18 +65,22 @@ pub struct FrameOptions {
 /// have; [`Error::InvalidParameter`] (field `frame`) for a frame with
 /// nodata pixels.
 pub fn read_gray_with(path: &Path, options: &FrameOptions) -> Result<GrayImage> {
-    if options.band.is_none() && options.stretch.is_none() {
-        return read_gray(path);
-    }
+    let plain = options.band.is_none() && options.stretch.is_none();
     if crate::io::tiff::is_tiff(path)? {
         let tif = TiffFile::open(path)?;
         let deep = tif.sample_type().bits() > 8;
+        // A TIFF frame without a nodata value (and no band or stretch) is
+        // read as `read_gray` reads it.
+        if plain && tif.nodata(1).is_none() {
+            return read_gray(path);
+        }
         drop(tif);
         let mut raster = GeoRaster::open(
             path,
             &RasterOptions {
                 band: options.band.clone(),
                 stretch: options.stretch.filter(|_| deep),
+                rule: StretchRule::Max,
             },
         )?;
         let (w, h) = (raster.width(), raster.height());
@@ -94,9 +98,63 @@ pub fn read_gray_with(path: &Path, options: &FrameOptions) -> Result<GrayImage> 
         }
         return GrayImage::new(w, h, block.values);
     }
+    if plain {
+        return read_gray(path);
+    }
     let image = read_image(path)?;
     let channel = channel_of(&image, options.band.as_ref(), path)?;
     gray_of(&image, channel, options.stretch)
+}
+
+/// The stretch for frames of more than 8 bits per sample (TIFF): the
+/// [`crate::io::geotiff::PERCENTILES`] of the samples of `band` (or the
+/// luma) pooled over up to 16 of `paths`, evenly spread, nodata excluded;
+/// `None` when the first frame is not a TIFF of more than 8 bits (8-bit
+/// frames are / 255; 16-bit PNGs / 65535).
+///
+/// # Errors
+/// The errors of reading the frames; [`Error::UnknownBand`].
+pub fn frames_stretch(paths: &[&Path], band: Option<&Band>) -> Result<Option<Stretch>> {
+    let Some(first) = paths.first() else {
+        return Ok(None);
+    };
+    if !crate::io::tiff::is_tiff(first)? || TiffFile::open(first)?.sample_type().bits() <= 8 {
+        return Ok(None);
+    }
+    let step = paths.len().div_ceil(16).max(1);
+    let mut values = Vec::new();
+    for path in paths.iter().step_by(step) {
+        let mut raster = GeoRaster::open(
+            path,
+            &RasterOptions {
+                band: band.cloned(),
+                stretch: Some(Stretch {
+                    low: 0.0,
+                    high: 1.0,
+                    clip: false,
+                }),
+                rule: StretchRule::Max,
+            },
+        )?;
+        let (w, h) = (raster.width() as u32, raster.height() as u32);
+        let (y, bad) = raster.read_samples(Window::new(0, 0, w, h))?;
+        values.extend(y.into_iter().zip(bad).filter(|(_, b)| !b).map(|(v, _)| v));
+    }
+    if values.is_empty() {
+        return Ok(None);
+    }
+    values.sort_unstable_by(f64::total_cmp);
+    let (lo_pct, hi_pct) = crate::io::geotiff::PERCENTILES;
+    let at = |q: f64| values[((values.len() - 1) as f64 * q / 100.0).round() as usize];
+    let (low, mut high) = (at(lo_pct), at(hi_pct));
+    if high <= low {
+        high = low + 1.0;
+    }
+    Ok(Some(Stretch {
+        low,
+        high,
+        clip: true,
+    }))
 }
 
 /// The colour interpretation of a decoded image's channels.

@@ -224,6 +224,42 @@ impl BandUse {
     }
 }
 
+/// How the stretch of a raster is chosen when none is given.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub enum StretchRule {
+    /// More than 8 bits per sample (and floats): from the
+    /// [`PERCENTILES`] of the samples, nodata excluded, clipped; 8-bit
+    /// samples / 255 (i8 / 127).
+    #[default]
+    Percentile,
+    /// By the type's range or the file's largest value, unclipped (u16 by
+    /// 2ᵏ − 1 for the smallest k ≥ 8 that holds the largest value, floats
+    /// by the largest |value|, other integers by the type's maximum):
+    /// terranav's values before the percentile stretch.
+    Max,
+}
+
+impl std::str::FromStr for StretchRule {
+    type Err = Error;
+
+    fn from_str(s: &str) -> Result<StretchRule> {
+        match s.trim().to_ascii_lowercase().as_str() {
+            "percentile" | "percentiles" => Ok(StretchRule::Percentile),
+            "max" => Ok(StretchRule::Max),
+            _ => Err(Error::invalid("stretch", s, "expected percentile or max")),
+        }
+    }
+}
+
+/// The percentiles (in %) of a raster's samples that [`StretchRule::Percentile`]
+/// maps to 0 and 1.
+pub const PERCENTILES: (f64, f64) = (0.5, 99.5);
+
+/// Largest raster whose every sample goes into the percentiles; a larger
+/// one is sampled in a grid of 32 × 32 windows of 32 × 32 px (about a
+/// million samples), never read whole.
+pub const PERCENTILE_EXACT_PX: usize = 1 << 22;
+
 /// How to read a raster: the band and the stretch (each chosen from the
 /// file when `None`).
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -231,8 +267,10 @@ pub struct RasterOptions {
     /// The band; `None`: see the module doc (gray, or the luma of red,
     /// green and blue).
     pub band: Option<Band>,
-    /// The stretch; `None`: the file's own (module doc).
+    /// The stretch; `None`: by `rule`.
     pub stretch: Option<Stretch>,
+    /// How the stretch is chosen when none is given.
+    pub rule: StretchRule,
 }
 
 /// Grey levels of a window of a raster, row-major, with the nodata flags
@@ -290,27 +328,102 @@ impl GeoRaster {
         // NaN samples are always nodata; a NaN nodata value adds nothing.
         let nodata = tif.nodata(1).filter(|v| !v.is_nan());
         let georeference = georeference(&tif, path)?;
-        let stretch = match options.stretch {
+        let deep = !matches!(tif.sample_type(), SampleType::U8 | SampleType::I8);
+        let given = match options.stretch {
             Some(s) => {
                 s.validate()?;
-                s
+                Some(s)
             }
-            None => {
+            None if options.rule == StretchRule::Max || !deep => {
                 let chunk = chunk_rows(&tif, tif.band_count());
-                Stretch {
+                Some(Stretch {
                     low: 0.0,
                     high: value_scale(&mut tif, chunk)?,
                     clip: false,
-                }
+                })
             }
+            None => None,
         };
-        Ok(GeoRaster {
+        let mut raster = GeoRaster {
             tif,
             band_use,
             white_is_zero,
             nodata,
-            stretch,
+            stretch: Stretch {
+                low: 0.0,
+                high: 1.0,
+                clip: false,
+            },
             georeference,
+        };
+        raster.stretch = match given {
+            Some(s) => s,
+            None => raster.percentile_stretch(PERCENTILES)?,
+        };
+        Ok(raster)
+    }
+
+    /// The stretch from the percentiles `(low, high)` (in %) of the
+    /// samples y (nodata excluded): of every pixel of a raster of at most
+    /// [`PERCENTILE_EXACT_PX`], else of a 32 × 32 grid of 32 × 32 px
+    /// windows spread over it; clipped. A raster whose samples are all
+    /// equal gets `low..low + 1`.
+    ///
+    /// # Errors
+    /// The errors of reading; [`Error::GeoTiff`] when every sample read is
+    /// nodata.
+    pub fn percentile_stretch(&mut self, (low, high): (f64, f64)) -> Result<Stretch> {
+        let (w, h) = (self.width(), self.height());
+        let mut windows = Vec::new();
+        if w * h <= PERCENTILE_EXACT_PX {
+            let chunk = self.chunk_rows();
+            for y0 in (0..h).step_by(chunk) {
+                windows.push(Window::new(
+                    0,
+                    y0 as u32,
+                    w as u32,
+                    chunk.min(h - y0) as u32,
+                ));
+            }
+        } else {
+            let (g, s) = (32usize, 32usize);
+            let (sw, sh) = (s.min(w), s.min(h));
+            for j in 0..g {
+                for i in 0..g {
+                    let x = ((2 * i + 1) * w / (2 * g))
+                        .saturating_sub(sw / 2)
+                        .min(w - sw);
+                    let y = ((2 * j + 1) * h / (2 * g))
+                        .saturating_sub(sh / 2)
+                        .min(h - sh);
+                    windows.push(Window::new(x as u32, y as u32, sw as u32, sh as u32));
+                }
+            }
+        }
+        let mut values = Vec::new();
+        for win in windows {
+            let (y, bad) = self.read_samples(win)?;
+            values.extend(y.into_iter().zip(bad).filter(|(_, b)| !b).map(|(v, _)| v));
+        }
+        if values.is_empty() {
+            return Err(geo_err(
+                self.path(),
+                "every sample read for the stretch is nodata",
+            ));
+        }
+        values.sort_unstable_by(f64::total_cmp);
+        let at = |q: f64| values[((values.len() - 1) as f64 * q / 100.0).round() as usize];
+        let (mut lo, mut hi) = (at(low), at(high));
+        if hi <= lo {
+            (lo, hi) = (values[0], values[values.len() - 1]);
+        }
+        if hi <= lo {
+            hi = lo + 1.0;
+        }
+        Ok(Stretch {
+            low: lo,
+            high: hi,
+            clip: true,
         })
     }
 

@@ -12,8 +12,12 @@
 //!   `x_m,y_m,z_m`: east, north, height above the ground, from home.
 //! - Route in WGS-84: `lat,lon,alt_m` (degrees, degrees, metres above the
 //!   ground), converted with a georeferenced [`Map`].
-//! - The preliminary flight (paper §3.6): `image,x_m,y_m,z_m,heading_deg`,
-//!   image paths relative to the CSV's folder.
+//! - Checkpoints listed by the user, in route order:
+//!   `x_m,y_m[,z_m][,name]` or `lat,lon[,alt_m][,name]`
+//!   ([`read_checkpoints`]).
+//! - The preliminary flight (paper §3.6): `image,x_m,y_m,z_m,heading_deg`
+//!   or `image,lat,lon,alt_m,heading_deg`, optionally `roll_deg,pitch_deg`;
+//!   image paths relative to the CSV's folder ([`read_flight`]).
 //!
 //! Example:
 //!
@@ -378,6 +382,103 @@ impl Route {
     }
 }
 
+/// A checkpoint listed by the user (`terranav base build --checkpoints`),
+/// with its name and the line it came from.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ListedCheckpoint {
+    /// The checkpoint: position, height, heading towards the next one
+    /// (the last: from the previous one), distance along the list.
+    pub checkpoint: Checkpoint,
+    /// Its name (empty when the file has no `name` column).
+    pub name: String,
+    /// Line of the CSV.
+    pub line: usize,
+}
+
+/// Reads a list of checkpoints, in route order: `x_m,y_m[,z_m][,name]` in
+/// local metres or `lat,lon[,alt_m][,name]` (WGS-84, converted by `map`,
+/// which must then be georeferenced); columns in any order, no others. A
+/// missing height is `default_z_m`. Each checkpoint's heading is the
+/// direction to the next one (the last one's from the previous one; a
+/// single checkpoint's 0) and `distance_m` the straight-line distance along
+/// the list.
+///
+/// # Errors
+/// [`Error::Io`] when the file cannot be read; [`Error::Csv`] naming the
+/// line and column of a bad header, field or lat/lon, for a file without
+/// rows, or for lat/lon without a map that converts them.
+pub fn read_checkpoints(
+    path: &Path,
+    map: Option<&Map>,
+    default_z_m: f64,
+) -> Result<Vec<ListedCheckpoint>> {
+    let text = read_text(path)?;
+    let table = Table::parse(&text, path)?;
+    let layout = table
+        .layout(&["x_m", "y_m"], &["z_m", "name"])
+        .map(|c| (false, c))
+        .or_else(|| {
+            table
+                .layout(&["lat", "lon"], &["alt_m", "name"])
+                .map(|c| (true, c))
+        });
+    let Some((geo, (req, opt))) = layout else {
+        return Err(table.header_error(
+            "expected the columns x_m,y_m[,z_m][,name] (local metres) or lat,lon[,alt_m][,name] (WGS-84)",
+        ));
+    };
+    let mut out: Vec<ListedCheckpoint> = Vec::with_capacity(table.rows.len());
+    for row in &table.rows {
+        let (x_m, y_m) = table.position(row, (req[0], req[1]), geo, map)?;
+        let z_m = match opt[0] {
+            Some(c) => table.number(row, c)?,
+            None => default_z_m,
+        };
+        let name = opt[1].map_or(String::new(), |c| row.fields[c].clone());
+        let checkpoint = Checkpoint {
+            seq: out.len(),
+            x_m,
+            y_m,
+            z_m,
+            heading_deg: 0.0,
+            distance_m: 0.0,
+        };
+        out.push(ListedCheckpoint {
+            checkpoint,
+            name,
+            line: row.line,
+        });
+    }
+    if out.is_empty() {
+        return Err(Error::Csv {
+            path: path.to_path_buf(),
+            line: table.header_line,
+            message: "no checkpoints (only a header)".into(),
+        });
+    }
+    let mut along = 0.0;
+    for i in 0..out.len() {
+        if i > 0 {
+            let (a, b) = (&out[i - 1].checkpoint, &out[i].checkpoint);
+            along += (b.x_m - a.x_m).hypot(b.y_m - a.y_m);
+        }
+        let (a, b) = match (i.checked_sub(1), out.get(i + 1)) {
+            (_, Some(next)) => (out[i].checkpoint, next.checkpoint),
+            (Some(prev), None) => (out[prev].checkpoint, out[i].checkpoint),
+            (None, None) => (out[i].checkpoint, out[i].checkpoint),
+        };
+        let (dx, dy) = (b.x_m - a.x_m, b.y_m - a.y_m);
+        let heading = if dx == 0.0 && dy == 0.0 {
+            0.0
+        } else {
+            dx.atan2(dy).to_degrees().rem_euclid(360.0) % 360.0
+        };
+        out[i].checkpoint.heading_deg = heading;
+        out[i].checkpoint.distance_m = along;
+    }
+    Ok(out)
+}
+
 /// One frame of the preliminary flight: an image and where it was taken.
 #[derive(Clone, Debug, PartialEq)]
 pub struct FlightFrame {
@@ -391,29 +492,68 @@ pub struct FlightFrame {
     pub z_m: f64,
     /// Camera heading, degrees clockwise from north.
     pub heading_deg: f64,
+    /// Roll, degrees, right side down positive (0 when not given).
+    pub roll_deg: f64,
+    /// Pitch, degrees, nose up positive (0 when not given).
+    pub pitch_deg: f64,
     /// Line of the CSV the frame came from.
     pub line: usize,
 }
 
-/// Reads the preliminary flight's CSV `image,x_m,y_m,z_m,heading_deg`; image
-/// paths are relative to the CSV's folder (absolute paths are kept).
+/// The preliminary flight's frames, and the WGS-84 point of the local
+/// origin when lat/lon were converted without a map.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Flight {
+    /// The frames in flight order.
+    pub frames: Vec<FlightFrame>,
+    /// (lat, lon) of local (0, 0) for a lat/lon flight read without a map
+    /// (then the first frame's ground point).
+    pub origin_lat_lon: Option<(f64, f64)>,
+}
+
+/// Reads the preliminary flight's CSV
+/// `image,x_m,y_m,z_m,heading_deg[,roll_deg][,pitch_deg]`; image paths are
+/// relative to the CSV's folder (absolute paths are kept). See
+/// [`read_flight`] for lat/lon.
+///
+/// # Errors
+/// As [`read_flight`].
+pub fn read_preliminary_flight(path: &Path) -> Result<Vec<FlightFrame>> {
+    Ok(read_flight(path, None)?.frames)
+}
+
+/// Reads the preliminary flight's CSV: `image`, the position as
+/// `x_m,y_m,z_m` (local metres) or `lat,lon,alt_m` (WGS-84, height above
+/// the ground), `heading_deg`, and optionally `roll_deg`, `pitch_deg`;
+/// columns in any order. Lat/lon go through `map` when given; without one,
+/// local metres are east and north of the first frame by an
+/// equirectangular approximation on WGS-84 (as [`crate::io::map`] does
+/// for geographic maps), and that point is returned as the origin.
 ///
 /// # Errors
 /// [`Error::Io`] when the file cannot be read; [`Error::Csv`] naming the line
 /// and column of a bad header, field, or an image file that does not exist,
 /// or for a file without rows.
-pub fn read_preliminary_flight(path: &Path) -> Result<Vec<FlightFrame>> {
-    let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
+pub fn read_flight(path: &Path, map: Option<&Map>) -> Result<Flight> {
+    let text = read_text(path)?;
     let table = Table::parse(&text, path)?;
-    let names = ["image", "x_m", "y_m", "z_m", "heading_deg"];
-    let Some(cols) = table.columns(&names) else {
-        return Err(table.header_error("expected the columns image,x_m,y_m,z_m,heading_deg"));
+    let extra = ["roll_deg", "pitch_deg"];
+    let layout = table
+        .layout(&["image", "x_m", "y_m", "z_m", "heading_deg"], &extra)
+        .map(|c| (false, c))
+        .or_else(|| {
+            table
+                .layout(&["image", "lat", "lon", "alt_m", "heading_deg"], &extra)
+                .map(|c| (true, c))
+        });
+    let Some((geo, (cols, opt))) = layout else {
+        return Err(table.header_error(
+            "expected the columns image,x_m,y_m,z_m,heading_deg (or image,lat,lon,alt_m,heading_deg), optionally roll_deg,pitch_deg",
+        ));
     };
     let dir = path.parent().unwrap_or(Path::new(""));
     let mut frames = Vec::with_capacity(table.rows.len());
+    let mut origin = None;
     for row in &table.rows {
         let name = row.fields[cols[0]].as_str();
         if name.is_empty() {
@@ -427,12 +567,30 @@ pub fn read_preliminary_flight(path: &Path) -> Result<Vec<FlightFrame>> {
                 &format!("image {} does not exist", image.display()),
             ));
         }
+        let (x_m, y_m) = if geo && map.is_none() {
+            let lat = table.number(row, cols[1])?;
+            let lon = table.number(row, cols[2])?;
+            if !(lat.abs() < 89.0 && lon.abs() <= 180.0) {
+                return Err(table.field_error(row, cols[1], "lat/lon out of range"));
+            }
+            let (lat0, lon0) = *origin.get_or_insert((lat, lon));
+            let (m, n) = crate::io::map::wgs84_radii_m(lat0);
+            (
+                (lon - lon0).to_radians() * n * lat0.to_radians().cos(),
+                (lat - lat0).to_radians() * m,
+            )
+        } else {
+            table.position(row, (cols[1], cols[2]), geo, map)?
+        };
+        let angle = |c: Option<usize>| c.map_or(Ok(0.0), |c| table.number(row, c));
         frames.push(FlightFrame {
             image,
-            x_m: table.number(row, cols[1])?,
-            y_m: table.number(row, cols[2])?,
+            x_m,
+            y_m,
             z_m: table.number(row, cols[3])?,
             heading_deg: table.number(row, cols[4])?,
+            roll_deg: angle(opt[0])?,
+            pitch_deg: angle(opt[1])?,
             line: row.line,
         });
     }
@@ -443,7 +601,17 @@ pub fn read_preliminary_flight(path: &Path) -> Result<Vec<FlightFrame>> {
             message: "preliminary flight has no frames (only a header)".into(),
         });
     }
-    Ok(frames)
+    Ok(Flight {
+        frames,
+        origin_lat_lon: origin,
+    })
+}
+
+fn read_text(path: &Path) -> Result<String> {
+    std::fs::read_to_string(path).map_err(|source| Error::Io {
+        path: path.to_path_buf(),
+        source,
+    })
 }
 
 /// A parsed CSV: header names and rows of trimmed fields.
@@ -518,6 +686,53 @@ impl<'a> Table<'a> {
                 .position(|h| h.eq_ignore_ascii_case(name))?;
         }
         Some(out)
+    }
+
+    /// Indices of the `required` columns (all present) and of the
+    /// `optional` ones (when present), in the given orders; `None` when a
+    /// required column is missing or a column is neither.
+    fn layout(
+        &self,
+        required: &[&str],
+        optional: &[&str],
+    ) -> Option<(Vec<usize>, Vec<Option<usize>>)> {
+        let find = |name: &str| {
+            self.header
+                .iter()
+                .position(|h| h.eq_ignore_ascii_case(name))
+        };
+        let req: Vec<usize> = required.iter().map(|n| find(n)).collect::<Option<_>>()?;
+        let opt: Vec<Option<usize>> = optional.iter().map(|n| find(n)).collect();
+        let known = req.len() + opt.iter().flatten().count();
+        (known == self.header.len()).then_some((req, opt))
+    }
+
+    /// Local (x, y) metres of a row's position columns: local metres, or
+    /// lat/lon converted by `map`.
+    fn position(
+        &self,
+        row: &Row,
+        (ca, cb): (usize, usize),
+        geo: bool,
+        map: Option<&Map>,
+    ) -> Result<(f64, f64)> {
+        let a = self.number(row, ca)?;
+        let b = self.number(row, cb)?;
+        if !geo {
+            return Ok((a, b));
+        }
+        let Some(map) = map else {
+            return Err(Error::Csv {
+                path: self.path.to_path_buf(),
+                line: row.line,
+                message: "lat/lon positions need a georeferenced map (GeoTIFF)".into(),
+            });
+        };
+        map.local_from_lat_lon(a, b).map_err(|e| Error::Csv {
+            path: self.path.to_path_buf(),
+            line: row.line,
+            message: format!("lat {a}, lon {b}: {e}"),
+        })
     }
 
     fn header_error(&self, expected: &str) -> Error {

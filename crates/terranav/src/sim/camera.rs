@@ -17,6 +17,7 @@ use rand::Rng;
 use super::sensors::normal;
 use crate::error::{Error, Result};
 use crate::imagery::{Denoise, GrayImage, denoise};
+use crate::io::footprint::tilt_rotation;
 use crate::io::map::Map;
 
 /// Camera and image-quality parameters.
@@ -249,37 +250,4 @@ pub fn render(
         })
         .collect();
     GrayImage::new(frame.width(), frame.height(), values)
-}
-
-/// R_cn, directions of the level (nadir) camera → the tilted camera; the
-/// same rotation as the geometric correction of [`crate::imagery`].
-fn tilt_rotation(roll: f64, pitch: f64) -> [[f64; 3]; 3] {
-    let (sr, cr) = roll.sin_cos();
-    let (sp, cp) = pitch.sin_cos();
-    let rx = [[1.0, 0.0, 0.0], [0.0, cr, -sr], [0.0, sr, cr]];
-    let ry = [[cp, 0.0, sp], [0.0, 1.0, 0.0], [-sp, 0.0, cp]];
-    let level_from_body = mul3(&ry, &rx);
-    let body_from_camera = [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]];
-    let level_from_camera = mul3(&level_from_body, &body_from_camera);
-    mul3(&transpose3(&level_from_camera), &body_from_camera)
-}
-
-fn mul3(a: &[[f64; 3]; 3], b: &[[f64; 3]; 3]) -> [[f64; 3]; 3] {
-    let mut c = [[0.0; 3]; 3];
-    for i in 0..3 {
-        for j in 0..3 {
-            c[i][j] = (0..3).map(|k| a[i][k] * b[k][j]).sum();
-        }
-    }
-    c
-}
-
-fn transpose3(a: &[[f64; 3]; 3]) -> [[f64; 3]; 3] {
-    let mut t = [[0.0; 3]; 3];
-    for i in 0..3 {
-        for j in 0..3 {
-            t[i][j] = a[j][i];
-        }
-    }
-    t
 }

@@ -35,9 +35,11 @@ use serde::{Deserialize, Serialize};
 use crate::control::{Controller, ControllerConfig};
 use crate::error::{Error, Result};
 use crate::imagery::ViewGeometry;
-use crate::io::base::{BaseParams, ReferenceBase};
+use crate::io::base::{BaseParams, FlightRules, ReferenceBase};
+use crate::io::frame::{FrameOptions, read_gray_with};
+use crate::io::geotiff::{RasterOptions, StretchRule};
 use crate::io::map::Map;
-use crate::io::route::{Checkpoint, Route, Waypoint};
+use crate::io::route::{Checkpoint, Route, Waypoint, read_flight};
 use crate::localization::{Recognizer, SearchOptions};
 use crate::nav::{Estimator, EstimatorConfig, Guidance, Phase, fix_sigma_m};
 
@@ -87,12 +89,33 @@ impl Mission {
             path: path.to_path_buf(),
             source,
         })?;
-        let map = Map::open(&scenario.map.path, scenario.map.gsd_m)
+        let options =
+            RasterOptions {
+                band: match &scenario.map.band {
+                    Some(b) => Some(b.parse().map_err(|e: Error| {
+                        Scenario::error(&text, path, "map.band", e.to_string())
+                    })?),
+                    None => None,
+                },
+                stretch: None,
+                rule: match &scenario.map.stretch {
+                    Some(r) => r.parse().map_err(|e: Error| {
+                        Scenario::error(&text, path, "map.stretch", e.to_string())
+                    })?,
+                    None => StretchRule::default(),
+                },
+            };
+        let map = Map::open_with(&scenario.map.path, scenario.map.gsd_m, &options)
             .map_err(|e| Scenario::error(&text, path, "map.path", e.to_string()))?;
         let route = Route::read_csv(&scenario.route.path, Some(&map))
             .map_err(|e| Scenario::error(&text, path, "route.path", e.to_string()))?;
+        let key = if scenario.base.flight.is_some() {
+            "base.flight"
+        } else {
+            "route.path"
+        };
         Mission::new(scenario, map, route)
-            .map_err(|e| Scenario::error(&text, path, "route.path", e.to_string()))
+            .map_err(|e| Scenario::error(&text, path, key, e.to_string()))
     }
 
     /// A mission from a scenario and an opened map and route (the
@@ -146,8 +169,26 @@ impl Mission {
                 }
             }
         }
-        let recognizer = if c.enabled {
-            let base = ReferenceBase::build(&map, &checkpoints, &params, |_, _| {})?;
+        params.source.stretch = map.stretch();
+        params.source.band = scenario.map.band.clone();
+        let (base, checkpoints) = match (&scenario.base.flight, c.enabled) {
+            (_, false) => (None, checkpoints),
+            (None, true) => (
+                Some(ReferenceBase::build(
+                    &map,
+                    &checkpoints,
+                    &params,
+                    |_, _| {},
+                )?),
+                checkpoints,
+            ),
+            (Some(csv), true) => {
+                let base = flight_base(csv, &scenario.base, &map, &params)?;
+                let cps = base.checkpoints.iter().map(|c| c.checkpoint).collect();
+                (Some(base), cps)
+            }
+        };
+        let recognizer = if let Some(base) = base {
             let options = SearchOptions {
                 min_reliability: scenario.navigation.min_reliability,
                 ..SearchOptions::default()
@@ -211,6 +252,45 @@ impl Mission {
     pub fn run(&self, seed: u64) -> Result<Run> {
         Runner::new(self, seed)?.run()
     }
+}
+
+/// The base of `[base] flight`: the preliminary flight's frames (read with
+/// `[base] band` and the map's stretch) by [`ReferenceBase::from_frames`]
+/// with the section's rules.
+fn flight_base(
+    csv: &Path,
+    section: &scenario::BaseSection,
+    map: &Map,
+    params: &BaseParams,
+) -> Result<ReferenceBase> {
+    let flight = read_flight(csv, Some(map))?;
+    let mut params = params.clone();
+    params.source.band = section.band.clone();
+    params.source.file = csv
+        .file_name()
+        .map_or(String::new(), |n| n.to_string_lossy().into_owned());
+    let options = FrameOptions {
+        band: match &section.band {
+            Some(b) => Some(b.parse()?),
+            None => None,
+        },
+        stretch: params.source.stretch,
+    };
+    let mut rules = FlightRules::for_params(&params);
+    if let Some(d) = section.min_separation_m {
+        rules.min_separation_m = d;
+    }
+    if let Some(r) = section.blur_ratio {
+        rules.blur_ratio = r;
+    }
+    let made = ReferenceBase::from_frames(
+        &flight.frames,
+        |f| read_gray_with(&f.image, &options),
+        &params,
+        &rules,
+        |_, _| {},
+    )?;
+    Ok(made.base)
 }
 
 /// Fewest candidates of a recognition (so κ compares several places).

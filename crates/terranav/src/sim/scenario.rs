@@ -15,6 +15,8 @@
 //! return_mode = "reverse"   # T⁻¹, or "direct"
 //! [gnss]
 //! loss_time_s = 10          # or loss_region = [x_min, y_min, x_max, y_max]
+//! [base]
+//! flight = "flight.csv"     # optional: references from a preliminary flight's frames
 //! ```
 
 use std::path::{Path, PathBuf};
@@ -63,6 +65,30 @@ pub struct Scenario {
     /// Simulation.
     #[serde(default)]
     pub sim: SimSection,
+    /// How the reference base is made.
+    #[serde(default)]
+    pub base: BaseSection,
+}
+
+/// `[base]`: the reference base is cut from the map along the route (the
+/// default), or made from a preliminary flight's frames.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct BaseSection {
+    /// The preliminary flight's CSV (`image,x_m,y_m,z_m,heading_deg
+    /// [,roll_deg][,pitch_deg]`, or lat/lon; relative to the scenario):
+    /// its frames, geometrically corrected, are the references
+    /// ([`crate::io::base::ReferenceBase::from_frames`]).
+    pub flight: Option<PathBuf>,
+    /// The flight frames' band (an index, r, g, b, nir, grey); default:
+    /// gray or luma.
+    pub band: Option<String>,
+    /// Frames closer than this (metres) to a kept frame are skipped;
+    /// default: the offset search range.
+    pub min_separation_m: Option<f64>,
+    /// Frames below this fraction of the flight's median sharpness are
+    /// skipped; default 0.5.
+    pub blur_ratio: Option<f64>,
 }
 
 /// `[map]`.
@@ -74,6 +100,14 @@ pub struct MapSection {
     /// Ground sampling distance of a map without georeference, m/px.
     #[serde(default)]
     pub gsd_m: Option<f64>,
+    /// The band of the map (an index, r, g, b, nir, grey); default: gray,
+    /// or the luma of a colour map.
+    #[serde(default)]
+    pub band: Option<String>,
+    /// How a map of more than 8 bits becomes grey levels: `percentile`
+    /// (default) or `max`.
+    #[serde(default)]
+    pub stretch: Option<String>,
 }
 
 /// `[route]`.
@@ -364,6 +398,9 @@ impl Scenario {
         let dir = path.parent().unwrap_or(Path::new(""));
         s.map.path = dir.join(&s.map.path);
         s.route.path = dir.join(&s.route.path);
+        if let Some(f) = &mut s.base.flight {
+            *f = dir.join(&*f);
+        }
         Ok(s)
     }
 
@@ -420,6 +457,22 @@ impl Scenario {
         };
         if let Some(g) = self.map.gsd_m {
             positive("map.gsd_m", g)?;
+        }
+        for (key, band) in [("map.band", &self.map.band), ("base.band", &self.base.band)] {
+            if let Some(b) = band {
+                b.parse::<crate::io::tiff::Band>()
+                    .map_err(|e| err(key, e.to_string()))?;
+            }
+        }
+        if let Some(r) = &self.map.stretch {
+            r.parse::<crate::io::geotiff::StretchRule>()
+                .map_err(|e| err("map.stretch", e.to_string()))?;
+        }
+        if let Some(d) = self.base.min_separation_m {
+            non_negative("base.min_separation_m", d)?;
+        }
+        if let Some(r) = self.base.blur_ratio {
+            non_negative("base.blur_ratio", r)?;
         }
         positive("route.spacing_m", self.route.spacing_m)?;
         if let Some(a) = self.flight.altitude_m {

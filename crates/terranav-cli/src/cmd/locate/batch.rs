@@ -225,7 +225,8 @@ fn localise(args: &Args, search: &mut Search, item: &Item) -> anyhow::Result<(Ro
     if let Some(m) = &item.missing {
         return Ok((Row::failed(image, m.clone()), false));
     }
-    let frame = match terranav::io::frame::read_gray(&item.image) {
+    let options = super::frame_options(&args.band, search.recognizer().base());
+    let frame = match terranav::io::frame::read_gray_with(&item.image, &options) {
         Ok(f) => f,
         Err(e) => return Ok((Row::failed(image, format!("unreadable: {e}")), false)),
     };

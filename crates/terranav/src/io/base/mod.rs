@@ -74,8 +74,9 @@ mod params;
 mod profile;
 mod store;
 
+pub use build::{DEFAULT_BLUR_RATIO, FlightBase, FlightRules, SkipReason, SkippedFrame};
 pub use fine::FineImage;
-pub use params::{BaseParams, DEFAULT_FINE_FACTOR, DEFAULT_METHODS};
+pub use params::{BaseParams, DEFAULT_FINE_FACTOR, DEFAULT_METHODS, ReferenceSource, SourceKind};
 pub use profile::{Profile, adequacy_config, assess_checkpoint, global_profile};
 pub use store::fnv1a64;
 

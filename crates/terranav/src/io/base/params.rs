@@ -7,6 +7,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::{Error, Result};
 use crate::imagery::{AreaShape, Normalization};
 use crate::io::footprint::Camera;
+use crate::io::geotiff::Stretch;
 use crate::method::{Method, MethodConfig};
 use crate::pipeline::SignalConfig;
 
@@ -46,6 +47,47 @@ pub struct BaseParams {
     /// fix (2..=8; [`DEFAULT_FINE_FACTOR`]): its ground sampling distance is
     /// [`BaseParams::window_pixel_m`] / this, whatever the map's own.
     pub fine_factor: usize,
+    /// Where the references came from, the band and the value stretch they
+    /// were read with, and the checkpoints' names.
+    #[serde(default)]
+    pub source: ReferenceSource,
+}
+
+/// What the references of a base were made from.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SourceKind {
+    /// Cut from a map at checkpoints along a route.
+    #[default]
+    Route,
+    /// Cut from a map at checkpoints listed by the user.
+    Checkpoints,
+    /// The preliminary flight's own frames, geometrically corrected.
+    Flight,
+}
+
+/// Where a base's references came from and how their values were read.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ReferenceSource {
+    /// Route, listed checkpoints, or flight.
+    pub kind: SourceKind,
+    /// File name of the map (route, checkpoints) or of the flight's CSV
+    /// (informative).
+    pub file: String,
+    /// The band the references were read from, as given (`3`, `r`, `nir`
+    /// …); `None`: gray, or the luma of a colour raster.
+    pub band: Option<String>,
+    /// The stretch that made their grey levels from the raster's samples
+    /// (a TIFF map's, or the flight frames' when they have more than 8
+    /// bits): frames of more than 8 bits read for this base go through it
+    /// too.
+    pub stretch: Option<Stretch>,
+    /// The checkpoints' names in sequence order, or empty when unnamed.
+    pub names: Vec<String>,
+    /// (lat, lon) of local (0, 0) when the base was made from a lat/lon
+    /// flight without a map.
+    pub origin_lat_lon: Option<[f64; 2]>,
 }
 
 impl BaseParams {
@@ -75,6 +117,7 @@ impl BaseParams {
             search_fraction: 0.2,
             spacing_m: 0.0,
             fine_factor: DEFAULT_FINE_FACTOR,
+            source: ReferenceSource::default(),
         })
     }
 
@@ -126,6 +169,9 @@ impl BaseParams {
                 self.fine_factor,
                 "must be 2..=8 samples per structural pixel",
             ));
+        }
+        if let Some(s) = &self.source.stretch {
+            s.validate()?;
         }
         Ok(())
     }
