@@ -9,6 +9,7 @@ use clap::{Parser, Subcommand};
 
 mod cmd;
 mod config;
+mod limits;
 mod out;
 
 /// Terrain-referenced visual navigation for multicopters without GNSS.
@@ -22,6 +23,8 @@ mod out;
 struct Cli {
     #[command(subcommand)]
     command: Command,
+    #[command(flatten)]
+    limits: limits::LimitArgs,
 }
 
 #[derive(Subcommand)]
@@ -42,6 +45,7 @@ enum Command {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    cli.limits.apply();
     let result = match cli.command {
         Command::Signal(args) => cmd::signal::run(args),
         Command::Compare(args) => cmd::compare::run(args),

@@ -460,15 +460,16 @@ fn decompression_bombs_are_refused_naming_the_limit() {
         .unwrap_err();
     assert!(err.to_string().contains("Limits::max_samples"), "{err}");
     // As a map it is read by window: opening reads no pixels, a cut reads
-    // the tiles under it, and only reading it whole is over the budget.
+    // the tiles under it, and only reading it whole is over the map pixel
+    // budget (io::limits).
     let map = Map::open(&p, Some(1.0)).unwrap();
     let cut = map
         .cut_north_up((100.0, -50.0), (16.0, 16.0), (16, 16))
         .unwrap();
     assert!(cut.pixels().iter().all(|&v| v == 7.0 / 255.0));
     let err = map.to_image().unwrap_err();
-    assert!(matches!(err, Error::TiffLimit { .. }), "{err}");
-    assert!(err.to_string().contains("Limits::max_samples"), "{err}");
+    assert!(matches!(err, Error::InputLimit { .. }), "{err}");
+    assert!(err.to_string().contains("max_map_pixels"), "{err}");
     // A tighter budget is honoured too.
     let small = Limits {
         max_samples: 100,

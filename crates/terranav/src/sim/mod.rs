@@ -85,10 +85,7 @@ impl Mission {
     /// or the route's camera footprints leave the map.
     pub fn load(path: &Path) -> Result<Mission> {
         let scenario = Scenario::load(path)?;
-        let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
+        let text = crate::io::limits::read_toml_text(path)?;
         let options =
             RasterOptions {
                 band: match &scenario.map.band {

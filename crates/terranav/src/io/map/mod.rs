@@ -108,7 +108,8 @@ impl Map {
     /// not have.
     pub fn open_with(path: &Path, gsd_m: Option<f64>, options: &RasterOptions) -> Result<Map> {
         if geotiff::is_tiff(path)? {
-            let raster = GeoRaster::open(path, options)?;
+            let limits = crate::io::limits::tiff_limits(crate::io::limits::ImageRole::Map);
+            let raster = GeoRaster::open_with_limits(path, options, limits)?;
             return match (raster.georeference().is_some(), gsd_m) {
                 (true, None) => Map::from_raster(path, raster),
                 (true, Some(g)) => Err(Error::invalid(
@@ -143,28 +144,15 @@ impl Map {
     ///
     /// # Errors
     /// [`Error::InvalidParameter`] when `gsd_m` is not positive and finite;
-    /// [`Error::Io`] / [`Error::ImageDecode`] naming the file.
+    /// [`Error::Io`] / [`Error::ImageDecode`] naming the file;
+    /// [`Error::InputLimit`] over the map pixel budget.
     pub fn from_png_jpeg(path: &Path, gsd_m: f64) -> Result<Map> {
         Map::from_png_jpeg_band(path, gsd_m, None)
     }
 
     fn from_png_jpeg_band(path: &Path, gsd_m: f64, band: Option<&Band>) -> Result<Map> {
         check_gsd(gsd_m)?;
-        let img = image::ImageReader::open(path)
-            .map_err(|source| Error::Io {
-                path: path.to_path_buf(),
-                source,
-            })?
-            .with_guessed_format()
-            .map_err(|source| Error::Io {
-                path: path.to_path_buf(),
-                source,
-            })?
-            .decode()
-            .map_err(|source| Error::ImageDecode {
-                path: path.to_path_buf(),
-                source,
-            })?;
+        let img = crate::io::limits::read_png_jpeg(path, crate::io::limits::ImageRole::Map)?;
         let channel = crate::io::frame::channel_of(&img, band, path)?;
         let rgb = img.to_rgb32f();
         let (w, h) = (rgb.width() as usize, rgb.height() as usize);
@@ -191,7 +179,9 @@ impl Map {
     /// [`Error::NoGeoreference`] when the file has no georeference;
     /// [`Error::GeoTiff`] / [`Error::Io`] naming the file.
     pub fn from_geotiff(path: &Path) -> Result<Map> {
-        Map::from_raster(path, GeoRaster::open(path, &RasterOptions::default())?)
+        let limits = crate::io::limits::tiff_limits(crate::io::limits::ImageRole::Map);
+        let raster = GeoRaster::open_with_limits(path, &RasterOptions::default(), limits)?;
+        Map::from_raster(path, raster)
     }
 
     /// A map over an opened raster, with its georeference.

@@ -105,11 +105,15 @@ impl Map {
         }
     }
 
-    /// Reads a rectangle of pixels.
+    /// Reads a rectangle of pixels. A TIFF map is decoded only under the
+    /// rectangle, which must be within the map pixel budget
+    /// ([`crate::io::limits::InputLimits::max_map_pixels`]): the map itself
+    /// may be larger than memory.
     ///
     /// # Errors
     /// [`Error::InvalidParameter`] for a rectangle that is empty or not
-    /// inside the map; the errors of the TIFF reader ([`GeoRaster::read`]:
+    /// inside the map; [`Error::InputLimit`] for a rectangle over the map
+    /// pixel budget; the errors of the TIFF reader ([`GeoRaster::read`]:
     /// limits, damaged blocks).
     pub fn read_window(
         &self,
@@ -158,7 +162,10 @@ impl Map {
                 })
             }
             Raster::Tiff(t) => {
-                let window = Window::new(x0 as u32, y0 as u32, width as u32, height as u32);
+                let (w32, h32) = (width as u32, height as u32);
+                let role = crate::io::limits::ImageRole::Map;
+                crate::io::limits::check_image_size(&self.path, w32, h32, role)?;
+                let window = Window::new(x0 as u32, y0 as u32, w32, h32);
                 let block = self.lock(t)?.read(window)?;
                 Ok(MapBlock {
                     x0,
@@ -182,8 +189,8 @@ impl Map {
     /// The whole raster in memory (for small maps: plots, tests).
     ///
     /// # Errors
-    /// As [`Map::read_window`] (a TIFF over the reader's
-    /// [`crate::io::tiff::Limits::max_samples`] is refused).
+    /// As [`Map::read_window`] (a TIFF map over the map pixel budget is
+    /// refused with [`Error::InputLimit`]).
     pub fn to_image(&self) -> Result<GrayImage> {
         if let Raster::Memory(m) = &self.raster {
             return Ok(m.0.clone());
