@@ -14,6 +14,8 @@ use terranav_link::bridge::{self, BridgeConfig, Emit, SigningOptions};
 use terranav_link::simlink::{self, AutopilotLog, Playback};
 use terranav_link::{Address, ConstantVelocity, EstimateSource, Kalman, Pin, SecretKey};
 
+use crate::out::outln;
+
 /// The estimator streamed between fixes.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum EstimatorKind {
@@ -217,7 +219,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         finish_sim(&args, sim, log.as_ref().unwrap_or(&AutopilotLog::default()))?;
     }
     let s = result?;
-    println!(
+    // The summary file first: a closed stdout must not lose it.
+    if let Some(path) = &args.summary {
+        let json = serde_json::to_string_pretty(&s)?;
+        terranav::io::write_atomic(path, json.as_bytes())?;
+    }
+    outln!(
         "terranav run {}: {:.1} s{}",
         s.address,
         s.duration_s,
@@ -226,8 +233,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         } else {
             ""
         }
-    );
-    println!(
+    )?;
+    outln!(
         "autopilot   {}, emitting {}",
         s.autopilot.as_deref().unwrap_or("never heard"),
         if s.emit.is_empty() {
@@ -235,9 +242,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         } else {
             &s.emit
         }
-    );
+    )?;
     let f = &s.frames;
-    println!(
+    outln!(
         "frames      {} total, {} processed: {} accepted, {} rejected, {} failed, {} without attitude; {} resets; latency {:.1} ms mean, {:.1} ms max",
         f.total,
         f.processed,
@@ -248,9 +255,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         f.resets,
         f.latency_ms_mean,
         f.latency_ms_max
-    );
+    )?;
     let t = &s.sent;
-    println!(
+    outln!(
         "sent        {} frames: {} HEARTBEAT, {} ODOMETRY, {} VISION_POSITION_ESTIMATE, {} GPS_INPUT, {} EXTERNAL_POSITION_ESTIMATE, {} SET_GPS_GLOBAL_ORIGIN; {} dropped",
         t.frames,
         t.heartbeat,
@@ -260,9 +267,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         t.external_position_estimate,
         t.set_gps_global_origin,
         s.link.frames_dropped
-    );
+    )?;
     let r = &s.link.rx;
-    println!(
+    outln!(
         "received    {} bytes, {} messages ({} MAVLink 1), {} CRC errors, {} unknown, {} undecodable, {} truncated, {} garbage bytes, {} lost and {} repeated sequence numbers",
         r.bytes,
         r.messages,
@@ -274,8 +281,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         r.garbage_bytes,
         r.sequence_lost,
         r.sequence_repeated
-    );
-    println!(
+    )?;
+    outln!(
         "trust       signing {}: {} signed, {} verified; ignored: {} bad signatures, {} replayed, {} too old, {} unsigned of {}; autopilot {}{}: ignored {} from other systems, {} from other components, {} other autopilot heartbeats",
         s.trust.signing,
         r.signed,
@@ -293,19 +300,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         r.other_system,
         r.other_component,
         r.other_autopilots
-    );
-    println!(
+    )?;
+    outln!(
         "link        {} I/O errors, {} reconnects, {} failed connection attempts; autopilot silent {} times, GNSS lost {} times",
         s.link.io_errors,
         s.link.reconnects,
         s.link.connect_failures,
         s.silences,
         s.vehicle.gnss_lost_events
-    );
-    if let Some(path) = &args.summary {
-        let json = serde_json::to_string_pretty(&s)?;
-        terranav::io::write_atomic(path, json.as_bytes())?;
-    }
+    )?;
     Ok(())
 }
 
@@ -394,12 +397,12 @@ fn finish_sim(args: &Args, sim: &Sim, log: &AutopilotLog) -> anyhow::Result<()> 
     errors.sort_by(f64::total_cmp);
     let median = errors.get(errors.len() / 2).copied().unwrap_or(f64::NAN);
     let max = errors.last().copied().unwrap_or(f64::NAN);
-    println!(
+    outln!(
         "simulator   {} rows sent; the autopilot side received {} ODOMETRY ({} with quality > 0 within the trace; error to the truth {median:.2} m median, {max:.2} m max)",
         log.samples_sent,
         log.odometry.len(),
         errors.len()
-    );
+    )?;
     if let Some(dir) = &args.sim_out {
         let mut truth = String::from("t_s,x_m,y_m,z_m,heading_deg,gnss\n");
         for s in samples {
