@@ -102,8 +102,14 @@ impl Mission {
                     None => StretchRule::default(),
                 },
             };
-        let map = Map::open_with(&scenario.map.path, scenario.map.gsd_m, &options)
-            .map_err(|e| Scenario::error(&text, path, "map.path", e.to_string()))?;
+        let map =
+            Map::open_with(&scenario.map.path, scenario.map.gsd_m, &options).map_err(|e| {
+                let key = match e {
+                    Error::UnknownBand { .. } => "map.band",
+                    _ => "map.path",
+                };
+                Scenario::error(&text, path, key, e.to_string())
+            })?;
         let route = Route::read_csv(&scenario.route.path, Some(&map))
             .map_err(|e| Scenario::error(&text, path, "route.path", e.to_string()))?;
         let key = if scenario.base.flight.is_some() {
