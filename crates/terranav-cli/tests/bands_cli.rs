@@ -441,7 +441,7 @@ fn nodata_is_refused_by_checkpoint_name_and_frames_with_it_are_rejected() {
     let map = dir.join("holed.tif");
     write_tiff_with_nodata(&map, w, h, &holed, "0");
     let list = write_checkpoints(&dir);
-    let out = dir.join("holed.tnav");
+    let out = dir.join("base.tnav");
     fails_with(
         &[
             "base",

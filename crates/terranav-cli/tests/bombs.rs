@@ -3,8 +3,10 @@
 //! own case, a real 20 000² PNG of zeros (≈ 390 kB, 1.96 GB of peak memory
 //! in `terranav signal` before the frame budget), are refused naming the
 //! limit and its flag, within 100 MB of peak resident memory of the child
-//! process; the flag raises the budget; a bomb read as a map is refused by
-//! the map budget.
+//! process; the flag raises the budget; a PNG bomb read as a map is refused
+//! by the map budget, and a TIFF one, read by window like any GeoTIFF map,
+//! decodes only the tiles under each checkpoint (refused as the flat
+//! terrain it is, within the same memory).
 //!
 //! Peak memory is the child's maximum resident set size from the kernel
 //! (`getrusage` of the waited-for child), read through GNU time
@@ -181,7 +183,13 @@ fn a_bomb_read_as_a_map_is_refused_by_the_map_budget() {
         ]);
         let err = stderr(&out);
         assert!(!out.status.success(), "{name}");
-        for needle in ["declared image size", "max_map_pixels", "--max-map-mpx"] {
+        assert!(!err.contains("panicked"), "{name}: {err}");
+        let needles: &[&str] = if name.ends_with(".tif") {
+            &["flat terrain"]
+        } else {
+            &["declared image size", "max_map_pixels", "--max-map-mpx"]
+        };
+        for needle in needles {
             assert!(err.contains(needle), "{name}: {err}");
         }
         assert!(kb < MAX_RSS_KB, "{name}: peak RSS {kb} KiB");

@@ -157,6 +157,9 @@ fn nodata_is_never_terrain() {
     }
     let map = Map::open(&p, None).unwrap();
     assert!(map.is_nodata(140, 100).unwrap() && !map.is_nodata(100, 100).unwrap());
+    // An 8-bit map has no stretch for a base to keep (frames keep their
+    // own scaling).
+    assert_eq!(map.stretch(), None);
     let mut params = BaseParams::new(60.0, (24, 24), 20.0).unwrap();
     params.methods = vec![terranav::Method::Amplitude];
     params.source.names = vec!["west".into(), "hole".into()];

@@ -208,13 +208,19 @@ impl Map {
         Ok(self.read_window(col, row, 1, 1)?.nodata.is_some())
     }
 
-    /// The stretch that makes the map's grey levels, for a TIFF map
-    /// (`None` for a PNG/JPEG or in-memory map, whose values are 8-bit /
-    /// 255 or given).
+    /// The stretch that makes the grey levels of a TIFF map of more than 8
+    /// bits per sample (`None` for an 8-bit TIFF, a PNG/JPEG or an
+    /// in-memory map, whose values are / 255 or given): what a base keeps
+    /// so that frames of more than 8 bits are read the same way, while
+    /// frames for an 8-bit map keep their own scaling.
     pub fn stretch(&self) -> Option<Stretch> {
         match &self.raster {
             Raster::Memory(_) => None,
-            Raster::Tiff(t) => t.lock().ok().map(|r| r.stretch()),
+            Raster::Tiff(t) => t
+                .lock()
+                .ok()
+                .filter(|r| r.tiff().sample_type().bits() > 8)
+                .map(|r| r.stretch()),
         }
     }
 
