@@ -24,7 +24,7 @@ pub struct Args {
 
 #[derive(clap::Subcommand)]
 enum Command {
-    Build(BuildArgs),
+    Build(Box<BuildArgs>),
     Info(InfoArgs),
 }
 
@@ -137,7 +137,7 @@ pub struct InfoArgs {
 /// Runs `terranav base`.
 pub fn run(args: Args) -> anyhow::Result<()> {
     match args.command {
-        Command::Build(a) => build(a),
+        Command::Build(a) => build(*a),
         Command::Info(a) => info::info(a),
     }
 }

@@ -379,7 +379,7 @@ impl ReferenceBase {
     /// # Errors
     /// Invalid `params`; [`Error::InvalidParameter`] naming the frame and
     /// its line for a view out of range (height ≤ 0, |roll| or |pitch|
-    /// > 45°), and when no frame is kept (listing why the first was
+    /// over 45°), and when no frame is kept (listing why the first was
     /// skipped).
     pub fn from_frames(
         frames: &[FlightFrame],
