@@ -80,8 +80,12 @@ fn bombs_as_maps_are_refused_by_the_map_budget() {
     let bombs = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/fuzz/bombs");
     let png = bombs.join("png_60000x60000.png");
     refused(Map::open(&png, Some(0.5)), &png, "--max-map-mpx");
+    // A TIFF map is read by window: it opens, and reading it whole (or any
+    // window over the budget) is refused.
     let tif = bombs.join("tiff_deflate_60000x60000.tif");
-    refused(Map::open(&tif, Some(0.5)), &tif, "--max-map-mpx");
+    let map = Map::open(&tif, Some(0.5)).unwrap();
+    refused(map.to_image(), &tif, "--max-map-mpx");
+    refused(map.read_window(0, 0, 60_000, 10_000), &tif, "--max-map-mpx");
     // 20 000² = 400 Mpx is over the 268 Mpx map budget too.
     let tif = bombs.join("tiff_deflate_20000x20000.tif");
     refused(
