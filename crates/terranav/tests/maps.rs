@@ -799,7 +799,13 @@ fn four_band_float64_geotiff_is_bt601_of_the_first_three_with_nodata() {
         e.write_tag(Tag::GdalNodata, "0").unwrap();
         img.write_data(&data).unwrap();
     });
-    let map = Map::open(&p, None).unwrap();
+    // The max rule (the percentile stretch, the default, is tested in
+    // gis_values.rs).
+    let max_rule = terranav::io::geotiff::RasterOptions {
+        rule: terranav::io::geotiff::StretchRule::Max,
+        ..Default::default()
+    };
+    let map = Map::open_with(&p, None, &max_rule).unwrap();
     assert_eq!(map.crs().epsg(), Some(32616));
     assert_eq!((map.width(), map.height()), (40, 30));
     assert_eq!(map.origin_crs(), (733_601.0, 3_725_139.0));
@@ -834,10 +840,14 @@ fn tiff_without_georeference_needs_a_gsd() {
         Map::from_geotiff(&p),
         Err(Error::NoGeoreference { .. })
     ));
-    let map = Map::open(&p, Some(2.0)).unwrap();
+    let max_rule = terranav::io::geotiff::RasterOptions {
+        rule: terranav::io::geotiff::StretchRule::Max,
+        ..Default::default()
+    };
+    let map = Map::open_with(&p, Some(2.0), &max_rule).unwrap();
     assert_eq!(map.crs(), Crs::Unreferenced);
     assert_eq!(map.bounds_m(), [-10.0, -10.0, 10.0, 10.0]);
-    // Full 16-bit range: divided by 65535.
+    // Full 16-bit range by the max rule: divided by 65535.
     let img = map.to_image().unwrap();
     assert!((f64::from(img.get(9, 9)) - 99.0 * 600.0 / 65535.0).abs() < 1e-6);
 }
@@ -900,7 +910,12 @@ fn a_map_read_by_window_gives_the_pixels_of_the_whole_file_decoded() {
         "spacenet_vegas_pan_0.3m.tif",
     ] {
         let path = aerial(name);
-        let windowed = Map::open(&path, None).unwrap();
+        // read_geotiff scales by the max rule; the windowed map the same.
+        let max_rule = terranav::io::geotiff::RasterOptions {
+            rule: terranav::io::geotiff::StretchRule::Max,
+            ..Default::default()
+        };
+        let windowed = Map::open_with(&path, None, &max_rule).unwrap();
         let whole = Map::from_decoded_geotiff(&path, read_geotiff(&path).unwrap()).unwrap();
         assert_eq!(windowed.to_image().unwrap(), whole.to_image().unwrap());
         // Rotated cuts and tilted camera frames sample the same pixels.

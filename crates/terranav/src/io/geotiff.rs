@@ -135,7 +135,13 @@ pub fn read_geotiff(path: &Path) -> Result<GeoTiff> {
 /// # Errors
 /// As [`read_geotiff`].
 pub fn read_geotiff_with_limits(path: &Path, limits: Limits) -> Result<GeoTiff> {
-    let mut raster = GeoRaster::open_with_limits(path, &RasterOptions::default(), limits)?;
+    // The raw values over `value_scale`: the type's range or the largest
+    // value (the percentile stretch is the maps', `Map::open`).
+    let options = RasterOptions {
+        rule: StretchRule::Max,
+        ..RasterOptions::default()
+    };
+    let mut raster = GeoRaster::open_with_limits(path, &options, limits)?;
     let (w, h) = (raster.width(), raster.height());
     let n = w * h;
     if n as u64 > limits.max_samples {

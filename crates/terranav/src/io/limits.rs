@@ -5,7 +5,7 @@
 //! | input | limit ([`InputLimits`]) | default | raised by |
 //! | --- | --- | --- | --- |
 //! | camera frame (PNG, JPEG, TIFF) | declared width × height, [`InputLimits::max_frame_pixels`] | 100 Mpx | `--max-frame-mpx` |
-//! | map read whole (PNG, JPEG, GeoTIFF) | declared width × height, [`InputLimits::max_map_pixels`] | 2²⁸ px (16 384²) | `--max-map-mpx` |
+//! | map read whole (PNG, JPEG; a GeoTIFF's `to_image`), or one window of a GeoTIFF map (read by window on demand, of any size) | declared width × height, [`InputLimits::max_map_pixels`] | 2²⁸ px (16 384²) | `--max-map-mpx` |
 //! | route, checkpoint, flight, pose CSV | file size [`InputLimits::max_csv_bytes`], line length [`InputLimits::max_csv_line_bytes`], lines [`InputLimits::max_csv_lines`], fields per line [`InputLimits::max_csv_fields`] | 8 MiB, 8 KiB, 100 000, 16 | — |
 //! | scenario and configuration TOML | file size [`InputLimits::max_toml_bytes`] | 1 MiB | — |
 //! | reference base | each text value (parameters, profiles) [`InputLimits::max_base_text_bytes`]; each image blob exactly the size its parameters give, and within the file | 1 MiB | — |
@@ -66,7 +66,8 @@ pub const MAX_BYTES_PER_PIXEL: u64 = 8;
 pub struct InputLimits {
     /// Largest declared width × height of a camera frame, pixels.
     pub max_frame_pixels: u64,
-    /// Largest declared width × height of a map that is read whole, pixels.
+    /// Largest declared width × height of a map that is read whole (or of
+    /// a window of a GeoTIFF map decoded at once), pixels.
     pub max_map_pixels: u64,
     /// Largest CSV file (route, checkpoints, preliminary flight, poses),
     /// bytes.
@@ -122,7 +123,8 @@ pub fn set_input_limits(limits: InputLimits) {
 pub enum ImageRole {
     /// A camera frame: [`InputLimits::max_frame_pixels`].
     Frame,
-    /// A map read whole: [`InputLimits::max_map_pixels`].
+    /// A map read whole, or a window of one decoded at once:
+    /// [`InputLimits::max_map_pixels`].
     Map,
 }
 
