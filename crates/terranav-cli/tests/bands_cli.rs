@@ -1,5 +1,6 @@
 //! `--band` on every command that reads a map or a frame (base build, eval,
-//! signal, compare, locate), and nodata never taken for terrain by the
+//! signal, compare, locate), `--stretch` kept in the base, and nodata
+//! never taken for terrain by the
 //! binary: a checkpoint over nodata refused by name, a frame with nodata
 //! refused (single frame) or rejected with its reason (batch).
 //!
@@ -502,4 +503,110 @@ fn nodata_is_refused_by_checkpoint_name_and_frames_with_it_are_rejected() {
         status.starts_with("unreadable: ") && status.contains("nodata"),
         "{status}"
     );
+}
+
+#[test]
+fn the_stretch_of_a_16_bit_map_is_kept_in_the_base_and_applied_to_16_bit_frames() {
+    use terranav::io::geotiff::{RasterOptions, StretchRule};
+    let dir = temp_dir("stretch");
+    let list = write_checkpoints(&dir);
+    // The bundled Atlanta orthophoto is 16-bit: by default its 0.5 % and
+    // 99.5 % percentiles become 0 and 1; --stretch max divides by 2¹³ − 1.
+    let (pct, max) = (dir.join("pct.tnav"), dir.join("max.tnav"));
+    for (out, rule) in [(&pct, "percentile"), (&max, "max")] {
+        run_ok(&[
+            "base",
+            "build",
+            "--map",
+            ATLANTA,
+            "--checkpoints",
+            list.to_str().unwrap(),
+            "--altitude-m",
+            "50",
+            "--stretch",
+            rule,
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+    }
+    let stretch = |base: &Path| {
+        let v: serde_json::Value =
+            serde_json::from_str(&run_ok(&["base", "info", base.to_str().unwrap(), "--json"]))
+                .unwrap();
+        v["params"]["source"]["stretch"].clone()
+    };
+    let s = stretch(&pct);
+    assert_eq!(s["clip"], true, "{s}");
+    let (low, high) = (s["low"].as_f64().unwrap(), s["high"].as_f64().unwrap());
+    assert!(0.0 < low && low < high && high < 8191.0, "{s}");
+    assert_eq!(
+        stretch(&max),
+        serde_json::json!({"low": 0.0, "high": 8191.0, "clip": false})
+    );
+    fails_with(
+        &[
+            "base",
+            "build",
+            "--map",
+            ATLANTA,
+            "--checkpoints",
+            list.to_str().unwrap(),
+            "--altitude-m",
+            "50",
+            "--stretch",
+            "log",
+            "--out",
+            pct.to_str().unwrap(),
+        ],
+        &["log"],
+    );
+
+    // End to end: a 16-bit frame of the sensor's raw values (the map's
+    // samples, cut by the camera) is located on either base. (The z-score
+    // normalisation makes a linear scaling invisible here; that a frame's
+    // values go through the base's stretch exactly is checked in
+    // crates/terranav/tests/gis_values.rs.)
+    let raw = Map::open_with(
+        Path::new(ATLANTA),
+        None,
+        &RasterOptions {
+            rule: StretchRule::Max,
+            ..RasterOptions::default()
+        },
+    )
+    .unwrap();
+    let camera = Camera::new(60.0, 116, 116).unwrap();
+    let (x, y) = (-57.0, -88.0);
+    let view = raw.camera_view(&camera, x, y, 50.0, 0.0).unwrap();
+    let samples: Vec<u16> = view
+        .pixels()
+        .iter()
+        .map(|&v| (f64::from(v) * 8191.0).round() as u16)
+        .collect();
+    let png16 = dir.join("raw16.png");
+    image::ImageBuffer::<image::Luma<u16>, _>::from_raw(116, 116, samples)
+        .unwrap()
+        .save(&png16)
+        .unwrap();
+    let fix = |base: &Path| {
+        let v: serde_json::Value = serde_json::from_str(&run_ok(&[
+            "locate",
+            base.to_str().unwrap(),
+            png16.to_str().unwrap(),
+            "--heading-deg",
+            "0",
+            "--altitude-m",
+            "50",
+            "--json",
+        ]))
+        .unwrap();
+        v["fix"].clone()
+    };
+    for base in [&pct, &max] {
+        let f = fix(base);
+        assert_eq!(f["seq"], 1, "{f}");
+        let (fx, fy) = (f["x_m"].as_f64().unwrap(), f["y_m"].as_f64().unwrap());
+        assert!((fx - x).hypot(fy - y) < 1.0, "({fx}, {fy}) vs ({x}, {y})");
+        assert_eq!(f["accepted"], true, "{f}");
+    }
 }
