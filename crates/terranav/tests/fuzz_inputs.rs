@@ -237,7 +237,11 @@ fn check_geotiff(bytes: &[u8]) -> Result<(), String> {
         }
     }
     if let Ok(map) = Map::open(&path, None) {
-        check_gray(map.image(), TEST_LIMITS.max_map_pixels)?;
+        // A map is read by window: reading it whole is within the budget
+        // or refused.
+        if let Ok(image) = map.to_image() {
+            check_gray(&image, TEST_LIMITS.max_map_pixels)?;
+        }
         let b = map.bounds_m();
         if !b.iter().all(|v| v.is_finite()) {
             return Err(format!("map bounds {b:?}"));

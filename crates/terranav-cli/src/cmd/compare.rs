@@ -11,6 +11,7 @@ use terranav::{Features, Method, Methods};
 
 use super::geometry::GeometryArgs;
 use crate::config::PipelineConfig;
+use crate::out::{out, outln};
 
 /// Compare images with a reference by the recognition methods.
 ///
@@ -46,6 +47,9 @@ pub struct Args {
     /// Geometry of the images (applied to the reference and every image).
     #[command(flatten)]
     pub geometry: GeometryArgs,
+    /// The band of the reference and every image.
+    #[command(flatten)]
+    pub band: super::BandArg,
     /// Print JSON instead of a table.
     #[arg(long)]
     pub json: bool,
@@ -76,9 +80,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let methods_used = terranav::method::parse_methods(&args.methods).context("--methods")?;
     let methods = Methods::new(&config.methods)?;
     let view = args.geometry.view()?;
+    let options = args.band.frames();
 
     let prepare = |path: &PathBuf| -> anyhow::Result<Vec<Features>> {
-        let cs = super::frame_structural_image(path, &config, view.as_ref())?;
+        let cs = super::frame_structural_image(path, &config, view.as_ref(), &options)?;
         Ok(methods_used
             .iter()
             .map(|&m| {
@@ -107,8 +112,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         })
         .collect();
     if methods_used.len() > 1 && !args.no_adaptive {
-        let (adaptive, weights) =
-            adaptive_row(&args.reference, &config, &methods, &methods_used, &rows)?;
+        let (adaptive, weights) = adaptive_row(
+            &args.reference,
+            &options,
+            &config,
+            &methods,
+            &methods_used,
+            &rows,
+        )?;
         for (row, (_, w)) in rows.iter_mut().zip(&weights) {
             row.weight = Some(*w);
         }
@@ -120,9 +131,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         rows,
     };
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&report)?);
+        outln!("{}", serde_json::to_string_pretty(&report)?)?;
     } else {
-        print_table(&report);
+        print_table(&report)?;
     }
     Ok(())
 }
@@ -131,12 +142,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 /// landscape (global weights and scales of its artificial families).
 fn adaptive_row(
     reference: &std::path::Path,
+    options: &terranav::io::frame::FrameOptions,
     config: &PipelineConfig,
     methods: &Methods,
     methods_used: &[Method],
     rows: &[Row],
 ) -> anyhow::Result<(Row, Vec<(Member, f64)>)> {
-    let frame = terranav::io::frame::read_gray(reference)?;
+    let frame = terranav::io::frame::read_gray_with(reference, options)?;
     let base = terranav::family::square_base(&frame, super::adequacy::DEFAULT_BASE_PX)?;
     let adequacy = AdequacyConfig {
         methods: methods_used.to_vec(),
@@ -164,27 +176,28 @@ fn adaptive_row(
     ))
 }
 
-fn print_table(report: &Report) {
-    println!("Reference: {}", report.reference.display());
+fn print_table(report: &Report) -> Result<(), crate::out::StdoutError> {
+    outln!("Reference: {}", report.reference.display())?;
     for (i, image) in report.images.iter().enumerate() {
-        println!("L_{}: {}", i + 1, image.display());
+        outln!("L_{}: {}", i + 1, image.display())?;
     }
-    println!();
-    print!("{:<8}", "Method");
+    outln!()?;
+    out!("{:<8}", "Method")?;
     for i in 0..report.images.len() {
-        print!(" {:>12}", format!("L_{}", i + 1));
+        out!(" {:>12}", format!("L_{}", i + 1))?;
     }
-    println!();
+    outln!()?;
     for row in &report.rows {
-        print!("{:<8}", row.method);
+        out!("{:<8}", row.method)?;
         for d in &row.distances {
-            print!(" {:>12}", format_distance(*d));
+            out!(" {:>12}", format_distance(*d))?;
         }
         if let Some(w) = row.weight {
-            print!("   w = {w:.3}");
+            out!("   w = {w:.3}")?;
         }
-        println!();
+        outln!()?;
     }
+    Ok(())
 }
 
 /// Five significant digits, as the paper's tables.

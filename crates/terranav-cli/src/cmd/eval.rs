@@ -2,8 +2,11 @@
 
 use std::path::PathBuf;
 
+use crate::out::outln;
+use anyhow::Context;
 use terranav::eval::{EvalConfig, Perturbation, evaluate};
 use terranav::io::base::ReferenceBase;
+use terranav::io::geotiff::{RasterOptions, StretchRule};
 use terranav::io::map::Map;
 use terranav::localization::{Recognizer, SearchOptions, Weighting};
 
@@ -36,6 +39,11 @@ pub struct Args {
     /// (default: --gsd-m).
     #[arg(long, value_name = "M", requires = "query_map")]
     pub query_gsd_m: Option<f64>,
+    /// Band of the query map (a 1-based index, or r, g, b, nir, grey by its
+    /// colour interpretation; default: its gray band, or the luma of a
+    /// colour image).
+    #[arg(long, value_name = "N|r|g|b|nir|grey", requires = "query_map")]
+    pub query_band: Option<terranav::io::tiff::Band>,
     /// Number of query frames.
     #[arg(long, value_name = "N", default_value_t = 500)]
     pub trials: usize,
@@ -77,6 +85,9 @@ pub struct Args {
     /// Print JSON.
     #[arg(long)]
     pub json: bool,
+    /// The map's band (default: the band the base was built from).
+    #[command(flatten)]
+    pub band: super::BandArg,
 }
 
 /// `--weighting` of `locate` and `eval`.
@@ -100,9 +111,37 @@ impl From<WeightingArg> for Weighting {
 /// Runs `terranav eval`.
 pub fn run(args: Args) -> anyhow::Result<()> {
     let base = ReferenceBase::open(&args.base, None)?;
-    let map = Map::open(&args.map, args.gsd_m)?;
+    // The map is read as the base's references were: its band and stretch.
+    let source = &base.params.source;
+    let band = match (&args.band.band, &source.band) {
+        (Some(b), _) => Some(b.clone()),
+        (None, Some(b)) => Some(
+            b.parse()
+                .with_context(|| format!("the base's band {b:?}"))?,
+        ),
+        (None, None) => None,
+    };
+    let options = RasterOptions {
+        band,
+        stretch: source.stretch,
+        rule: StretchRule::default(),
+    };
+    let map = Map::open_with(&args.map, args.gsd_m, &options)?;
+    // Queries from a second, co-registered image: its own band (default:
+    // its gray band or luma) and its own stretch.
     let query_map = match &args.query_map {
-        Some(path) => Some(Map::open(path, args.query_gsd_m.or(args.gsd_m))?),
+        Some(path) => {
+            let options = RasterOptions {
+                band: args.query_band.clone(),
+                stretch: None,
+                rule: StretchRule::default(),
+            };
+            Some(Map::open_with(
+                path,
+                args.query_gsd_m.or(args.gsd_m),
+                &options,
+            )?)
+        }
         None => None,
     };
     let rec = Recognizer::new(
@@ -137,24 +176,24 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     )?;
     bar.finish_and_clear();
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&report)?);
+        outln!("{}", serde_json::to_string_pretty(&report)?)?;
         return Ok(());
     }
-    println!(
+    outln!(
         "{} positives, {} negatives ({} without a usable frame), {} checkpoints, κ threshold {}",
         report.positives,
         report.negatives,
         report.no_query,
         rec.base().checkpoints.len(),
         report.min_reliability
-    );
-    println!(
+    )?;
+    outln!(
         "| estimator | top-1 | false fixes | accepted | wrong of accepted | median error (m) | heading error (°) | scale error (%) | time/frame (ms) |"
-    );
-    println!("|---|---|---|---|---|---|---|---|---|");
+    )?;
+    outln!("|---|---|---|---|---|---|---|---|---|")?;
     let or_dash = |v: f64, text: String| if v.is_finite() { text } else { "–".into() };
     for r in &report.rows {
-        println!(
+        outln!(
             "| {} | {:.1} % | {:.1} % | {:.1} % | {} | {:.2} | {} | {} | {:.2} |",
             r.name,
             100.0 * r.top1,
@@ -174,13 +213,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 format!("{:.2}", 100.0 * r.median_scale_error)
             ),
             r.mean_time_ms
-        );
+        )?;
     }
-    println!(
+    outln!(
         "ensemble search: stage 1 kept {:.1} % of the checkpoints (shortlist {}), the lower bounds pruned {:.1} % of those before DTW (single-method times are the shared brute-force table)",
         100.0 * report.shortlisted_fraction,
         args.shortlist,
         100.0 * report.pruned_fraction
-    );
+    )?;
     Ok(())
 }

@@ -7,6 +7,7 @@ mod inputs;
 
 use std::path::PathBuf;
 
+use crate::out::outln;
 use anyhow::bail;
 use serde::Serialize;
 use terranav::ViewGeometry;
@@ -97,6 +98,22 @@ pub struct Args {
     /// Search on one thread (no rayon), as the benchmarks measure.
     #[arg(long)]
     pub single_thread: bool,
+    /// The frames' band (frames of more than 8 bits also go through the
+    /// base's stretch).
+    #[command(flatten)]
+    pub band: super::BandArg,
+}
+
+/// How frames are read for `base`: the band asked for, and the stretch
+/// the base's references were read with.
+pub fn frame_options(
+    band: &super::BandArg,
+    base: &ReferenceBase,
+) -> terranav::io::frame::FrameOptions {
+    terranav::io::frame::FrameOptions {
+        band: band.band.clone(),
+        stretch: base.params.source.stretch,
+    }
 }
 
 impl Args {
@@ -135,7 +152,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         bail!("--heading-deg and --altitude-m are required with one FRAME (or give --poses)");
     };
     let base = ReferenceBase::open(&args.base, None)?;
-    let frame = terranav::io::frame::read_gray(&args.frame[0])?;
+    let frame =
+        terranav::io::frame::read_gray_with(&args.frame[0], &frame_options(&args.band, &base))?;
     let p = base.params.clone();
     let view = ViewGeometry::level(heading_deg, altitude_m, p.hfov_deg);
     let among = near_gate(&args, &base)?;
@@ -176,11 +194,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         ncc,
     };
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&report)?);
+        outln!("{}", serde_json::to_string_pretty(&report)?)?;
         return Ok(());
     }
     let f = &report.fix;
-    println!(
+    outln!(
         "fix {} : checkpoint #{} , position ({:.2}, {:.2}) m, offset ({:.2}, {:.2}) m, reliability κ = {:.3}, D_A = {:.4}",
         if f.accepted {
             "accepted"
@@ -194,23 +212,27 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         f.offset_m.1,
         f.reliability,
         f.score
-    );
-    println!("rank  checkpoint  D_A       at (x, y) m");
+    )?;
+    outln!("rank  checkpoint  D_A       at (x, y) m")?;
     for (i, c) in report.candidates.iter().enumerate() {
-        println!(
+        outln!(
             "{:>4}  #{:<9}  {:.5}  ({:.1}, {:.1})",
             i + 1,
             c.seq,
             c.d_a,
             c.x_m,
             c.y_m
-        );
+        )?;
     }
     if let Some(n) = &report.ncc {
-        println!(
+        outln!(
             "NCC baseline: checkpoint #{}, position ({:.2}, {:.2}) m, κ = {:.3}, 1 − ρ = {:.4}",
-            n.seq, n.x_m, n.y_m, n.reliability, n.score
-        );
+            n.seq,
+            n.x_m,
+            n.y_m,
+            n.reliability,
+            n.score
+        )?;
     }
     Ok(())
 }

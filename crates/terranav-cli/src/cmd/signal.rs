@@ -9,6 +9,7 @@ use terranav::{Linearization, Signal};
 
 use super::geometry::GeometryArgs;
 use crate::config::PipelineConfig;
+use crate::out::outln;
 
 /// Turn a frame into its structural signal S(t) = 𝔍{C_s(x, y)} (paper eq. 1).
 ///
@@ -40,6 +41,8 @@ pub struct Args {
     pub size: Option<usize>,
     #[command(flatten)]
     pub geometry: GeometryArgs,
+    #[command(flatten)]
+    pub band: super::BandArg,
     /// Output CSV with columns t,s (written atomically).
     #[arg(long, value_name = "FILE")]
     pub out: PathBuf,
@@ -56,7 +59,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     config.validate(args.config.as_deref())?;
     let view = args.geometry.view()?;
-    let signal = super::frame_signal(&args.image, &config, view.as_ref(), args.linearize)?;
+    let signal = super::frame_signal(
+        &args.image,
+        &config,
+        view.as_ref(),
+        &args.band.frames(),
+        args.linearize,
+    )?;
 
     let name = args
         .image
@@ -65,14 +74,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .unwrap_or_default();
     let title = format!("Structural signal S(t) of {name} ({})", args.linearize);
     write_signal(&signal, &args.out, args.plot.as_deref(), &title)?;
-    println!(
+    outln!(
         "{}: {} samples ({}, N = {}) written to {}",
         args.image.display(),
         signal.len(),
         args.linearize,
         config.signal.size,
         args.out.display()
-    );
+    )?;
     Ok(())
 }
 

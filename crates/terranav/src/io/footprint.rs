@@ -13,8 +13,9 @@ use crate::imagery::GrayImage;
 use crate::io::map::Map;
 
 /// Largest fraction of a cut's pixels that may touch nodata map pixels before
-/// [`Map::cut`] fails with [`Error::NoData`].
-pub const MAX_NODATA_FRACTION: f64 = 0.01;
+/// [`Map::cut`] fails with [`Error::NoData`]: none. Nodata is never taken
+/// for terrain, so a reference or a simulated frame over it is refused.
+pub const MAX_NODATA_FRACTION: f64 = 0.0;
 
 /// A nadir pinhole camera: horizontal field of view and resolution, square
 /// pixels.
@@ -105,8 +106,8 @@ impl Map {
     ///
     /// # Errors
     /// [`Error::OutsideMap`] (naming the centre) when a sample point leaves
-    /// the map; [`Error::NoData`] when more than [`MAX_NODATA_FRACTION`] of
-    /// the output pixels touch nodata map pixels (those get value 0);
+    /// the map; [`Error::NoData`] when an output pixel touches a nodata map
+    /// pixel ([`MAX_NODATA_FRACTION`]); the errors of reading a TIFF map;
     /// [`Error::InvalidParameter`] for a non-finite centre or heading, a size
     /// that is not positive and finite, or a zero output size.
     pub fn cut(
@@ -157,52 +158,72 @@ impl Map {
         };
         let (dx, dy) = (sw / ow as f64, sh / oh as f64);
         let (mw, mh) = (self.width(), self.height());
-        let img = self.image();
-        let px = img.pixels();
-        let mask = self.nodata_mask();
-        let mut out = Vec::with_capacity(ow * oh);
-        let mut nodata = 0usize;
-        for j in 0..oh {
+        // The sample point of output pixel (i, j), in map pixels.
+        let point = |i: usize, j: usize| {
             let v = (oh as f64 / 2.0 - j as f64 - 0.5) * dy;
-            for i in 0..ow {
-                let u = (i as f64 + 0.5 - ow as f64 / 2.0) * dx;
-                let col = snap(c0 + u * c_r + v * c_f);
-                let row = snap(r0 + u * r_r + v * r_f);
-                if !(col >= -0.5 && row >= -0.5 && col <= mw as f64 - 0.5 && row <= mh as f64 - 0.5)
-                {
-                    return Err(self.outside("footprint", cx, cy));
-                }
-                let col = col.clamp(0.0, (mw - 1) as f64);
-                let row = row.clamp(0.0, (mh - 1) as f64);
-                let (i0, j0) = (col.floor() as usize, row.floor() as usize);
-                let (fx, fy) = (col - i0 as f64, row - j0 as f64);
-                let i1 = (i0 + 1).min(mw - 1);
-                let j1 = (j0 + 1).min(mh - 1);
-                let taps = [
-                    (i0, j0, (1.0 - fx) * (1.0 - fy)),
-                    (i1, j0, fx * (1.0 - fy)),
-                    (i0, j1, (1.0 - fx) * fy),
-                    (i1, j1, fx * fy),
-                ];
-                let mut value = 0.0f64;
-                let mut bad = false;
-                for (ti, tj, wgt) in taps {
-                    if wgt == 0.0 {
-                        continue;
-                    }
-                    let k = tj * mw + ti;
-                    if mask.is_some_and(|m| m[k]) {
-                        bad = true;
-                    }
-                    value += wgt * f64::from(px[k]);
-                }
-                if bad {
-                    nodata += 1;
-                    value = 0.0;
-                }
-                out.push(value as f32);
-            }
+            let u = (i as f64 + 0.5 - ow as f64 / 2.0) * dx;
+            (snap(c0 + u * c_r + v * c_f), snap(r0 + u * r_r + v * r_f))
+        };
+        // Pixel coordinates are affine in (i, j): the extremes are at the
+        // corners. Read those pixels (and the next ones for the bilinear
+        // taps) once.
+        let corners = [
+            point(0, 0),
+            point(ow - 1, 0),
+            point(0, oh - 1),
+            point(ow - 1, oh - 1),
+        ];
+        let span = |f: fn(&(f64, f64)) -> f64, max: usize| {
+            let lo = corners.iter().map(f).fold(f64::INFINITY, f64::min);
+            let hi = corners.iter().map(f).fold(f64::NEG_INFINITY, f64::max);
+            let clamp = |v: f64| v.clamp(0.0, (max - 1) as f64).floor() as usize;
+            (clamp(lo - 1e-5), (clamp(hi + 1e-5) + 1).min(max - 1))
+        };
+        let inside = |(col, row): (f64, f64)| {
+            col >= -0.5 && row >= -0.5 && col <= mw as f64 - 0.5 && row <= mh as f64 - 0.5
+        };
+        if !corners.iter().all(|&p| inside(p)) {
+            return Err(self.outside("footprint", cx, cy));
         }
+        let (i_lo, i_hi) = span(|p| p.0, mw);
+        let (j_lo, j_hi) = span(|p| p.1, mh);
+        let (out, nodata) = self.with_view((i_lo, j_lo, i_hi, j_hi), |view| {
+            let mut out = Vec::with_capacity(ow * oh);
+            let mut nodata = 0usize;
+            for j in 0..oh {
+                for i in 0..ow {
+                    let (col, row) = point(i, j);
+                    let col = col.clamp(0.0, (mw - 1) as f64);
+                    let row = row.clamp(0.0, (mh - 1) as f64);
+                    let (i0, j0) = (col.floor() as usize, row.floor() as usize);
+                    let (fx, fy) = (col - i0 as f64, row - j0 as f64);
+                    let i1 = (i0 + 1).min(mw - 1);
+                    let j1 = (j0 + 1).min(mh - 1);
+                    let taps = [
+                        (i0, j0, (1.0 - fx) * (1.0 - fy)),
+                        (i1, j0, fx * (1.0 - fy)),
+                        (i0, j1, (1.0 - fx) * fy),
+                        (i1, j1, fx * fy),
+                    ];
+                    let mut value = 0.0f64;
+                    let mut bad = false;
+                    for (ti, tj, wgt) in taps {
+                        if wgt == 0.0 {
+                            continue;
+                        }
+                        let (p, is_nodata) = view.at(ti, tj);
+                        bad |= is_nodata;
+                        value += wgt * f64::from(p);
+                    }
+                    if bad {
+                        nodata += 1;
+                        value = 0.0;
+                    }
+                    out.push(value as f32);
+                }
+            }
+            (out, nodata)
+        })?;
         let fraction = nodata as f64 / (ow * oh) as f64;
         if fraction > MAX_NODATA_FRACTION {
             return Err(Error::NoData {
@@ -251,6 +272,73 @@ impl Map {
             (camera.width_px, camera.height_px),
         )
     }
+}
+
+/// The frame pixel (x right, y down; pixel centres at integers) that sees
+/// the ground point `east_m`, `north_m` metres from the nadir point, for a
+/// pinhole camera of `width_px` × `height_px` with `view` (heading, height
+/// above the flat ground, horizontal field of view, roll and pitch; the
+/// conventions of [`crate::imagery::ViewGeometry`], principal point at the
+/// frame centre). `None` when the point is behind the camera.
+pub fn frame_pixel_of_ground(
+    view: &crate::imagery::ViewGeometry,
+    (width_px, height_px): (usize, usize),
+    (east_m, north_m): (f64, f64),
+) -> Option<(f64, f64)> {
+    let (s, c) = view.heading_deg.to_radians().sin_cos();
+    // forward f = (sin ψ, cos ψ), right r = (cos ψ, −sin ψ).
+    let right = east_m * c - north_m * s;
+    let back = -(east_m * s + north_m * c);
+    let dn = [right, back, view.altitude_m];
+    let r = tilt_rotation(view.roll_deg.to_radians(), view.pitch_deg.to_radians());
+    // camera = R_cn · nadir.
+    let dc: Vec<f64> = (0..3)
+        .map(|i| r[i][0] * dn[0] + r[i][1] * dn[1] + r[i][2] * dn[2])
+        .collect();
+    if dc[2] <= 1e-9 {
+        return None;
+    }
+    let focal_px = (width_px as f64 / 2.0) / (view.hfov_deg.to_radians() / 2.0).tan();
+    Some((
+        (width_px as f64 - 1.0) / 2.0 + focal_px * dc[0] / dc[2],
+        (height_px as f64 - 1.0) / 2.0 + focal_px * dc[1] / dc[2],
+    ))
+}
+
+/// R_cn, directions of the level (nadir) camera → the tilted camera
+/// (image x right, y down, z along the optical axis; body axes
+/// forward–right–down; roll right side down positive, pitch nose up
+/// positive): the rotation of the geometric correction of
+/// [`crate::imagery`].
+pub(crate) fn tilt_rotation(roll: f64, pitch: f64) -> [[f64; 3]; 3] {
+    let (sr, cr) = roll.sin_cos();
+    let (sp, cp) = pitch.sin_cos();
+    let rx = [[1.0, 0.0, 0.0], [0.0, cr, -sr], [0.0, sr, cr]];
+    let ry = [[cp, 0.0, sp], [0.0, 1.0, 0.0], [-sp, 0.0, cp]];
+    let level_from_body = mul3(&ry, &rx);
+    let body_from_camera = [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]];
+    let level_from_camera = mul3(&level_from_body, &body_from_camera);
+    mul3(&transpose3(&level_from_camera), &body_from_camera)
+}
+
+fn mul3(a: &[[f64; 3]; 3], b: &[[f64; 3]; 3]) -> [[f64; 3]; 3] {
+    let mut c = [[0.0; 3]; 3];
+    for i in 0..3 {
+        for j in 0..3 {
+            c[i][j] = (0..3).map(|k| a[i][k] * b[k][j]).sum();
+        }
+    }
+    c
+}
+
+fn transpose3(a: &[[f64; 3]; 3]) -> [[f64; 3]; 3] {
+    let mut t = [[0.0; 3]; 3];
+    for i in 0..3 {
+        for j in 0..3 {
+            t[i][j] = a[j][i];
+        }
+    }
+    t
 }
 
 /// Rounds pixel coordinates within 1e-6 of an integer to it, so cuts on the
