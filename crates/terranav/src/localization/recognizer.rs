@@ -366,7 +366,10 @@ impl Recognizer {
                 group.iter().sum::<f64>() / group.len() as f64
             };
             let first = score(&rows[0]);
-            !first.is_finite() || rows[1..].iter().all(|row| score(row).total_cmp(&first).is_ge())
+            !first.is_finite()
+                || rows[1..]
+                    .iter()
+                    .all(|row| score(row).total_cmp(&first).is_ge())
         })
     }
 }
