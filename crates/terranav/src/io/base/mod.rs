@@ -77,8 +77,8 @@ mod store;
 pub use build::{DEFAULT_BLUR_RATIO, FlightBase, FlightRules, SkipReason, SkippedFrame};
 pub use fine::FineImage;
 pub use params::{
-    BaseParams, DEFAULT_FINE_FACTOR, DEFAULT_METHODS, DEFAULT_REPRESENTATIONS, ReferenceSource,
-    SourceKind,
+    BaseParams, DEFAULT_FINE_FACTOR, DEFAULT_METHODS, DEFAULT_ORIENTATION_METHODS,
+    DEFAULT_REPRESENTATIONS, ReferenceSource, SourceKind,
 };
 pub use profile::{Profile, adequacy_config, assess_checkpoint, global_profile};
 pub use store::fnv1a64;
