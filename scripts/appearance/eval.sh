@@ -70,10 +70,10 @@ for c in $CONDITIONS; do
         --heading-err-deg 10 --scale-err 0.1 ;;
     atlanta-pose15) run "Atlanta, heading ±15°, altitude ±15 %" atlanta data/aerial/spacenet_atlanta_pan_0.5m.tif \
         --heading-err-deg 15 --scale-err 0.15 ;;
-    vegas-pose10) run "Las Vegas, heading ±10°, altitude ±10 %" vegas data/aerial/spacenet_vegas_pan_0.3m.tif \
-        --heading-err-deg 10 --scale-err 0.1 ;;
-    vegas-pose15) run "Las Vegas, heading ±15°, altitude ±15 %" vegas data/aerial/spacenet_vegas_pan_0.3m.tif \
-        --heading-err-deg 15 --scale-err 0.15 ;;
+    vegas-pose10) run "Las Vegas, heading ±10°, altitude ±10 % (the route covers the map: no negatives)" vegas \
+        data/aerial/spacenet_vegas_pan_0.3m.tif --heading-err-deg 10 --scale-err 0.1 --negatives 0 ;;
+    vegas-pose15) run "Las Vegas, heading ±15°, altitude ±15 % (no negatives)" vegas \
+        data/aerial/spacenet_vegas_pan_0.3m.tif --heading-err-deg 15 --scale-err 0.15 --negatives 0 ;;
     *) echo "unknown condition $c" >&2; exit 2 ;;
     esac
 done

@@ -89,6 +89,7 @@ pub use normalize::{FLAT_RELATIVE_STD, Normalization};
 pub use patch::{PATCH_FACTOR, PoseHypothesis, QueryPatch, orientation_channels};
 pub use raster::GrayImage;
 pub use represent::{Representation, orientation_image};
+pub use scale::halve;
 pub use view::{MAX_TILT_DEG, ViewGeometry};
 pub use window::{window, window_channels};
 

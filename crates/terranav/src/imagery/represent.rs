@@ -21,6 +21,7 @@ use serde::{Deserialize, Serialize};
 
 use super::patch::orientation_channels;
 use super::raster::GrayImage;
+use super::scale::halve;
 use crate::error::Result;
 
 /// What a structural image represents.
@@ -79,15 +80,7 @@ pub fn orientation_image(twice: &GrayImage) -> Result<GrayImage> {
     let (w, h) = (twice.width() / 2, twice.height() / 2);
     let mut out = Vec::with_capacity(3 * w * h);
     for ch in orientation_channels(twice) {
-        for y in 0..h {
-            for x in 0..w {
-                let s = ch.get(2 * x, 2 * y)
-                    + ch.get(2 * x + 1, 2 * y)
-                    + ch.get(2 * x, 2 * y + 1)
-                    + ch.get(2 * x + 1, 2 * y + 1);
-                out.push(s / 4.0);
-            }
-        }
+        out.extend_from_slice(halve(&ch).pixels());
     }
     GrayImage::new(w, 3 * h, out)
 }

@@ -130,6 +130,27 @@ pub(super) fn separable_area_average(
     out
 }
 
+/// 2×2 block means (the odd last row/column dropped).
+pub fn halve(img: &GrayImage) -> GrayImage {
+    let (w, h) = (img.width() / 2, img.height() / 2);
+    let mut out = Vec::with_capacity(w * h);
+    for y in 0..h {
+        for x in 0..w {
+            let s = img.get(2 * x, 2 * y)
+                + img.get(2 * x + 1, 2 * y)
+                + img.get(2 * x, 2 * y + 1)
+                + img.get(2 * x + 1, 2 * y + 1);
+            out.push(s / 4.0);
+        }
+    }
+    GrayImage::new(
+        w.max(1),
+        h.max(1),
+        if out.is_empty() { vec![0.0] } else { out },
+    )
+    .unwrap_or_else(|_| img.clone())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

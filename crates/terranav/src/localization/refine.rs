@@ -15,7 +15,7 @@
 use super::pose::Hyp;
 use super::{Fix, Query, Recognizer};
 use crate::error::{Error, Result};
-use crate::imagery::{GrayImage, PoseHypothesis, ViewGeometry, structural_image};
+use crate::imagery::{GrayImage, PoseHypothesis, ViewGeometry, halve, structural_image};
 
 /// Search radius of step 2, pixels at half the fine sampling (±1.5
 /// structural pixels around the structural-level prediction).
@@ -204,27 +204,6 @@ impl Recognizer {
             scale_sigma: None,
         }
     }
-}
-
-/// 2×2 block means (the odd last row/column dropped).
-pub(super) fn halve(img: &GrayImage) -> GrayImage {
-    let (w, h) = (img.width() / 2, img.height() / 2);
-    let mut out = Vec::with_capacity(w * h);
-    for y in 0..h {
-        for x in 0..w {
-            let s = img.get(2 * x, 2 * y)
-                + img.get(2 * x + 1, 2 * y)
-                + img.get(2 * x, 2 * y + 1)
-                + img.get(2 * x + 1, 2 * y + 1);
-            out.push(s / 4.0);
-        }
-    }
-    GrayImage::new(
-        w.max(1),
-        h.max(1),
-        if out.is_empty() { vec![0.0] } else { out },
-    )
-    .unwrap_or_else(|_| img.clone())
 }
 
 /// Vertex of the parabola through (−1, l), (0, c), (1, r), clamped to ±½.
