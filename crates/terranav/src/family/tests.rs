@@ -110,3 +110,27 @@ fn area_resize_averages_blocks() {
     let r = resize_area(&img, 3, 2).unwrap();
     assert!((r.get(0, 0) - (0.0 + 1.0 / 3.0) / (4.0 / 3.0)).abs() < 1e-6);
 }
+
+#[test]
+fn a_fold_inverts_the_dark_class_about_its_quantile_and_keeps_the_rest() {
+    let img = ramp(16, 12);
+    let mut sorted = img.pixels().to_vec();
+    sorted.sort_by(f32::total_cmp);
+    let q = sorted[((sorted.len() - 1) as f64 * 0.5).round() as usize];
+    let out = Perturbation::Fold { quantile: 0.5 }.apply(&img).unwrap();
+    let mut folded = 0;
+    for (&v, &o) in img.pixels().iter().zip(out.pixels()) {
+        if v < q {
+            assert_eq!(o, 2.0 * q - v);
+            folded += 1;
+        } else {
+            assert_eq!(o, v);
+        }
+    }
+    // About half the values fold; each folded one is now above q.
+    assert!((70..=110).contains(&folded), "{folded}");
+    assert!(out.pixels().iter().all(|&o| o >= q));
+    for bad in [0.0, 1.0, f64::NAN] {
+        assert!(Perturbation::Fold { quantile: bad }.apply(&img).is_err());
+    }
+}

@@ -84,3 +84,70 @@ pub fn orientation_image(twice: &GrayImage) -> Result<GrayImage> {
     }
     GrayImage::new(w, 3 * h, out)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn texture(w: usize, h: usize) -> GrayImage {
+        let data = (0..h)
+            .flat_map(|y| {
+                (0..w).map(move |x| {
+                    let (x, y) = (x as f32, y as f32);
+                    0.5 + 0.3 * (0.7 * x + 0.2 * y).sin() * (0.3 * y).cos() + 0.01 * x
+                })
+            })
+            .collect();
+        GrayImage::new(w, h, data).unwrap()
+    }
+
+    #[test]
+    fn orientation_is_blind_to_the_sign_of_the_contrast() {
+        // Vegetation dark in the visible, bright in near-infrared: the
+        // negative image has the same edges, so the same orientation image.
+        let img = texture(24, 24);
+        let neg = GrayImage::new(24, 24, img.pixels().iter().map(|v| 1.0 - v).collect()).unwrap();
+        let (a, b) = (
+            orientation_image(&img).unwrap(),
+            orientation_image(&neg).unwrap(),
+        );
+        assert_eq!((a.width(), a.height()), (12, 36));
+        let worst = a
+            .pixels()
+            .iter()
+            .zip(b.pixels())
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0f32, f32::max);
+        assert!(worst < 1e-5, "{worst}");
+        // Brightness is not: the grey levels of the negative differ.
+        assert!(
+            img.pixels()
+                .iter()
+                .zip(neg.pixels())
+                .any(|(x, y)| (x - y).abs() > 0.1)
+        );
+    }
+
+    #[test]
+    fn the_channels_are_block_means_of_the_magnitude_and_doubled_angle_pair() {
+        let img = texture(16, 16);
+        let o = orientation_image(&img).unwrap();
+        let ch = orientation_channels(&img);
+        for (c, chan) in ch.iter().enumerate() {
+            for (y, x) in [(0, 0), (3, 5), (7, 7)] {
+                let want = (chan.get(2 * x, 2 * y)
+                    + chan.get(2 * x + 1, 2 * y)
+                    + chan.get(2 * x, 2 * y + 1)
+                    + chan.get(2 * x + 1, 2 * y + 1))
+                    / 4.0;
+                assert_eq!(o.get(x, c * 8 + y), want);
+            }
+        }
+        // The magnitude channel is non-negative; the pair is bounded by it.
+        let m = &ch[0];
+        for (i, &v) in m.pixels().iter().enumerate() {
+            let (c, s) = (ch[1].pixels()[i], ch[2].pixels()[i]);
+            assert!(v >= 0.0 && c.hypot(s) <= v * 1.0001 + 1e-6);
+        }
+    }
+}
