@@ -5,36 +5,21 @@
 //! its edges, so the orientation members still find its checkpoint while
 //! the brightness members do not.
 
+mod common;
+
+use common::atlanta;
 use terranav::ViewGeometry;
 use terranav::imagery::{GrayImage, Representation};
 use terranav::io::base::{BaseParams, ReferenceBase};
 use terranav::io::footprint::Camera;
 use terranav::io::map::Map;
-use terranav::io::route::Checkpoint;
 use terranav::localization::{Recognizer, SearchOptions};
 
-fn atlanta() -> Map {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../data/aerial/spacenet_atlanta_pan_0.5m.tif");
-    Map::open(&path, None).unwrap()
-}
-
-/// Nine checkpoints 40 m apart on a 3 × 3 grid around the map centre, with
-/// the given representations.
+/// The grid base of 116 px frames at 50 m with `representations`.
 fn base(map: &Map, representations: &[Representation]) -> ReferenceBase {
     let mut params = BaseParams::new(60.0, (116, 116), 50.0).unwrap();
     params.representations = representations.to_vec();
-    let cps: Vec<Checkpoint> = (0..9)
-        .map(|i| Checkpoint {
-            seq: i,
-            x_m: -40.0 + 40.0 * (i % 3) as f64,
-            y_m: -40.0 + 40.0 * (i / 3) as f64,
-            z_m: 50.0,
-            heading_deg: 0.0,
-            distance_m: 40.0 * i as f64,
-        })
-        .collect();
-    ReferenceBase::build(map, &cps, &params, |_, _| {}).unwrap()
+    common::grid_base(map, &params)
 }
 
 fn negative(frame: &GrayImage) -> GrayImage {

@@ -1,34 +1,18 @@
 //! The pose search on a real orthophoto: a known heading and altitude error
 //! of a frame is recovered (docs/design.md §10); bad σ values are refused.
 
+mod common;
+
+use common::atlanta;
 use terranav::ViewGeometry;
 use terranav::io::base::{BaseParams, ReferenceBase};
 use terranav::io::footprint::Camera;
 use terranav::io::map::Map;
-use terranav::io::route::Checkpoint;
 use terranav::localization::{PoseUncertainty, Recognizer, SearchOptions};
 
-fn atlanta() -> Map {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../data/aerial/spacenet_atlanta_pan_0.5m.tif");
-    Map::open(&path, None).unwrap()
-}
-
-/// A base of nine checkpoints 40 m apart on a 3 × 3 grid around the map
-/// centre (116 px frames at 50 m, as the bundled scenario).
+/// The grid base of 116 px frames at 50 m, as the bundled scenario.
 fn base(map: &Map) -> ReferenceBase {
-    let params = BaseParams::new(60.0, (116, 116), 50.0).unwrap();
-    let cps: Vec<Checkpoint> = (0..9)
-        .map(|i| Checkpoint {
-            seq: i,
-            x_m: -40.0 + 40.0 * (i % 3) as f64,
-            y_m: -40.0 + 40.0 * (i / 3) as f64,
-            z_m: 50.0,
-            heading_deg: 0.0,
-            distance_m: 40.0 * i as f64,
-        })
-        .collect();
-    ReferenceBase::build(map, &cps, &params, |_, _| {}).unwrap()
+    common::grid_base(map, &BaseParams::new(60.0, (116, 116), 50.0).unwrap())
 }
 
 #[test]

@@ -1,5 +1,6 @@
 //! Shared helpers for the base and localisation tests: a seeded synthetic
-//! textured map and a small base on it.
+//! textured map and a small base on it; the bundled Atlanta orthophoto and
+//! a 3 × 3 grid base on it.
 #![allow(dead_code)]
 
 use std::path::PathBuf;
@@ -85,6 +86,29 @@ pub fn small_base(seed: u64) -> (Map, ReferenceBase) {
     let cps = checkpoints(&map, 12.0, 30.0);
     let base = ReferenceBase::build(&map, &cps, &small_params(), |_, _| {}).unwrap();
     (map, base)
+}
+
+/// The bundled SpaceNet Atlanta orthophoto (0.5 m/px).
+pub fn atlanta() -> Map {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../data/aerial/spacenet_atlanta_pan_0.5m.tif");
+    Map::open(&path, None).unwrap()
+}
+
+/// A base of nine checkpoints 40 m apart on a 3 × 3 grid around the map
+/// centre, built with `params`.
+pub fn grid_base(map: &Map, params: &BaseParams) -> ReferenceBase {
+    let cps: Vec<Checkpoint> = (0..9)
+        .map(|i| Checkpoint {
+            seq: i,
+            x_m: -40.0 + 40.0 * (i % 3) as f64,
+            y_m: -40.0 + 40.0 * (i / 3) as f64,
+            z_m: 50.0,
+            heading_deg: 0.0,
+            distance_m: 40.0 * i as f64,
+        })
+        .collect();
+    ReferenceBase::build(map, &cps, params, |_, _| {}).unwrap()
 }
 
 /// A fresh temporary folder for one test.
