@@ -17,6 +17,7 @@ use rand_chacha::ChaCha8Rng;
 
 use crate::error::{Error, Result};
 use crate::imagery::{GrayImage, ViewGeometry};
+use crate::io::base::{Calibration, ReferenceBase};
 use crate::io::footprint::Camera;
 use crate::io::map::Map;
 use crate::localization::{Recognizer, reliability};
@@ -108,6 +109,25 @@ pub struct EvalReport {
     pub shortlisted_fraction: f64,
     /// Reliability threshold used.
     pub min_reliability: f64,
+    /// κ's calibration curve of the ensemble and of NCC: at each threshold,
+    /// the share of positives accepted against the share of accepted
+    /// fixes that are wrong.
+    pub curve: Vec<CurvePoint>,
+}
+
+/// One point of the calibration curve: the figures at κ ≥ `threshold`.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct CurvePoint {
+    /// `ensemble` or `NCC`.
+    pub estimator: String,
+    /// The threshold.
+    pub threshold: f64,
+    /// Share of positives accepted.
+    pub accepted: f64,
+    /// Share of the accepted fixes that are wrong (NaN when none).
+    pub wrong_of_accepted: f64,
+    /// Share of all trials that gave a false fix.
+    pub false_fix: f64,
 }
 
 #[derive(Default)]
@@ -143,6 +163,23 @@ fn perturb(frame: &GrayImage, p: &Perturbation, rng: &mut ChaCha8Rng) -> Result<
         })
         .collect();
     GrayImage::new(frame.width(), frame.height(), out)
+}
+
+/// One draw of an off-route place: uniform in the map, kept when 1.5
+/// footprints or more from every checkpoint.
+fn off_route_place(
+    map: &Map,
+    base: &ReferenceBase,
+    footprint: f64,
+    rng: &mut ChaCha8Rng,
+) -> Option<(f64, f64)> {
+    let [x0, y0, x1, y1] = map.bounds_m();
+    let x = rng.random_range(x0..x1);
+    let y = rng.random_range(y0..y1);
+    base.checkpoints
+        .iter()
+        .all(|c| (c.checkpoint.x_m - x).hypot(c.checkpoint.y_m - y) >= 1.5 * footprint)
+        .then_some((x, y))
 }
 
 /// The local coordinates in `queries` of the place at local (x, y) in `map`:
@@ -188,24 +225,18 @@ pub fn evaluate(
     let mut accs: Vec<Acc> = (0..methods.len() + 2).map(|_| Acc::default()).collect();
     let (mut positives, mut negatives, mut no_query) = (0, 0, 0);
     let (mut pruned, mut searched, mut shortlisted) = (0usize, 0usize, 0usize);
-    let [bx0, by0, bx1, by1] = map.bounds_m();
     let threshold = rec.options().min_reliability;
     let pert = config.perturbation;
+    let (mut ensemble_outcomes, mut ncc_outcomes) = (Vec::new(), Vec::new());
     for trial in 0..config.trials {
         // Draw a frame that fits the map.
         let mut drawn = None;
         let negative = rng.random_bool(config.negative_fraction.clamp(0.0, 1.0));
         for _ in 0..1000 {
             let (truth, x, y) = if negative {
-                let x = rng.random_range(bx0..bx1);
-                let y = rng.random_range(by0..by1);
-                let far = base
-                    .checkpoints
-                    .iter()
-                    .all(|c| (c.checkpoint.x_m - x).hypot(c.checkpoint.y_m - y) > 1.5 * footprint);
-                if !far {
+                let Some((x, y)) = off_route_place(map, base, footprint, &mut rng) else {
                     continue;
-                }
+                };
                 (None, x, y)
             } else {
                 let i = rng.random_range(0..base.checkpoints.len());
@@ -305,9 +336,12 @@ pub fn evaluate(
             score(&mut accs[mi], &fix);
             accs[mi].time_s += table_s;
         }
+        // The ensemble with the consistency check at any κ (for the
+        // calibration curve), accepted at the threshold as `locate` would.
         let t0 = Instant::now();
-        let (fix, r) = rec.locate(&q)?;
+        let (mut fix, r) = rec.locate_at(&q, 0.0)?;
         accs[methods.len()].time_s += t0.elapsed().as_secs_f64();
+        fix.accepted = fix.consistent && fix.reliability >= threshold;
         pruned += r.stats.pruned;
         searched += r.stats.checkpoints;
         shortlisted += r.stats.shortlisted;
@@ -316,6 +350,13 @@ pub fn evaluate(
         let ncc = rec.locate_ncc(&q)?;
         accs[methods.len() + 1].time_s += t0.elapsed().as_secs_f64();
         score(&mut accs[methods.len() + 1], &ncc);
+        for (outcomes, f) in [(&mut ensemble_outcomes, &fix), (&mut ncc_outcomes, &ncc)] {
+            outcomes.push(Outcome {
+                positive: truth.is_some(),
+                right: truth == Some(f.index) && (f.x_m - x).hypot(f.y_m - y) <= 0.25 * footprint,
+                kappa: f.consistent.then_some(f.reliability),
+            });
+        }
         progress(trial + 1, config.trials);
     }
     let names: Vec<String> = methods
@@ -357,5 +398,143 @@ pub fn evaluate(
         pruned_fraction: pruned as f64 / shortlisted.max(1) as f64,
         shortlisted_fraction: shortlisted as f64 / searched.max(1) as f64,
         min_reliability: threshold,
+        curve: [("ensemble", &ensemble_outcomes), ("NCC", &ncc_outcomes)]
+            .into_iter()
+            .flat_map(|(name, o)| calibration_curve(name, o))
+            .collect(),
     })
+}
+
+/// One trial's fix, for the calibration curve.
+struct Outcome {
+    positive: bool,
+    right: bool,
+    /// κ, or `None` when the consistency check rejected the fix.
+    kappa: Option<f64>,
+}
+
+/// The thresholds of the calibration curve: κ = 0, 0.01, …, 0.6.
+const CURVE_THRESHOLDS: usize = 61;
+
+fn calibration_curve(name: &str, outcomes: &[Outcome]) -> Vec<CurvePoint> {
+    let positives = outcomes.iter().filter(|o| o.positive).count().max(1) as f64;
+    (0..CURVE_THRESHOLDS)
+        .map(|i| {
+            let t = i as f64 / 100.0;
+            let accepted: Vec<&Outcome> = outcomes
+                .iter()
+                .filter(|o| o.kappa.is_some_and(|k| k >= t))
+                .collect();
+            let wrong = accepted.iter().filter(|o| !o.right).count();
+            CurvePoint {
+                estimator: name.to_string(),
+                threshold: t,
+                accepted: accepted.iter().filter(|o| o.positive).count() as f64 / positives,
+                wrong_of_accepted: if accepted.is_empty() {
+                    f64::NAN
+                } else {
+                    wrong as f64 / accepted.len() as f64
+                },
+                false_fix: wrong as f64 / outcomes.len().max(1) as f64,
+            }
+        })
+        .collect()
+}
+
+/// Settings of the decoy calibration of a base's reliability threshold
+/// ([`Calibration`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CalibrationConfig {
+    /// Decoys drawn.
+    pub decoys: usize,
+    /// Stated false-fix rate (share of decoys accepted), in (0, 1).
+    pub false_fix_rate: f64,
+    /// The threshold never goes below this.
+    pub floor: f64,
+    /// Seed of the draw.
+    pub seed: u64,
+}
+
+/// Calibrates `rec`'s reliability threshold on decoys cut from `map` (the
+/// map the base was built from): `decoys` frames at off-route places (1.5
+/// footprints or more from every checkpoint) at a random heading and the
+/// nominal altitude ±5 %, with eval's default brightness and noise
+/// perturbations, every second one with its darkest 30 % or 50 % of
+/// values folded (an appearance change, [`crate::family::Perturbation::Fold`]),
+/// each localised by the ensemble with the consistency check run at any κ.
+/// `Ok(None)` when no off-route place exists (the route covers the map).
+/// `progress(done, total)` after each decoy.
+///
+/// # Errors
+/// [`Error::InvalidParameter`] for zero or more than
+/// [`crate::io::base::MAX_DECOYS`] decoys, or a rate or floor out of
+/// range; errors of the recogniser.
+pub fn calibrate(
+    map: &Map,
+    rec: &Recognizer,
+    config: &CalibrationConfig,
+    mut progress: impl FnMut(usize, usize),
+) -> Result<Option<Calibration>> {
+    let n = config.decoys;
+    if n == 0 || n > crate::io::base::MAX_DECOYS {
+        return Err(Error::invalid(
+            "decoys",
+            n,
+            format!("must be 1..={}", crate::io::base::MAX_DECOYS),
+        ));
+    }
+    if !(config.false_fix_rate > 0.0 && config.false_fix_rate < 1.0) {
+        return Err(Error::invalid(
+            "false-fix-rate",
+            config.false_fix_rate,
+            "must be in (0, 1)",
+        ));
+    }
+    if !(0.0..=1.0).contains(&config.floor) {
+        return Err(Error::invalid("floor", config.floor, "must be in [0, 1]"));
+    }
+    let base = rec.base();
+    let p = &base.params;
+    let camera = Camera::new(p.hfov_deg, p.frame_width_px, p.frame_height_px)?;
+    let footprint = p.frame_width_px.min(p.frame_height_px) as f64 * p.gsd_m();
+    let pert = Perturbation::default();
+    let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
+    let mut outcomes = Vec::with_capacity(n);
+    let mut misses = 0;
+    while outcomes.len() < n {
+        if misses >= 1000 {
+            if outcomes.is_empty() {
+                return Ok(None);
+            }
+            break;
+        }
+        let Some((x, y)) = off_route_place(map, base, footprint, &mut rng) else {
+            misses += 1;
+            continue;
+        };
+        let heading = rng.random_range(0.0..360.0);
+        let z = p.altitude_m * (1.0 + rng.random_range(-1.0..=1.0) * pert.scale_err);
+        let Ok(frame) = map.camera_view(&camera, x, y, z, heading) else {
+            misses += 1;
+            continue;
+        };
+        let frame = match outcomes.len() % 4 {
+            1 => crate::family::Perturbation::Fold { quantile: 0.3 }.apply(&frame)?,
+            3 => crate::family::Perturbation::Fold { quantile: 0.5 }.apply(&frame)?,
+            _ => frame,
+        };
+        let frame = perturb(&frame, &pert, &mut rng)?;
+        let reported = heading + rng.random_range(-1.0..=1.0) * pert.heading_err_deg;
+        let view = ViewGeometry::level(reported, p.altitude_m, p.hfov_deg);
+        // A frame without a usable query gives no fix: not a decoy.
+        let Ok(q) = rec.query(&frame, &view) else {
+            misses += 1;
+            continue;
+        };
+        misses = 0;
+        let (fix, _) = rec.locate_at(&q, 0.0)?;
+        outcomes.push(fix.consistent.then_some(fix.reliability));
+        progress(outcomes.len(), n);
+    }
+    Calibration::from_decoys(&outcomes, config.false_fix_rate, config.floor, config.seed).map(Some)
 }

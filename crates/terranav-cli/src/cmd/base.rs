@@ -131,6 +131,22 @@ pub struct BuildArgs {
     /// locate the frames of more than 8 bits through the same stretch.
     #[arg(long, value_name = "RULE", default_value = "percentile")]
     pub stretch: StretchRule,
+    /// Decoys for the reliability threshold: frames cut from off-route
+    /// places of the map (1.5 footprints or more from every checkpoint;
+    /// half of them with a texture class folded, like a change of band),
+    /// localised against the new base. The threshold stored in the base is
+    /// the smallest κ accepting at most --false-fix-rate of them, never
+    /// below 0.15; locate, eval and run use it unless --min-reliability is
+    /// given. 0: no calibration (the default 0.15). Not with --flight.
+    #[arg(long, value_name = "N", default_value_t = terranav::io::base::DEFAULT_DECOYS)]
+    pub decoys: usize,
+    /// The false-fix rate the threshold is set for: the share of decoys it
+    /// may accept.
+    #[arg(long, value_name = "F", default_value_t = terranav::io::base::DEFAULT_FALSE_FIX_RATE)]
+    pub false_fix_rate: f64,
+    /// Seed of the decoy draw.
+    #[arg(long, value_name = "S", default_value_t = 1)]
+    pub decoy_seed: u64,
 }
 
 /// Show a base's source, checkpoints, configuration, size, methods and
@@ -246,11 +262,12 @@ fn build(args: BuildArgs) -> anyhow::Result<()> {
         (None, None) => bail!("one of --route, --checkpoints, --flight is needed"),
     };
     let bar = progress_bar(checkpoints.len(), "checkpoints");
-    let base = ReferenceBase::build(&map, &checkpoints, &params, |done, _| {
+    let mut base = ReferenceBase::build(&map, &checkpoints, &params, |done, _| {
         bar.set_position(done as u64)
     })
     .with_context(|| format!("building the base from {}", source.display()))?;
     bar.finish_and_clear();
+    let calibration_note = calibrate(&args, &map, &mut base)?;
     base.write(&args.out)?;
     outln!(
         "{}: {} checkpoints {note} at {} m, frame {}×{} px, GSD {:.3} m/px, methods {}, orientation members {}",
@@ -269,7 +286,68 @@ fn build(args: BuildArgs) -> anyhow::Result<()> {
             .collect::<Vec<_>>()
             .join(",")
     )?;
+    outln!("{calibration_note}")?;
     Ok(())
+}
+
+/// Calibrates the base's reliability threshold on --decoys decoys of the
+/// map; what to print about it.
+fn calibrate(args: &BuildArgs, map: &Map, base: &mut ReferenceBase) -> anyhow::Result<String> {
+    if args.decoys == 0 {
+        return Ok(format!(
+            "reliability threshold: κ ≥ {} (the default; --decoys 0)",
+            terranav::localization::DEFAULT_MIN_RELIABILITY
+        ));
+    }
+    let rate = args.false_fix_rate;
+    if !(rate > 0.0 && rate < 1.0) {
+        bail!("--false-fix-rate {rate} must be in (0, 1)");
+    }
+    let rec = terranav::localization::Recognizer::new(
+        base.clone(),
+        terranav::localization::SearchOptions::default(),
+    )?;
+    let config = terranav::eval::CalibrationConfig {
+        decoys: args.decoys,
+        false_fix_rate: rate,
+        floor: terranav::localization::DEFAULT_MIN_RELIABILITY,
+        seed: args.decoy_seed,
+    };
+    let bar = progress_bar(args.decoys, "decoys");
+    let calibration =
+        terranav::eval::calibrate(map, &rec, &config, |done, _| bar.set_position(done as u64))
+            .context("calibrating the reliability threshold on decoys")?;
+    bar.finish_and_clear();
+    let Some(c) = calibration else {
+        return Ok(format!(
+            "reliability threshold: κ ≥ {} (the default: no off-route place for a decoy — \
+             the route covers the map)",
+            terranav::localization::DEFAULT_MIN_RELIABILITY
+        ));
+    };
+    let note = calibration_line(&c);
+    base.calibration = Some(c);
+    Ok(note)
+}
+
+/// One line on a calibration: the threshold, what the decoys say of it.
+pub(crate) fn calibration_line(c: &terranav::io::base::Calibration) -> String {
+    let (rate, lo, hi) = c.rate_interval();
+    format!(
+        "reliability threshold: κ ≥ {:.3} (calibrated on {} decoys for a false-fix rate of {} %: \
+         decoy threshold {:.3}, floor {}; {} decoys accepted = {:.2} %, 95 % CI {:.2}–{:.2} %; \
+         {} rejected by the consistency check)",
+        c.threshold,
+        c.decoys(),
+        100.0 * c.false_fix_rate,
+        c.decoy_threshold,
+        c.floor,
+        c.accepted_at(c.threshold),
+        100.0 * rate,
+        100.0 * lo,
+        100.0 * hi,
+        c.inconsistent
+    )
 }
 
 fn method_codes(params: &BaseParams) -> String {

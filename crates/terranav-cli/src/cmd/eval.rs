@@ -71,8 +71,10 @@ pub struct Args {
     #[arg(long, value_name = "F", default_value_t = 0.1)]
     pub negatives: f64,
     /// Reliability threshold.
-    #[arg(long, value_name = "K", default_value_t = terranav::localization::DEFAULT_MIN_RELIABILITY)]
-    pub min_reliability: f64,
+    /// Default: the base's threshold calibrated on decoys (`base info`),
+    /// else 0.15.
+    #[arg(long, value_name = "K")]
+    pub min_reliability: Option<f64>,
     #[command(flatten)]
     pub pose: super::pose::PoseArgs,
     /// Weights of eq. (5) for the ensemble: the base's global adequacy
@@ -85,6 +87,12 @@ pub struct Args {
     /// Print JSON.
     #[arg(long)]
     pub json: bool,
+    /// Draw κ's calibration curve as a PNG: for the ensemble and NCC, the
+    /// share of accepted fixes that are wrong against the share of
+    /// positives accepted, as the threshold goes from 0 to 0.6 (the
+    /// operating point marked).
+    #[arg(long, value_name = "PNG")]
+    pub curve: Option<PathBuf>,
     /// The map's band (default: the band the base was built from).
     #[command(flatten)]
     pub band: super::BandArg,
@@ -144,10 +152,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }
         None => None,
     };
+    let min_reliability = super::min_reliability(args.min_reliability, &base);
     let rec = Recognizer::new(
         base,
         SearchOptions {
-            min_reliability: args.min_reliability,
+            min_reliability,
             weighting: args.weighting.into(),
             shortlist: args.shortlist,
             pose: args.pose.uncertainty()?,
@@ -175,6 +184,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         |d, _| bar.set_position(d as u64),
     )?;
     bar.finish_and_clear();
+    if let Some(path) = &args.curve {
+        curve_png(path, &report)?;
+    }
     if args.json {
         outln!("{}", serde_json::to_string_pretty(&report)?)?;
         return Ok(());
@@ -220,6 +232,63 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         100.0 * report.shortlisted_fraction,
         args.shortlist,
         100.0 * report.pruned_fraction
+    )?;
+    for name in ["ensemble", "NCC"] {
+        let points: Vec<String> = report
+            .curve
+            .iter()
+            .filter(|c| c.estimator == name && CURVE_PRINTED.contains(&c.threshold))
+            .map(|c| {
+                format!(
+                    "κ ≥ {:.2}: {:.1} % accepted, {:.2} % wrong",
+                    c.threshold,
+                    100.0 * c.accepted,
+                    100.0 * c.wrong_of_accepted
+                )
+            })
+            .collect();
+        outln!("calibration {name}: {}", points.join("; "))?;
+    }
+    Ok(())
+}
+
+/// The thresholds of the calibration curve printed in the table output.
+const CURVE_PRINTED: [f64; 5] = [0.05, 0.1, 0.15, 0.2, 0.3];
+
+/// κ's calibration curve of the ensemble and of NCC as a PNG.
+fn curve_png(path: &std::path::Path, report: &terranav::eval::EvalReport) -> anyhow::Result<()> {
+    use terranav::io::plot::{LineChart, Series, line_chart};
+    let curve = |name: &str| Series {
+        name: format!("{name}, κ from 0 to 0.6"),
+        points: report
+            .curve
+            .iter()
+            .filter(|c| c.estimator == name)
+            .map(|c| (100.0 * c.accepted, 100.0 * c.wrong_of_accepted))
+            .collect(),
+    };
+    let t = report.min_reliability;
+    let operating = report
+        .rows
+        .iter()
+        .find(|r| r.name == "ensemble")
+        .map(|r| (100.0 * r.accepted, 100.0 * r.wrong_of_accepted));
+    let mut series = vec![curve("ensemble"), curve("NCC")];
+    series.extend(operating.map(|p| Series {
+        name: format!("ensemble at κ ≥ {t:.2}"),
+        points: vec![p],
+    }));
+    line_chart(
+        path,
+        &LineChart {
+            title: format!(
+                "Calibration of κ: {} positives, {} negatives",
+                report.positives, report.negatives
+            ),
+            x_label: "positives accepted (%)".into(),
+            y_label: "accepted fixes that are wrong (%)".into(),
+            series,
+        },
     )?;
     Ok(())
 }

@@ -64,8 +64,10 @@ pub struct Args {
     #[arg(long, value_name = "S", default_value_t = 50.0)]
     pub sigma_m: f64,
     /// Reliability threshold.
-    #[arg(long, value_name = "K", default_value_t = terranav::localization::DEFAULT_MIN_RELIABILITY)]
-    pub min_reliability: f64,
+    /// Default: the base's threshold calibrated on decoys (`base info`),
+    /// else 0.15.
+    #[arg(long, value_name = "K")]
+    pub min_reliability: Option<f64>,
     /// Number of candidates listed.
     #[arg(long, value_name = "K", default_value_t = 5)]
     pub top_k: usize,
@@ -157,7 +159,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let p = base.params.clone();
     let view = ViewGeometry::level(heading_deg, altitude_m, p.hfov_deg);
     let among = near_gate(&args, &base)?;
-    let rec = Recognizer::new(base, search_options(&args)?)?;
+    let options = search_options(&args, &base)?;
+    let rec = Recognizer::new(base, options)?;
     let q = rec.query(&frame, &view)?;
     let note = q.resampled_from.map(|(w, h)| {
         format!(
@@ -238,9 +241,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 }
 
 /// The search options of the flags.
-fn search_options(args: &Args) -> anyhow::Result<SearchOptions> {
+fn search_options(args: &Args, base: &ReferenceBase) -> anyhow::Result<SearchOptions> {
     Ok(SearchOptions {
-        min_reliability: args.min_reliability,
+        min_reliability: super::min_reliability(args.min_reliability, base),
         top_k: args.top_k.max(2),
         parallel: !args.single_thread,
         weighting: args.weighting.into(),

@@ -44,6 +44,14 @@ impl BandArg {
     }
 }
 
+/// The reliability threshold of a command: `--min-reliability` when given,
+/// else the base's threshold calibrated on decoys, else the library's
+/// default (0.15).
+pub fn min_reliability(flag: Option<f64>, base: &terranav::io::base::ReferenceBase) -> f64 {
+    flag.or(base.calibrated_threshold())
+        .unwrap_or(terranav::localization::DEFAULT_MIN_RELIABILITY)
+}
+
 /// Reads a frame and runs §3.2 on it: the scaled working area C_s.
 pub fn frame_structural_image(
     path: &Path,

@@ -79,8 +79,10 @@ pub struct Args {
     #[arg(long, value_name = "LIST")]
     pub emit: Option<String>,
     /// Reliability threshold κ for an accepted fix.
-    #[arg(long, value_name = "K", default_value_t = terranav::localization::DEFAULT_MIN_RELIABILITY)]
-    pub min_reliability: f64,
+    /// Default: the base's threshold calibrated on decoys (`base info`),
+    /// else 0.15.
+    #[arg(long, value_name = "K")]
+    pub min_reliability: Option<f64>,
     #[command(flatten)]
     pub pose: super::pose::PoseArgs,
     /// terranav's MAVLink system id (normally the vehicle's).
@@ -133,13 +135,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             require: args.require_signing,
         }),
     };
-    let config = BridgeConfig {
+    let mut config = BridgeConfig {
         rate_hz: args.rate_hz,
         gps_rate_hz: args.gps_rate_hz,
         emit,
         system_id: args.system_id,
         component_id: args.component_id,
-        min_reliability: args.min_reliability,
+        min_reliability: args
+            .min_reliability
+            .unwrap_or(terranav::localization::DEFAULT_MIN_RELIABILITY),
         pose: args.pose.uncertainty()?,
         linger_s: args.linger_s,
         max_age_s: args.max_age_s,
@@ -164,6 +168,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         (None, Some(base)) => base,
         (None, None) => bail!("--base is required with --frames"),
     };
+    config.min_reliability = super::min_reliability(args.min_reliability, &base);
     let frames_dir = match (&args.frames, &sim) {
         (Some(dir), _) => dir.clone(),
         (None, Some(sim)) => sim.playback.frames_dir.clone(),

@@ -318,6 +318,27 @@ impl Recognizer {
     /// As [`Recognizer::locate`]; [`Error::InvalidParameter`] for an empty
     /// gate.
     pub fn locate_among(&self, q: &Query, among: &[usize]) -> Result<(Fix, Recognition)> {
+        self.locate_among_at(q, among, self.options.min_reliability)
+    }
+
+    /// [`Recognizer::locate`] with the reliability threshold `threshold`
+    /// in place of the options' (the consistency check runs for every fix
+    /// with κ ≥ it: with 0, for every fix, as the threshold calibration
+    /// and the calibration curve of `eval` need).
+    ///
+    /// # Errors
+    /// As [`Recognizer::locate`].
+    pub fn locate_at(&self, q: &Query, threshold: f64) -> Result<(Fix, Recognition)> {
+        let all: Vec<usize> = (0..self.base.checkpoints.len()).collect();
+        self.locate_among_at(q, &all, threshold)
+    }
+
+    fn locate_among_at(
+        &self,
+        q: &Query,
+        among: &[usize],
+        threshold: f64,
+    ) -> Result<(Fix, Recognition)> {
         let rec = self.recognize_among(q, among);
         let best = rec
             .candidates
@@ -331,6 +352,7 @@ impl Recognizer {
             rec.reliability,
             best.d_a,
         )?;
+        fix.accepted = fix.reliability >= threshold;
         if fix.accepted && !self.representations_agree(q, &rec.candidates) {
             fix.consistent = false;
             fix.accepted = false;

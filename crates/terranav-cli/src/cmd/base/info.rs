@@ -28,6 +28,10 @@ struct InfoOut<'a> {
     params: &'a terranav::io::base::BaseParams,
     scales: &'a terranav::method::PerMember<f64>,
     global_profile: serde_json::Value,
+    /// The decoy calibration (null when built without decoys).
+    calibration: Option<&'a terranav::io::base::Calibration>,
+    /// The threshold the commands use by default.
+    min_reliability: f64,
     checkpoints: Vec<CheckpointOut<'a>>,
 }
 
@@ -94,6 +98,8 @@ pub(super) fn info(args: InfoArgs) -> anyhow::Result<()> {
             params: p,
             scales: &base.scales,
             global_profile: serde_json::from_str(&base.global_profile)?,
+            calibration: base.calibration.as_ref(),
+            min_reliability: crate::cmd::min_reliability(None, &base),
             checkpoints: checkpoints(&base),
         };
         outln!("{}", serde_json::to_string_pretty(&out)?)?;
@@ -132,6 +138,13 @@ pub(super) fn info(args: InfoArgs) -> anyhow::Result<()> {
         p.search_radius_px(),
         p.search_radius_px() as f64 * p.window_pixel_m()
     )?;
+    match &base.calibration {
+        Some(c) => outln!("{}", super::calibration_line(c))?,
+        None => outln!(
+            "reliability threshold: κ ≥ {} (the default: built without decoys)",
+            terranav::localization::DEFAULT_MIN_RELIABILITY
+        )?,
+    }
     let global = base.global()?;
     let profiles: Vec<Profile> = base
         .checkpoints

@@ -206,15 +206,17 @@ impl Search {
 fn open(args: &Args) -> anyhow::Result<Search> {
     let base = ReferenceBase::open(&args.base, None)?;
     if args.sequential {
-        let recognizer = Recognizer::new(base, search_options(args)?)?;
+        let options = search_options(args, &base)?;
+        let recognizer = Recognizer::new(base, options)?;
         return Ok(Search::Sequential(Localizer::new(
             recognizer,
             LocalizerOptions::default(),
         )));
     }
     let among = near_gate(args, &base)?;
+    let options = search_options(args, &base)?;
     Ok(Search::Independent {
-        recognizer: Recognizer::new(base, search_options(args)?)?,
+        recognizer: Recognizer::new(base, options)?,
         among,
     })
 }
@@ -239,10 +241,8 @@ fn localise(args: &Args, search: &mut Search, item: &Item) -> anyhow::Result<(Ro
         // The gate of the last fixes holds no checkpoint (the predicted
         // position left the route): start again from every checkpoint.
         let base = ReferenceBase::open(&args.base, None)?;
-        *l = Localizer::new(
-            Recognizer::new(base, search_options(args)?)?,
-            LocalizerOptions::default(),
-        );
+        let options = search_options(args, &base)?;
+        *l = Localizer::new(Recognizer::new(base, options)?, LocalizerOptions::default());
         status = "ok (sequential gate was empty: restarted over every checkpoint)".into();
     }
     let hfov = search.recognizer().base().params.hfov_deg;

@@ -172,6 +172,7 @@ impl ReferenceBase {
             checkpoints,
             scales,
             global_profile,
+            calibration: None,
             source: None,
         })
     }

@@ -69,12 +69,16 @@ use crate::io::route::Checkpoint;
 use crate::method::PerMember;
 
 mod build;
+mod calibration;
 mod fine;
 mod params;
 mod profile;
 mod store;
 
 pub use build::{DEFAULT_BLUR_RATIO, FlightBase, FlightRules, SkipReason, SkippedFrame};
+pub use calibration::{
+    Calibration, DEFAULT_DECOYS, DEFAULT_FALSE_FIX_RATE, MAX_DECOYS, clopper_pearson,
+};
 pub use fine::FineImage;
 pub use params::{
     BaseParams, DEFAULT_FINE_FACTOR, DEFAULT_METHODS, DEFAULT_ORIENTATION_METHODS,
@@ -179,6 +183,9 @@ pub struct ReferenceBase {
     pub scales: PerMember<f64>,
     /// Global adequacy profile (JSON text).
     pub global_profile: String,
+    /// The reliability threshold calibrated on decoys of the map
+    /// ([`Calibration`]); `None` when the base was built without decoys.
+    pub calibration: Option<Calibration>,
     /// The open file, for the fine images not yet read.
     source: Option<BlobSource>,
 }
@@ -191,6 +198,7 @@ impl PartialEq for ReferenceBase {
         self.params == other.params
             && self.scales == other.scales
             && self.global_profile == other.global_profile
+            && self.calibration == other.calibration
             && self.checkpoints.len() == other.checkpoints.len()
             && self
                 .checkpoints

@@ -7,8 +7,8 @@ use std::sync::{Arc, Mutex};
 use rusqlite::{Connection, OpenFlags, params};
 
 use super::{
-    BaseParams, BlobSource, FineImage, Profile, ReferenceBase, ReferenceCheckpoint, SCHEMA_VERSION,
-    TABLES,
+    BaseParams, BlobSource, Calibration, FineImage, Profile, ReferenceBase, ReferenceCheckpoint,
+    SCHEMA_VERSION, TABLES,
 };
 use crate::error::{Error, Result};
 use crate::imagery::{GrayImage, Representation};
@@ -105,11 +105,22 @@ impl ReferenceBase {
             path: tmp.to_path_buf(),
             message: e.to_string(),
         })?;
-        for (k, v) in [
+        let calibration = match &self.calibration {
+            Some(c) => Some(serde_json::to_string(c).map_err(|e| Error::Database {
+                path: tmp.to_path_buf(),
+                message: e.to_string(),
+            })?),
+            None => None,
+        };
+        let rows = [
             ("schema_version", SCHEMA_VERSION.to_string()),
             ("params", params_json),
             ("global_profile", self.global_profile.clone()),
-        ] {
+        ];
+        for (k, v) in rows
+            .into_iter()
+            .chain(calibration.map(|c| ("calibration", c)))
+        {
             tx.execute("INSERT INTO meta VALUES (?1, ?2)", params![k, v])
                 .map_err(db)?;
         }
@@ -238,6 +249,21 @@ impl ReferenceBase {
             .map_err(|e| corrupt(format!("meta.params: {e}")))?;
         let global_profile = meta("global_profile")?;
         Profile::from_json(&global_profile).map_err(|e| corrupt(e.to_string()))?;
+        let calibration = match conn.query_row(
+            "SELECT value FROM meta WHERE key = 'calibration'",
+            [],
+            |r| r.get::<_, String>(0),
+        ) {
+            Ok(text) => {
+                let c: Calibration = serde_json::from_str(&text)
+                    .map_err(|e| corrupt(format!("meta.calibration is not valid: {e}")))?;
+                c.validate()
+                    .map_err(|e| corrupt(format!("meta.calibration: {e}")))?;
+                Some(c)
+            }
+            Err(rusqlite::Error::QueryReturnedNoRows) => None,
+            Err(e) => return Err(corrupt(format!("meta key \"calibration\": {e}"))),
+        };
         let scales = read_scales(&conn, path)?;
         crate::io::limits::check_base_blobs(&conn, path, params.structural_px(), params.fine_px())?;
 
@@ -311,6 +337,7 @@ impl ReferenceBase {
             checkpoints,
             scales,
             global_profile,
+            calibration,
             source: Some(BlobSource {
                 path: path.to_path_buf(),
                 conn: Arc::new(Mutex::new(conn)),
