@@ -96,6 +96,8 @@ fn build(map: &Path, list: &Path, out: &Path, band: Option<&str>) -> String {
     let mut args = vec![
         "base",
         "build",
+        "--decoys",
+        "0",
         "--map",
         map.to_str().unwrap(),
         "--gsd-m",
@@ -186,6 +188,8 @@ fn base_build_and_eval_read_the_band_asked_for_and_eval_defaults_to_the_bases() 
         &[
             "base",
             "build",
+            "--decoys",
+            "0",
             "--map",
             rgb_png.to_str().unwrap(),
             "--gsd-m",
@@ -447,6 +451,8 @@ fn nodata_is_refused_by_checkpoint_name_and_frames_with_it_are_rejected() {
         &[
             "base",
             "build",
+            "--decoys",
+            "0",
             "--map",
             map.to_str().unwrap(),
             "--gsd-m",
@@ -517,6 +523,8 @@ fn the_stretch_of_a_16_bit_map_is_kept_in_the_base_and_applied_to_16_bit_frames(
         run_ok(&[
             "base",
             "build",
+            "--decoys",
+            "0",
             "--map",
             ATLANTA,
             "--checkpoints",
@@ -547,6 +555,8 @@ fn the_stretch_of_a_16_bit_map_is_kept_in_the_base_and_applied_to_16_bit_frames(
         &[
             "base",
             "build",
+            "--decoys",
+            "0",
             "--map",
             ATLANTA,
             "--checkpoints",

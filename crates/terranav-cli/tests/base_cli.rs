@@ -27,6 +27,8 @@ fn build_spaced(out: &str, spacing_m: &str, extra: &[&str]) -> Output {
     let mut args = vec![
         "base",
         "build",
+        "--decoys",
+        "0",
         "--map",
         ATLANTA,
         "--route",
@@ -128,6 +130,8 @@ fn bad_inputs_give_clear_errors_and_leave_no_file() {
     let mut args = vec![
         "base",
         "build",
+        "--decoys",
+        "0",
         "--map",
         ATLANTA,
         "--route",
@@ -338,6 +342,8 @@ fn a_build_killed_by_sigkill_leaves_the_previous_base_intact_and_no_stray_files(
             .args([
                 "base",
                 "build",
+                "--decoys",
+                "0",
                 "--map",
                 ATLANTA,
                 "--route",

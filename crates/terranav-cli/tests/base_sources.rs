@@ -92,6 +92,8 @@ fn a_base_from_the_preliminary_flight_needs_no_map_and_locates_frames() {
     let out = terranav(&[
         "base",
         "build",
+        "--decoys",
+        "0",
         "--flight",
         csv.to_str().unwrap(),
         "--altitude-m",
@@ -220,6 +222,8 @@ fn a_base_at_listed_checkpoints_keeps_their_order_and_names() {
     let out = terranav(&[
         "base",
         "build",
+        "--decoys",
+        "0",
         "--map",
         ATLANTA,
         "--checkpoints",
@@ -277,6 +281,8 @@ fn a_base_at_listed_checkpoints_keeps_their_order_and_names() {
         &[
             "base",
             "build",
+            "--decoys",
+            "0",
             "--map",
             ATLANTA,
             "--checkpoints",
@@ -293,6 +299,8 @@ fn a_base_at_listed_checkpoints_keeps_their_order_and_names() {
         &[
             "base",
             "build",
+            "--decoys",
+            "0",
             "--map",
             ATLANTA,
             "--checkpoints",
@@ -310,6 +318,8 @@ fn a_base_at_listed_checkpoints_keeps_their_order_and_names() {
         &[
             "base",
             "build",
+            "--decoys",
+            "0",
             "--map",
             ATLANTA,
             "--checkpoints",

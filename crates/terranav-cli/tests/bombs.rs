@@ -168,6 +168,8 @@ fn a_bomb_read_as_a_map_is_refused_by_the_map_budget() {
         let (out, kb) = run_measured(&[
             "base",
             "build",
+            "--decoys",
+            "0",
             "--map",
             bomb.to_str().unwrap(),
             "--gsd-m",

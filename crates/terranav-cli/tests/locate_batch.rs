@@ -27,6 +27,8 @@ fn base() -> &'static (PathBuf, ReferenceBase) {
         let out = terranav(&[
             "base",
             "build",
+            "--decoys",
+            "0",
             "--map",
             ATLANTA,
             "--route",

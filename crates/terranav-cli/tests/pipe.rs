@@ -53,6 +53,8 @@ fn every_command_that_prints_ends_quietly_on_a_closed_pipe() {
     let build = [
         "base",
         "build",
+        "--decoys",
+        "0",
         "--map",
         ATLANTA,
         "--route",

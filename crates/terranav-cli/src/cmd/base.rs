@@ -233,6 +233,17 @@ fn build(args: BuildArgs) -> anyhow::Result<()> {
     {
         bail!("--min-separation-m {d} must be ≥ 0 metres");
     }
+    let rate = args.false_fix_rate;
+    if !(rate > 0.0 && rate < 1.0) {
+        bail!("--false-fix-rate {rate} must be in (0, 1)");
+    }
+    if args.decoys > terranav::io::base::MAX_DECOYS {
+        bail!(
+            "--decoys {} must be at most {}",
+            args.decoys,
+            terranav::io::base::MAX_DECOYS
+        );
+    }
     if let Some(csv) = &args.flight {
         return sources::flight(&args, csv);
     }
@@ -300,9 +311,6 @@ fn calibrate(args: &BuildArgs, map: &Map, base: &mut ReferenceBase) -> anyhow::R
         ));
     }
     let rate = args.false_fix_rate;
-    if !(rate > 0.0 && rate < 1.0) {
-        bail!("--false-fix-rate {rate} must be in (0, 1)");
-    }
     let rec = terranav::localization::Recognizer::new(
         base.clone(),
         terranav::localization::SearchOptions::default(),

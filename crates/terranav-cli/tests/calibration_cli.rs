@@ -1,0 +1,98 @@
+//! The reliability threshold calibrated on decoys end to end: `base build`
+//! calibrates and says so, `base info` (text and JSON) prints it, `eval`
+//! uses it unless `--min-reliability` is given and draws the calibration
+//! curve; bad flags are refused naming them, with no file left.
+
+mod common;
+use common::{ATLANTA, fails_with, stderr, stdout, temp_dir, terranav};
+
+const ROUTE: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/../../data/routes/atlanta_lawnmower.csv"
+);
+
+fn build_args<'a>(out: &'a str, extra: &[&'a str]) -> Vec<&'a str> {
+    let mut args = vec![
+        "base",
+        "build",
+        "--map",
+        ATLANTA,
+        "--route",
+        ROUTE,
+        "--spacing-m",
+        "60",
+        "--altitude-m",
+        "50",
+        "--methods",
+        "am,ft",
+        "--out",
+        out,
+    ];
+    args.extend_from_slice(extra);
+    args
+}
+
+#[test]
+fn build_calibrates_info_prints_and_eval_uses_the_threshold() {
+    let dir = temp_dir("calibration-cli");
+    let base = dir.join("atl.tnav");
+    let b = base.to_str().unwrap();
+    let out = terranav(&build_args(
+        b,
+        &["--decoys", "40", "--false-fix-rate", "0.05"],
+    ));
+    assert!(out.status.success(), "{}", stderr(&out));
+    let o = stdout(&out);
+    assert!(
+        o.contains("calibrated on 40 decoys for a false-fix rate of 5 %"),
+        "{o}"
+    );
+    let info = stdout(&terranav(&["base", "info", b]));
+    assert!(info.contains("calibrated on 40 decoys"), "{info}");
+    let json: serde_json::Value =
+        serde_json::from_str(&stdout(&terranav(&["base", "info", b, "--json"]))).unwrap();
+    let c = &json["calibration"];
+    assert_eq!(
+        c["kappas"].as_array().unwrap().len() + c["inconsistent"].as_u64().unwrap() as usize,
+        40
+    );
+    let threshold = json["min_reliability"].as_f64().unwrap();
+    assert_eq!(threshold, c["threshold"].as_f64().unwrap());
+    assert!(threshold >= 0.15, "{threshold}");
+    // eval uses the base's threshold, or the flag's; --curve draws a PNG.
+    let curve = dir.join("curve.png");
+    let eval = |extra: &[&str]| {
+        let mut a = vec![
+            "eval", "--base", b, "--map", ATLANTA, "--trials", "6", "--json",
+        ];
+        a.extend_from_slice(extra);
+        let out = terranav(&a);
+        assert!(out.status.success(), "{}", stderr(&out));
+        serde_json::from_str::<serde_json::Value>(&stdout(&out)).unwrap()
+    };
+    let v = eval(&["--curve", curve.to_str().unwrap()]);
+    assert_eq!(v["min_reliability"].as_f64().unwrap(), threshold);
+    let png = std::fs::read(&curve).unwrap();
+    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+    // 61 thresholds for each of the ensemble and NCC.
+    assert_eq!(v["curve"].as_array().unwrap().len(), 122);
+    let v = eval(&["--min-reliability", "0.5"]);
+    assert_eq!(v["min_reliability"].as_f64().unwrap(), 0.5);
+    // Without decoys: the default, said so.
+    let plain = dir.join("plain.tnav");
+    let out = terranav(&build_args(plain.to_str().unwrap(), &["--decoys", "0"]));
+    assert!(stdout(&out).contains("κ ≥ 0.15 (the default; --decoys 0)"));
+    let info = stdout(&terranav(&["base", "info", plain.to_str().unwrap()]));
+    assert!(info.contains("built without decoys"), "{info}");
+    // A bad rate is refused by name, and no file is written.
+    let bad = dir.join("bad.tnav");
+    let bad_s = bad.to_str().unwrap();
+    fails_with(
+        &build_args(bad_s, &["--false-fix-rate", "0"]),
+        &["--false-fix-rate 0", "(0, 1)"],
+    );
+    assert!(!bad.exists());
+    fails_with(&build_args(bad_s, &["--decoys", "-3"]), &["-3"]);
+    assert!(!bad.exists());
+    std::fs::remove_dir_all(dir).unwrap();
+}
