@@ -1,7 +1,9 @@
 //! The evaluation harness behind `terranav eval`: perturbed query frames cut
 //! from the map near checkpoints (and negatives from off-route places),
 //! localised by each single method, the adaptive ensemble D_A (eq. 5, 7) and
-//! the NCC baseline.
+//! the NCC baseline; κ's calibration curve over the trials; and the
+//! calibration of a base's reliability threshold on decoys of its map
+//! ([`calibrate`], stored as [`crate::io::base::Calibration`]).
 //!
 //! A positive trial is cut near checkpoint i: its centre within ±the shift
 //! of c_i in each axis and nearer to c_i than to any other checkpoint
