@@ -123,7 +123,7 @@ def base_info(bin_, base):
     out = run([bin_, "base", "info", str(base)]).stdout
     info = {}
     for line in out.splitlines():
-        if line.startswith("checkpoints"):
+        if line.startswith("checkpoints") and line.split()[1].isdigit():
             info["k"] = int(line.split()[1])
         elif line.strip().startswith("first"):
             # "  first     #0 at (x, y) m, last #49 at (x, y) m"

@@ -338,12 +338,14 @@ pub fn evaluate(
             score(&mut accs[mi], &fix);
             accs[mi].time_s += table_s;
         }
-        // The ensemble with the consistency check at any κ (for the
-        // calibration curve), accepted at the threshold as `locate` would.
         let t0 = Instant::now();
-        let (mut fix, r) = rec.locate_at(&q, 0.0)?;
+        let (mut fix, r) = rec.locate(&q)?;
         accs[methods.len()].time_s += t0.elapsed().as_secs_f64();
-        fix.accepted = fix.consistent && fix.reliability >= threshold;
+        // For the calibration curve, the consistency check of a fix below
+        // the threshold too (not timed: `locate` skips it).
+        if fix.reliability < threshold && !rec.members_agree(&q, &r.candidates) {
+            fix.consistent = false;
+        }
         pruned += r.stats.pruned;
         searched += r.stats.checkpoints;
         shortlisted += r.stats.shortlisted;

@@ -40,26 +40,10 @@ impl Signal {
     /// Applies the linearisation operator `op` to the working area `image`
     /// (eq. 1).
     pub fn linearize(image: &GrayImage, op: Linearization) -> Signal {
-        let (w, h) = (image.width(), image.height());
-        let px = |x: usize, y: usize| f64::from(image.get(x, y));
-        let values: Vec<f64> = match op {
-            Linearization::Raster => image.pixels().iter().map(|&v| f64::from(v)).collect(),
-            Linearization::Snake => (0..h)
-                .flat_map(|y| (0..w).map(move |i| if y % 2 == 0 { (i, y) } else { (w - 1 - i, y) }))
-                .map(|(x, y)| px(x, y))
-                .collect(),
-            Linearization::Hilbert => hilbert_order(w, h)
-                .into_iter()
-                .map(|(x, y)| px(x, y))
-                .collect(),
-            Linearization::Profiles => {
-                let rows = (0..h).map(|y| (0..w).map(|x| px(x, y)).sum::<f64>() / w as f64);
-                let cols = (0..w).map(|x| (0..h).map(|y| px(x, y)).sum::<f64>() / h as f64);
-                rows.chain(cols).collect()
-            }
-        };
         // A GrayImage is non-empty and finite, so the signal is too.
-        Signal { values }
+        Signal {
+            values: linearize_block(image.pixels(), image.width(), image.height(), op),
+        }
     }
 
     /// [`Signal::linearize`] of each of the `channels` channels of an image
@@ -72,12 +56,10 @@ impl Signal {
         let (w, side) = (image.width(), image.height() / channels);
         let mut values = Vec::with_capacity(image.pixels().len());
         for c in 0..channels {
-            let block = image.pixels()[c * side * w..(c + 1) * side * w].to_vec();
-            // A block of a finite image is finite and non-empty.
-            if let Ok(ch) = GrayImage::new(w, side, block) {
-                values.extend(Signal::linearize(&ch, op).values);
-            }
+            let block = &image.pixels()[c * side * w..(c + 1) * side * w];
+            values.extend(linearize_block(block, w, side, op));
         }
+        // Blocks of a finite image are finite; at least one row each.
         Signal { values }
     }
 
@@ -206,6 +188,36 @@ impl std::str::FromStr for Linearization {
 }
 
 /// Pixel coordinates of a W×H image in Hilbert-curve order.
+/// 𝔍 of the row-major `w`×`h` block `px` (eq. 1): the readings of
+/// [`Linearization`].
+fn linearize_block(px: &[f32], w: usize, h: usize, op: Linearization) -> Vec<f64> {
+    let row = |y: usize| &px[y * w..(y + 1) * w];
+    match op {
+        Linearization::Raster => px.iter().map(|&v| f64::from(v)).collect(),
+        Linearization::Snake => {
+            let mut out = Vec::with_capacity(w * h);
+            for y in 0..h {
+                if y % 2 == 0 {
+                    out.extend(row(y).iter().map(|&v| f64::from(v)));
+                } else {
+                    out.extend(row(y).iter().rev().map(|&v| f64::from(v)));
+                }
+            }
+            out
+        }
+        Linearization::Hilbert => hilbert_order(w, h)
+            .into_iter()
+            .map(|(x, y)| f64::from(px[y * w + x]))
+            .collect(),
+        Linearization::Profiles => {
+            let rows = (0..h).map(|y| row(y).iter().map(|&v| f64::from(v)).sum::<f64>() / w as f64);
+            let cols =
+                (0..w).map(|x| (0..h).map(|y| f64::from(px[y * w + x])).sum::<f64>() / h as f64);
+            rows.chain(cols).collect()
+        }
+    }
+}
+
 fn hilbert_order(width: usize, height: usize) -> Vec<(usize, usize)> {
     let side = width.max(height).next_power_of_two();
     let mut order = Vec::with_capacity(width * height);

@@ -270,3 +270,47 @@ fn the_localizer_gates_out_distant_checkpoints_in_flight_order() {
     let gate = back.gate();
     assert!(gate.contains(&7) && !gate.contains(&10), "{gate:?}");
 }
+
+#[test]
+fn pruned_search_with_zero_weight_members_returns_the_brute_force_top_k() {
+    // Members of zero weight are never prepared by the pruned search (only
+    // those that count in D_A are): the answer is still brute force's. The
+    // weights of the Atlanta base (AM-O and FT-O half each, the rest 0).
+    use terranav::imagery::Representation;
+    use terranav::method::{Method, PerMember};
+    let weights = PerMember::from_fn(|m| {
+        let on = m.representation == Representation::Orientation
+            && matches!(m.method, Method::Amplitude | Method::Fourier);
+        if on { 0.5 } else { 0.0 }
+    });
+    let (map, base) = common::small_base(21);
+    let p = base.params.clone();
+    let camera = Camera::new(p.hfov_deg, p.frame_width_px, p.frame_height_px).unwrap();
+    let options = SearchOptions {
+        weights: Some(weights),
+        ..SearchOptions::default()
+    };
+    let brute = Recognizer::new(
+        base.clone(),
+        SearchOptions {
+            pruning: false,
+            ..options.clone()
+        },
+    )
+    .unwrap();
+    let pruned = Recognizer::new(base.clone(), options).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(21);
+    for _ in 0..6 {
+        let c = &base.checkpoints[rng.random_range(0..base.checkpoints.len())].checkpoint;
+        let heading = rng.random_range(0.0..360.0);
+        let frame = map
+            .camera_view(&camera, c.x_m + 2.0, c.y_m - 3.0, p.altitude_m, heading)
+            .unwrap();
+        let view = ViewGeometry::level(heading, p.altitude_m, p.hfov_deg);
+        let q = brute.query(&frame, &view).unwrap();
+        let (a, b) = (brute.recognize(&q), pruned.recognize(&q));
+        assert!(!a.candidates.is_empty());
+        assert_eq!(a.candidates, b.candidates);
+        assert_eq!(a.reliability, b.reliability);
+    }
+}

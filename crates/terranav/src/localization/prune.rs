@@ -48,8 +48,13 @@ impl Recognizer {
                 f64::INFINITY
             };
             let offset = list[slot].1.0;
-            let windows = self.neighbourhood(i, offset);
             let w = &self.weights[i];
+            // Features of the members that count in D_A only (a member of
+            // zero weight is never compared here).
+            let windows = self.neighbourhood_of(i, offset, |mi| {
+                let m = self.members[mi];
+                w.get(m) / self.base.scales.get(m) > 0.0
+            });
             let mut partial = 0.0;
             let mut row = PerMember::from_fn(|_| f64::NAN);
             // Cheap members exactly; DTW-type bounded.

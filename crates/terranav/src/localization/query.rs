@@ -18,7 +18,7 @@ use crate::imagery::{
 use crate::method::dtw::{Envelope, envelope};
 use crate::method::{Features, Method};
 use crate::pipeline::SignalConfig;
-use crate::signal::Signal;
+use crate::signal::{Linearization, Signal};
 
 impl Recognizer {
     /// Prepares a query from a camera frame and its view with the pose
@@ -265,17 +265,46 @@ impl Recognizer {
         brightness: Option<&GrayImage>,
         orientation: Option<&GrayImage>,
     ) -> Option<Vec<Features>> {
+        self.features_of(brightness, orientation, |_| true)
+    }
+
+    /// [`Recognizer::features`] of the members `used(index)` selects; the
+    /// others get empty features (never compared). `None` on the same
+    /// condition as when every member is used.
+    pub(super) fn features_of(
+        &self,
+        brightness: Option<&GrayImage>,
+        orientation: Option<&GrayImage>,
+        used: impl Fn(usize) -> bool,
+    ) -> Option<Vec<Features>> {
         let p = &self.base.params;
+        // Members reading the same image the same way share its signal.
+        let mut signals: Vec<(Representation, Linearization, Signal)> = Vec::new();
         self.members
             .iter()
-            .map(|&m| {
+            .enumerate()
+            .map(|(mi, &m)| {
                 let image = match m.representation {
                     Representation::Brightness => brightness?,
                     Representation::Orientation => orientation?,
                 };
+                if !used(mi) {
+                    return Some(Features(Vec::new()));
+                }
                 let op = *p.signal.linearization.get(m.method);
-                let signal = Signal::linearize_channels(image, m.representation.channels(), op);
-                Some(self.methods.get(m.method).prepare(&signal))
+                let at = match signals
+                    .iter()
+                    .position(|(r, o, _)| *r == m.representation && *o == op)
+                {
+                    Some(i) => i,
+                    None => {
+                        let channels = m.representation.channels();
+                        let signal = Signal::linearize_channels(image, channels, op);
+                        signals.push((m.representation, op, signal));
+                        signals.len() - 1
+                    }
+                };
+                Some(self.methods.get(m.method).prepare(&signals[at].2))
             })
             .collect()
     }

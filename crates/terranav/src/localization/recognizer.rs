@@ -123,6 +123,18 @@ impl Recognizer {
     /// member (a window is skipped where one of its representations is
     /// flat).
     pub(super) fn neighbourhood(&self, index: usize, offset: (i32, i32)) -> Vec<Vec<Features>> {
+        self.neighbourhood_of(index, offset, |_| true)
+    }
+
+    /// [`Recognizer::neighbourhood`] with the features of the members
+    /// `used(member index)` selects only (the others empty): the same
+    /// windows, the same values where used.
+    pub(super) fn neighbourhood_of(
+        &self,
+        index: usize,
+        offset: (i32, i32),
+        used: impl Fn(usize) -> bool + Copy,
+    ) -> Vec<Vec<Features>> {
         let p = &self.base.params;
         let r = p.search_radius_px() as i32;
         let n = p.window_px();
@@ -140,7 +152,7 @@ impl Recognizer {
                     .orientation
                     .as_ref()
                     .and_then(|o| window_channels(o, 3, u, v, n));
-                if let Some(f) = self.features(b.as_ref(), o.as_ref()) {
+                if let Some(f) = self.features_of(b.as_ref(), o.as_ref(), used) {
                     out.push(f);
                 }
             }
@@ -353,7 +365,7 @@ impl Recognizer {
             best.d_a,
         )?;
         fix.accepted = fix.reliability >= threshold;
-        if fix.accepted && !self.representations_agree(q, &rec.candidates) {
+        if fix.accepted && !self.members_agree(q, &rec.candidates) {
             fix.consistent = false;
             fix.accepted = false;
         }
@@ -367,7 +379,7 @@ impl Recognizer {
     /// (their offsets and poses); true when every representation ranks the
     /// first candidate first (a representation with no finite distance at
     /// it abstains), or when there is one representation or one candidate.
-    fn representations_agree(&self, q: &Query, candidates: &[Candidate]) -> bool {
+    pub fn members_agree(&self, q: &Query, candidates: &[Candidate]) -> bool {
         let mut reps: Vec<Representation> = self.members.iter().map(|m| m.representation).collect();
         reps.dedup();
         if reps.len() < 2 || candidates.len() < 2 {
