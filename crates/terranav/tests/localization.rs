@@ -9,6 +9,21 @@ use terranav::ViewGeometry;
 use terranav::io::footprint::Camera;
 use terranav::localization::{Recognizer, SearchOptions};
 
+/// Brute force and the pruned search with `options` otherwise.
+fn brute_and_pruned(
+    base: &terranav::io::base::ReferenceBase,
+    options: &SearchOptions,
+) -> (Recognizer, Recognizer) {
+    let brute = SearchOptions {
+        pruning: false,
+        ..options.clone()
+    };
+    (
+        Recognizer::new(base.clone(), brute).unwrap(),
+        Recognizer::new(base.clone(), options.clone()).unwrap(),
+    )
+}
+
 #[test]
 fn pruned_search_returns_the_brute_force_top_k_on_seeded_random_bases() {
     // Within the same search (the same shortlist of stage 1, or none), the
@@ -25,15 +40,7 @@ fn pruned_search_returns_the_brute_force_top_k_on_seeded_random_bases() {
                 shortlist,
                 ..SearchOptions::default()
             };
-            let brute = Recognizer::new(
-                base.clone(),
-                SearchOptions {
-                    pruning: false,
-                    ..options.clone()
-                },
-            )
-            .unwrap();
-            let pruned = Recognizer::new(base.clone(), options.clone()).unwrap();
+            let (brute, pruned) = brute_and_pruned(&base, &options);
             let parallel = Recognizer::new(
                 base.clone(),
                 SearchOptions {
@@ -290,15 +297,7 @@ fn pruned_search_with_zero_weight_members_returns_the_brute_force_top_k() {
         weights: Some(weights),
         ..SearchOptions::default()
     };
-    let brute = Recognizer::new(
-        base.clone(),
-        SearchOptions {
-            pruning: false,
-            ..options.clone()
-        },
-    )
-    .unwrap();
-    let pruned = Recognizer::new(base.clone(), options).unwrap();
+    let (brute, pruned) = brute_and_pruned(&base, &options);
     let mut rng = ChaCha8Rng::seed_from_u64(21);
     for _ in 0..6 {
         let c = &base.checkpoints[rng.random_range(0..base.checkpoints.len())].checkpoint;
