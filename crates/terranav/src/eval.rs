@@ -145,21 +145,6 @@ fn perturb(frame: &GrayImage, p: &Perturbation, rng: &mut ChaCha8Rng) -> Result<
     GrayImage::new(frame.width(), frame.height(), out)
 }
 
-/// The local coordinates in `queries` of the place at local (x, y) in `map`:
-/// the same projected coordinates when both share a CRS (or neither has
-/// one), else through latitude and longitude.
-fn co_registered(map: &Map, queries: &Map, x: f64, y: f64) -> Result<(f64, f64)> {
-    if std::ptr::eq(map, queries) {
-        return Ok((x, y));
-    }
-    if map.crs() == queries.crs() {
-        let (cx, cy) = map.crs_from_local(x, y);
-        return Ok(queries.local_from_crs(cx, cy));
-    }
-    let (lat, lon) = map.lat_lon_from_local(x, y)?;
-    queries.local_from_lat_lon(lat, lon)
-}
-
 /// Runs the evaluation of `rec` (built on `map`) with `config`, the query
 /// frames cut from `queries`: `map` itself, or a second image co-registered
 /// with it (another band, date or sensor: the same places through the
@@ -228,7 +213,7 @@ pub fn evaluate(
             };
             let heading = rng.random_range(0.0..360.0);
             let z = p.altitude_m * (1.0 + rng.random_range(-1.0..=1.0) * pert.scale_err);
-            let Ok((qx, qy)) = co_registered(map, queries, x, y) else {
+            let Ok((qx, qy)) = crate::io::map::co_registered(map, queries, x, y) else {
                 continue;
             };
             let Ok(frame) = queries.camera_view(&camera, qx, qy, z, heading) else {

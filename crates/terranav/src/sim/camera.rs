@@ -11,6 +11,12 @@
 //! right side down positive, pitch nose up positive. A frame any of whose
 //! pixels falls off the map is an error ([`Error::OutsideMap`]), never
 //! filled in.
+//!
+//! The camera may see another image than the reference base's map
+//! ([`render_in`]): a second image co-registered with it (another band,
+//! date or sensor), the pose's ground points carried into it through the
+//! georeferences — the change of appearance between the reference and the
+//! flight.
 
 use rand::Rng;
 
@@ -99,6 +105,43 @@ pub struct Pose {
 /// that is not positive, a zero resolution, a field of view outside
 /// (0°, 180°), or a view that does not see the ground.
 pub fn render_geometry(map: &Map, model: &CameraModel, pose: &Pose) -> Result<GrayImage> {
+    render_geometry_with(map, |x, y| Ok((x, y)), model, pose)
+}
+
+/// Renders the geometric frame for `pose`, given in the local frame of
+/// `frame`, from `map`, a second image co-registered with `frame` (another
+/// band, date or sensor; the same CRS, or CRSs joined through latitude and
+/// longitude): what the camera sees when the world looks different from
+/// the reference base's map. The mapping between the two local frames is
+/// linearised at the pose (its curvature over a frame is far below a
+/// pixel). `render_geometry_in(m, m, …)` is [`render_geometry`].
+///
+/// # Errors
+/// As [`render_geometry`] (an [`Error::OutsideMap`] names the point in
+/// `map`'s local frame); [`Error::Crs`] when the two CRSs differ and one
+/// has no lat/lon conversion.
+pub fn render_geometry_in(
+    frame: &Map,
+    map: &Map,
+    model: &CameraModel,
+    pose: &Pose,
+) -> Result<GrayImage> {
+    render_geometry_with(
+        map,
+        |x, y| crate::io::map::co_registered(frame, map, x, y),
+        model,
+        pose,
+    )
+}
+
+/// [`render_geometry`] with `to_map` taking a point of the pose's local
+/// frame to `map`'s local frame.
+fn render_geometry_with(
+    map: &Map,
+    to_map: impl Fn(f64, f64) -> Result<(f64, f64)>,
+    model: &CameraModel,
+    pose: &Pose,
+) -> Result<GrayImage> {
     let n = model.resolution_px;
     let h = pose.position_m[2];
     if !(h.is_finite() && h > 0.0) {
@@ -115,13 +158,17 @@ pub fn render_geometry(map: &Map, model: &CameraModel, pose: &Pose) -> Result<Gr
     let (s, c) = pose.heading_deg.to_radians().sin_cos();
     // Map pixel coordinates are affine in local metres.
     let (x0, y0) = (pose.position_m[0], pose.position_m[1]);
-    let (c0, r0) = map.pixel_from_local(x0, y0);
+    let pixel = |x: f64, y: f64| -> Result<(f64, f64)> {
+        let (x, y) = to_map(x, y)?;
+        Ok(map.pixel_from_local(x, y))
+    };
+    let (c0, r0) = pixel(x0, y0)?;
     let (ce, re) = {
-        let (a, b) = map.pixel_from_local(x0 + 1.0, y0);
+        let (a, b) = pixel(x0 + 1.0, y0)?;
         (a - c0, b - r0)
     };
     let (cn, rn) = {
-        let (a, b) = map.pixel_from_local(x0, y0 + 1.0);
+        let (a, b) = pixel(x0, y0 + 1.0)?;
         (a - c0, b - r0)
     };
     let (mw, mh) = (map.width(), map.height());
@@ -149,7 +196,9 @@ pub fn render_geometry(map: &Map, model: &CameraModel, pose: &Pose) -> Result<Gr
         let col = c0 + ex * ce + ny * cn;
         let row = r0 + ex * re + ny * rn;
         if !(col >= -0.5 && row >= -0.5 && col <= mw as f64 - 0.5 && row <= mh as f64 - 0.5) {
-            return Err(map.outside("camera frame", x0 + ex, y0 + ny));
+            let (x, y) = (x0 + ex, y0 + ny);
+            let (x, y) = to_map(x, y).unwrap_or((x, y));
+            return Err(map.outside("camera frame", x, y));
         }
         Ok((col, row))
     };
@@ -231,7 +280,37 @@ pub fn render(
     drift: &Drift,
     rng: &mut impl Rng,
 ) -> Result<GrayImage> {
-    let mut frame = render_geometry(map, model, pose)?;
+    effects(render_geometry(map, model, pose)?, model, drift, rng)
+}
+
+/// [`render`] from `map`, co-registered with `frame` (the local frame of
+/// `pose`), as [`render_geometry_in`].
+///
+/// # Errors
+/// As [`render_geometry_in`].
+pub fn render_in(
+    frame: &Map,
+    map: &Map,
+    model: &CameraModel,
+    pose: &Pose,
+    drift: &Drift,
+    rng: &mut impl Rng,
+) -> Result<GrayImage> {
+    effects(
+        render_geometry_in(frame, map, model, pose)?,
+        model,
+        drift,
+        rng,
+    )
+}
+
+/// Blur, gain and offset of `drift`, white noise, clamped to [0, 1].
+fn effects(
+    mut frame: GrayImage,
+    model: &CameraModel,
+    drift: &Drift,
+    rng: &mut impl Rng,
+) -> Result<GrayImage> {
     if model.blur_sigma_px > 0.0 {
         frame = denoise(
             &frame,
@@ -250,4 +329,41 @@ pub fn render(
         })
         .collect();
     GrayImage::new(frame.width(), frame.height(), values)
+}
+
+/// Checks that `map`, co-registered with `frame`, covers the square of
+/// ±`half_m` around each of `points` (local metres of `frame`): the camera
+/// can see every route point from `map`.
+///
+/// # Errors
+/// [`Error::OutsideMap`] naming the first corner (in `map`'s local frame)
+/// off `map`; [`Error::Crs`] when the CRSs differ and one has no lat/lon
+/// conversion.
+pub fn check_coverage(
+    frame: &Map,
+    map: &Map,
+    points: impl IntoIterator<Item = (f64, f64)>,
+    half_m: f64,
+) -> Result<()> {
+    for (x, y) in points {
+        for (dx, dy) in [
+            (-half_m, -half_m),
+            (half_m, -half_m),
+            (-half_m, half_m),
+            (half_m, half_m),
+        ] {
+            let (cx, cy) = crate::io::map::co_registered(frame, map, x + dx, y + dy)?;
+            if !map.contains_local(cx, cy) {
+                return Err(map.outside(
+                    format!(
+                        "camera footprint (±{half_m:.1} m with the search range) of the route point ({x:.1}, {y:.1}) m of map {}: the camera's image does not cover the route; the corner",
+                        frame.path().display()
+                    ),
+                    cx,
+                    cy,
+                ));
+            }
+        }
+    }
+    Ok(())
 }

@@ -13,6 +13,9 @@
 //! altitude_m = 50           # above ground (replaces the route's z)
 //! speed_m_s = 8
 //! return_mode = "reverse"   # T⁻¹, or "direct"
+//! [camera]
+//! map = "../aerial/other.tif"  # optional: the camera sees a co-registered image
+//! band = "g"                # optional: the band of the camera's image
 //! [gnss]
 //! loss_time_s = 10          # or loss_region = [x_min, y_min, x_max, y_max]
 //! [base]
@@ -178,6 +181,20 @@ pub struct CameraSection {
     pub attitude_sigma_deg: f64,
     /// Switch the camera off (INS and GNSS only).
     pub enabled: bool,
+    /// The image the camera sees (relative to the scenario file), when it
+    /// is not the `[map]`: a second image co-registered with the `[map]`
+    /// (the same CRS, or CRSs joined through latitude and longitude):
+    /// another band, date or sensor. The reference base is still cut from
+    /// the `[map]`. Default: the `[map]`.
+    pub map: Option<PathBuf>,
+    /// The band of the camera's image the camera sees (an index, r, g, b,
+    /// nir, grey). Default: `map.band` when the camera sees the `[map]`,
+    /// else gray, or the luma of a colour image.
+    pub band: Option<String>,
+    /// How a camera image of more than 8 bits becomes grey levels:
+    /// `percentile` or `max`. Default: `map.stretch` when the camera sees
+    /// the `[map]`, else `percentile`.
+    pub stretch: Option<String>,
 }
 
 impl Default for CameraSection {
@@ -192,6 +209,9 @@ impl Default for CameraSection {
             contrast_drift: 0.1,
             attitude_sigma_deg: 0.3,
             enabled: true,
+            map: None,
+            band: None,
+            stretch: None,
         }
     }
 }
@@ -414,6 +434,9 @@ impl Scenario {
         if let Some(f) = &mut s.base.flight {
             *f = dir.join(&*f);
         }
+        if let Some(m) = &mut s.camera.map {
+            *m = dir.join(&*m);
+        }
         Ok(s)
     }
 
@@ -471,15 +494,32 @@ impl Scenario {
         if let Some(g) = self.map.gsd_m {
             positive("map.gsd_m", g)?;
         }
-        for (key, band) in [("map.band", &self.map.band), ("base.band", &self.base.band)] {
+        for (key, band) in [
+            ("map.band", &self.map.band),
+            ("base.band", &self.base.band),
+            ("camera.band", &self.camera.band),
+        ] {
             if let Some(b) = band {
                 b.parse::<crate::io::tiff::Band>()
                     .map_err(|e| err(key, e.to_string()))?;
             }
         }
-        if let Some(r) = &self.map.stretch {
-            r.parse::<crate::io::geotiff::StretchRule>()
-                .map_err(|e| err("map.stretch", e.to_string()))?;
+        for (key, rule) in [
+            ("map.stretch", &self.map.stretch),
+            ("camera.stretch", &self.camera.stretch),
+        ] {
+            if let Some(r) = rule {
+                r.parse::<crate::io::geotiff::StretchRule>()
+                    .map_err(|e| err(key, e.to_string()))?;
+            }
+        }
+        if self
+            .camera
+            .map
+            .as_ref()
+            .is_some_and(|m| m.as_os_str().is_empty())
+        {
+            return Err(err("camera.map", "must name a file".into()));
         }
         if let Some(d) = self.base.min_separation_m {
             non_negative("base.min_separation_m", d)?;

@@ -503,6 +503,27 @@ impl Map {
     }
 }
 
+/// The local coordinates in `other` of the place at local (x, y) in `map`:
+/// the same projected coordinates when both share a CRS (or neither has
+/// one), else through latitude and longitude (a second image co-registered
+/// with `map`: another band, date or sensor).
+///
+/// # Errors
+/// [`Error::Crs`] when the CRSs differ and one of them has no lat/lon
+/// conversion; [`Error::InvalidParameter`] for a place outside the valid
+/// latitudes and longitudes.
+pub(crate) fn co_registered(map: &Map, other: &Map, x: f64, y: f64) -> Result<(f64, f64)> {
+    if std::ptr::eq(map, other) {
+        return Ok((x, y));
+    }
+    if map.crs() == other.crs() {
+        let (cx, cy) = map.crs_from_local(x, y);
+        return Ok(other.local_from_crs(cx, cy));
+    }
+    let (lat, lon) = map.lat_lon_from_local(x, y)?;
+    other.local_from_lat_lon(lat, lon)
+}
+
 fn check_gsd(gsd_m: f64) -> Result<()> {
     if gsd_m.is_finite() && gsd_m > 0.0 {
         Ok(())
