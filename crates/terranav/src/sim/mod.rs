@@ -84,7 +84,9 @@ impl Mission {
     /// # Errors
     /// Those of [`Scenario::load`]; [`Error::Scenario`] naming `map.path`
     /// or `route.path` (with the line) when the map or route cannot be read
-    /// or the route's camera footprints leave the map.
+    /// or the route's camera footprints leave the map; naming `camera.map`
+    /// or `camera.band` when the camera's image cannot be read, lacks the
+    /// band, or does not cover the route.
     pub fn load(path: &Path) -> Result<Mission> {
         let scenario = Scenario::load(path)?;
         let text = crate::io::limits::read_toml_text(path)?;
