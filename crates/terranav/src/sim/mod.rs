@@ -21,6 +21,7 @@
 //! filter and lies farther than `navigation.wrong_fix_m` from the truth.
 
 pub mod camera;
+mod camera_map;
 pub mod report;
 pub mod scenario;
 pub mod sensors;
@@ -37,7 +38,6 @@ use crate::error::{Error, Result};
 use crate::imagery::ViewGeometry;
 use crate::io::base::{BaseParams, FlightRules, ReferenceBase};
 use crate::io::frame::{FrameOptions, read_gray_with};
-use crate::io::geotiff::{RasterOptions, StretchRule};
 use crate::io::map::Map;
 use crate::io::route::{Checkpoint, Route, Waypoint, read_flight};
 use crate::localization::{MAX_HEADING_SIGMA_DEG, PoseUncertainty, Recognizer, SearchOptions};
@@ -48,6 +48,7 @@ pub use report::{Figures, FixRecord, Summary, TraceRow};
 pub use scenario::Scenario;
 
 use camera::{CameraModel, Drift, Pose};
+use camera_map::{CameraMap, open_camera_map, raster_options};
 use sensors::{Baro, Gnss, Imu, Magnetometer, local_from_body, normal};
 use vehicle::{Vehicle, VehicleParams, Wind};
 
@@ -58,7 +59,7 @@ pub struct Mission {
     /// The scenario.
     pub scenario: Scenario,
     map: Map,
-    camera_map: Option<Map>,
+    camera_map: Option<CameraMap>,
     route: Route,
     checkpoints: Vec<Checkpoint>,
     recognizer: Option<Recognizer>,
@@ -83,26 +84,19 @@ impl Mission {
     /// # Errors
     /// Those of [`Scenario::load`]; [`Error::Scenario`] naming `map.path`
     /// or `route.path` (with the line) when the map or route cannot be read
-    /// or the route's camera footprints leave the map.
+    /// or the route's camera footprints leave the map; naming `camera.map`
+    /// or `camera.band` when the camera's image cannot be read, lacks the
+    /// band, or does not cover the route.
     pub fn load(path: &Path) -> Result<Mission> {
         let scenario = Scenario::load(path)?;
         let text = crate::io::limits::read_toml_text(path)?;
-        let options =
-            RasterOptions {
-                band: match &scenario.map.band {
-                    Some(b) => Some(b.parse().map_err(|e: Error| {
-                        Scenario::error(&text, path, "map.band", e.to_string())
-                    })?),
-                    None => None,
-                },
-                stretch: None,
-                rule: match &scenario.map.stretch {
-                    Some(r) => r.parse().map_err(|e: Error| {
-                        Scenario::error(&text, path, "map.stretch", e.to_string())
-                    })?,
-                    None => StretchRule::default(),
-                },
-            };
+        let options = raster_options(
+            &scenario.map.band,
+            &scenario.map.stretch,
+            ("map.band", "map.stretch"),
+            &text,
+            path,
+        )?;
         let map =
             Map::open_with(&scenario.map.path, scenario.map.gsd_m, &options).map_err(|e| {
                 let key = match e {
@@ -118,8 +112,15 @@ impl Mission {
         } else {
             "route.path"
         };
-        Mission::new(scenario, map, route)
-            .map_err(|e| Scenario::error(&text, path, key, e.to_string()))
+        let camera_map = open_camera_map(&scenario, &text, path)?;
+        let mission = Mission::new(scenario, map, route)
+            .map_err(|e| Scenario::error(&text, path, key, e.to_string()))?;
+        match camera_map {
+            None => Ok(mission),
+            Some(c) => mission
+                .with_co_registered_camera_map(c)
+                .map_err(|e| Scenario::error(&text, path, "camera.map", e.to_string())),
+        }
     }
 
     /// A mission from a scenario and an opened map and route (the
@@ -211,13 +212,6 @@ impl Mission {
             recognizer,
             home: [first.x_m, first.y_m, 0.0],
         })
-    }
-
-    /// The same mission with the camera seeing `map` instead of the base's
-    /// map (same local frame): e.g. the terrain changed, or water.
-    pub fn with_camera_map(mut self, map: Map) -> Mission {
-        self.camera_map = Some(map);
-        self
     }
 
     /// The map of the reference base.
@@ -549,7 +543,6 @@ impl<'a> Runner<'a> {
                         roll_deg: roll,
                         pitch_deg: pitch,
                     };
-                    let cam_map = m.camera_map.as_ref().unwrap_or(&m.map);
                     let mut record = FixRecord {
                         t_s: t,
                         phase,
@@ -574,7 +567,7 @@ impl<'a> Runner<'a> {
                         scale_correction: f64::NAN,
                         true_scale_correction: f64::NAN,
                     };
-                    match camera::render(cam_map, &model, &pose, &drift, rng) {
+                    match m.render_frame(&model, &pose, &drift, rng) {
                         Err(e) => {
                             frames_off_map += 1;
                             record.note = format!("frame not rendered: {e}");
