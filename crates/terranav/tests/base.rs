@@ -214,19 +214,24 @@ fn an_empty_route_and_a_reference_outside_the_map_are_errors() {
 #[test]
 fn bases_of_older_schemas_are_refused_with_a_rebuild_hint() {
     // 1: placeholder profiles; 2: references at the map's own resolution
-    // and stored window features (the layout of version 2 is made here by
-    // hand: its `features` table and `reference` images).
+    // and stored window features; 3: f32 orientation images (the layouts
+    // of versions 2 and 3 are made here by hand: version 2's `features`
+    // table and `reference` images, version 3's 12·M² bytes orientation
+    // blobs).
     let (_, base) = small_base(9);
-    for version in ["1", "2"] {
+    assert!(base.params.uses_orientation());
+    for version in ["1", "2", "3"] {
         let path = temp_dir(&format!("schema{version}")).join("b.tnav");
         base.write(&path).unwrap();
+        let layout = if version == "3" {
+            "UPDATE images SET data = zeroblob(12 * width * width) WHERE kind = 'orientation';"
+        } else {
+            "CREATE TABLE features (seq INTEGER, method TEXT, data BLOB, checksum INTEGER);
+             UPDATE images SET kind = 'reference' WHERE kind = 'fine';"
+        };
         sql(
             &path,
-            &format!(
-                "UPDATE meta SET value = '{version}' WHERE key = 'schema_version';
-                 CREATE TABLE features (seq INTEGER, method TEXT, data BLOB, checksum INTEGER);
-                 UPDATE images SET kind = 'reference' WHERE kind = 'fine';"
-            ),
+            &format!("UPDATE meta SET value = '{version}' WHERE key = 'schema_version'; {layout}"),
         );
         let err = ReferenceBase::open(&path, None).unwrap_err();
         let text = err.to_string();
@@ -236,6 +241,7 @@ fn bases_of_older_schemas_are_refused_with_a_rebuild_hint() {
             "{text}"
         );
     }
+    assert_eq!(SCHEMA_VERSION, 4);
 }
 
 #[test]

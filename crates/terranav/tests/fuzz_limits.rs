@@ -147,6 +147,28 @@ fn a_blob_of_another_size_than_its_parameters_give_is_refused_before_reading() {
 }
 
 #[test]
+fn an_orientation_blob_in_the_old_f32_layout_is_refused_naming_the_8_bit_size() {
+    let path = written_base("limits-base-orientation");
+    let m = small_params().structural_px();
+    // Schema version 3's 12·M² bytes where version 4 stores 24 + 3·M².
+    sql(
+        &path,
+        &format!(
+            "UPDATE images SET data = zeroblob({}) WHERE kind = 'orientation' AND seq = 2;",
+            12 * m * m
+        ),
+    );
+    let err = ReferenceBase::open(&path, None).unwrap_err().to_string();
+    assert!(
+        err.contains("checkpoint 2 orientation image")
+            && err.contains(&format!("{} bytes", 12 * m * m))
+            && err.contains(&format!("expected {} bytes", 24 + 3 * m * m)),
+        "{err}"
+    );
+    remove(&path);
+}
+
+#[test]
 fn a_blob_claiming_more_bytes_than_the_file_has_is_refused_before_reading() {
     let path = written_base("limits-base-claim");
     let mut bytes = std::fs::read(&path).unwrap();

@@ -448,7 +448,7 @@ pub(crate) fn check_base_text(conn: &rusqlite::Connection, path: &Path) -> Resul
 
 /// Checks every image blob of a reference base before any is read: a
 /// structural image is `4 · m²` bytes, an orientation image (three
-/// channels stacked) `12 · m²`, a fine image `8 + f²` (`m`, `f`: the
+/// channels stacked, 8-bit) `24 + 3 · m²`, a fine image `8 + f²` (`m`, `f`: the
 /// sides its parameters give), and none can be larger than the file
 /// (SQLite gives the lengths without loading the blobs). So no blob read
 /// later allocates more than its parameters and the file allow.
@@ -474,7 +474,7 @@ pub(crate) fn check_base_blobs(
         .len();
     let (m, f) = (structural_px as u128, fine_px as u128);
     let (structural, fine) = (4 * m * m, 8 + f * f);
-    let orientation = 3 * structural;
+    let orientation = crate::io::base::ORIENTATION_HEADER_BYTES as u128 + 3 * m * m;
     if structural.max(fine) > u128::from(file_len) {
         return Err(corrupt(format!(
             "its parameters give images of {m}² and {f}² px ({structural} and {fine} bytes), more than the file's {file_len} bytes"
@@ -500,7 +500,7 @@ pub(crate) fn check_base_blobs(
             let expected = match kind.as_str() {
                 "structural" => format!("{structural} bytes ({m}×{m} f32)"),
                 "fine" => format!("{fine} bytes (8 + {f}×{f})"),
-                "orientation" => format!("{orientation} bytes ({m}×3·{m} f32)"),
+                "orientation" => format!("{orientation} bytes (24 + {m}×3·{m})"),
                 _ => "kind structural, orientation or fine".into(),
             };
             Err(corrupt(format!(

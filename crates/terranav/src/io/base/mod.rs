@@ -16,10 +16,14 @@
 //!   defaults, about 180 px across the camera footprint — for the metric
 //!   fix, 8-bit with a scale and offset ([`FineImage`]); coarser pyramid
 //!   levels are 2×2 block means of it, made when needed;
+//! - its **orientation image** when the base uses that representation,
+//!   M × 3M (the three channels stacked), 8-bit with a scale and offset per
+//!   channel (`orient.rs`), decoded to f32 when the base is opened;
 //! - its adequacy profile (JSON).
 //!
 //! A 0.1 m/px orthophoto gives the same few tens of kilobytes per
-//! checkpoint as a 0.5 m/px satellite image.
+//! checkpoint as a 0.5 m/px satellite image (at the defaults, M = 52:
+//! 10,816 + 43,272 + 8,136 bytes of blobs).
 //!
 //! # Schema (version [`SCHEMA_VERSION`])
 //! ```sql
@@ -33,7 +37,11 @@
 //!   height INTEGER, data BLOB, checksum INTEGER, PRIMARY KEY (seq, kind));
 //!   -- kind 'structural': the M×M structural image (f32 LE);
 //!   -- kind 'fine': the fine image (f32 LE offset, f32 LE step, then one
-//!   --   byte per pixel: value = offset + step · byte)
+//!   --   byte per pixel: value = offset + step · byte);
+//!   -- kind 'orientation': the M × 3M orientation image (three pairs of
+//!   --   f32 LE offset, f32 LE step, one per channel, then one byte per
+//!   --   pixel in image order: value = offset_c + step_c · byte; the step
+//!   --   a power of two, so the decoded values are exact)
 //! CREATE TABLE scales (method TEXT PRIMARY KEY, scale REAL NOT NULL);
 //!   -- per-method distance scale for the normalisation before eq. (5)
 //! ```
@@ -46,8 +54,8 @@
 //! Every blob carries an FNV-1a 64 checksum, so a flipped byte inside a blob
 //! is caught even where SQLite's own check (which covers the page structure,
 //! not the payload) passes. [`ReferenceBase::open`] checks the header, the
-//! tables, the schema version, the parameters and the structural images
-//! (which every search reads); each fine image is read and checked on its
+//! tables, the schema version, the parameters and the structural and
+//! orientation images (which every search reads); each fine image is read and checked on its
 //! first use ([`ReferenceBase::fine`]), so a base of thousands of
 //! checkpoints opens at once. [`ReferenceBase::verify`] (`terranav base
 //! verify`) runs SQLite's `quick_check` and checks every blob.
@@ -70,12 +78,14 @@ use crate::method::PerMember;
 
 mod build;
 mod fine;
+mod orient;
 mod params;
 mod profile;
 mod store;
 
 pub use build::{DEFAULT_BLUR_RATIO, FlightBase, FlightRules, SkipReason, SkippedFrame};
 pub use fine::FineImage;
+pub(crate) use orient::HEADER_BYTES as ORIENTATION_HEADER_BYTES;
 pub use params::{
     BaseParams, DEFAULT_FINE_FACTOR, DEFAULT_METHODS, DEFAULT_ORIENTATION_METHODS,
     DEFAULT_REPRESENTATIONS, ReferenceSource, SourceKind,
@@ -85,13 +95,14 @@ pub use store::fnv1a64;
 
 /// Schema version this library writes and reads.
 ///
-/// Version 3: resolution-independent references (the fine image at a fixed
-/// number of samples per structural pixel, 8-bit, read on first use; no
-/// stored window features). Version 2 stored the reference at the map's
+/// Version 4: the orientation image in 8 bits per channel (version 3
+/// stored it as f32, 12·M² bytes). Version 3: resolution-independent
+/// references (the fine image at a fixed number of samples per structural
+/// pixel, 8-bit, read on first use; no stored window features). Version 2 stored the reference at the map's
 /// own resolution (f32) and the centred window's features; version 1 had
 /// equal-weight placeholder profiles. Older bases are refused with a
 /// rebuild hint.
-pub const SCHEMA_VERSION: i64 = 3;
+pub const SCHEMA_VERSION: i64 = 4;
 
 /// The tables every base has.
 pub const TABLES: [&str; 4] = ["meta", "checkpoints", "images", "scales"];
@@ -104,7 +115,8 @@ pub struct ReferenceCheckpoint {
     /// M×M structural image of the checkpoint's ground (N-scale pixels).
     pub structural: GrayImage,
     /// Its orientation image (M × 3M, the three channels stacked), when
-    /// the base uses that representation.
+    /// the base uses that representation: the values the base file stores
+    /// (8-bit per channel, decoded).
     pub orientation: Option<GrayImage>,
     /// Adequacy profile of this checkpoint (JSON text; see [`Profile`]).
     pub profile: String,
@@ -113,7 +125,9 @@ pub struct ReferenceCheckpoint {
 }
 
 impl ReferenceCheckpoint {
-    /// A checkpoint with its fine image in memory.
+    /// A checkpoint with its fine image in memory; its orientation image
+    /// quantised as the base file stores it, so a written base reads back
+    /// equal.
     pub fn new(
         checkpoint: Checkpoint,
         structural: GrayImage,
@@ -126,7 +140,7 @@ impl ReferenceCheckpoint {
         ReferenceCheckpoint {
             checkpoint,
             structural,
-            orientation,
+            orientation: orientation.map(orient::snap),
             profile,
             fine: slot,
         }

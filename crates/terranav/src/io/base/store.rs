@@ -8,7 +8,7 @@ use rusqlite::{Connection, OpenFlags, params};
 
 use super::{
     BaseParams, BlobSource, FineImage, Profile, ReferenceBase, ReferenceCheckpoint, SCHEMA_VERSION,
-    TABLES,
+    TABLES, orient,
 };
 use crate::error::{Error, Result};
 use crate::imagery::{GrayImage, Representation};
@@ -38,7 +38,8 @@ impl ReferenceBase {
     /// # Errors
     /// [`Error::Database`] / [`Error::Io`] naming the file;
     /// [`Error::BaseCorrupt`] when a fine image of an opened base cannot be
-    /// read.
+    /// read; [`Error::InvalidParameter`] for an orientation image that is
+    /// not M × 3M.
     pub fn write_with_hook(
         &self,
         path: &Path,
@@ -142,7 +143,14 @@ impl ReferenceBase {
                 ("fine", fine.side(), fine.side(), fine.to_blob()),
             ];
             if let Some(o) = &rc.orientation {
-                blobs.push(("orientation", o.width(), o.height(), f32_blob(o.pixels())));
+                let blob = orient::to_blob(o).map_err(|message| {
+                    Error::invalid(
+                        "orientation image",
+                        format!("checkpoint {}", c.seq),
+                        message,
+                    )
+                })?;
+                blobs.push(("orientation", o.width(), o.height(), blob));
             }
             for (kind, w, h, blob) in blobs {
                 tx.execute(
@@ -168,7 +176,8 @@ impl ReferenceBase {
     /// Opens a base, checking (in order) that the file exists and is a
     /// complete SQLite database (header, length), every table, the schema
     /// version, the parameters (equal to `expected` when given), the
-    /// profiles and scales, and every structural image's checksum and size.
+    /// profiles and scales, and every structural and orientation image's
+    /// checksum and size (the orientation images decoded to f32).
     /// The fine images are read and checked on first use
     /// ([`ReferenceBase::fine`]); [`ReferenceBase::verify`] checks
     /// everything at once.
@@ -285,13 +294,7 @@ impl ReferenceBase {
                 let structural = f32_image(path, seq, "structural", (w, h, &data, sum), (m, m))?;
                 let orientation = if params.uses_orientation() {
                     let (w, h, data, sum) = blob(11)?.ok_or_else(|| missing("orientation"))?;
-                    Some(f32_image(
-                        path,
-                        seq,
-                        "orientation",
-                        (w, h, &data, sum),
-                        (m, 3 * m),
-                    )?)
+                    Some(orientation_image(path, seq, (w, h, &data, sum), m)?)
                 } else {
                     None
                 };
@@ -412,7 +415,7 @@ fn read_scales(conn: &Connection, path: &Path) -> Result<PerMember<f64>> {
 /// An image row of the `images` table: width, height, data, checksum.
 type Blob = (i64, i64, Vec<u8>, i64);
 
-/// Checks a blob (checksum, size) and decodes an f32 image of `side`².
+/// Checks a blob (checksum, size) and decodes an f32 image of `ew` × `eh`.
 fn f32_image(
     path: &Path,
     seq: usize,
@@ -438,6 +441,26 @@ fn f32_image(
         .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
         .collect();
     GrayImage::new(ew, eh, px).map_err(|e| corrupt(e.to_string()))
+}
+
+/// Checks an orientation blob (checksum, size) and decodes it (M × 3M).
+fn orientation_image(
+    path: &Path,
+    seq: usize,
+    (w, h, data, sum): (i64, i64, &[u8], i64),
+    m: usize,
+) -> Result<GrayImage> {
+    let corrupt = |message: String| Error::BaseCorrupt {
+        path: path.to_path_buf(),
+        message: format!("checkpoint {seq} orientation image: {message}"),
+    };
+    if fnv1a64(data) as i64 != sum {
+        return Err(corrupt("checksum mismatch".into()));
+    }
+    if w as usize != m || h as usize != 3 * m {
+        return Err(corrupt(format!("{w}×{h}, expected {m}×{}", 3 * m)));
+    }
+    orient::from_blob(data, m).map_err(corrupt)
 }
 
 /// Reads and checks checkpoint `seq`'s fine image (`side`²).
