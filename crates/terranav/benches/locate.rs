@@ -4,105 +4,19 @@
 //! shortlist), brute force on the same shortlist, and the NCC baseline on the
 //! same query (1,000 only).
 
+mod common;
+
 use criterion::{Criterion, criterion_main};
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
 use terranav::GrayImage;
-use terranav::Methods;
 use terranav::io::base::{BaseParams, ReferenceBase};
-use terranav::io::route::Checkpoint;
 use terranav::localization::{Recognizer, SearchOptions};
-
-/// A smooth random texture of `side` pixels: white noise box-blurred (5×5,
-/// separable) twice.
-fn texture(side: usize, rng: &mut ChaCha8Rng) -> Vec<f32> {
-    let mut v: Vec<f32> = (0..side * side)
-        .map(|_| rng.random_range(0.0..1.0))
-        .collect();
-    let mut tmp = vec![0.0f32; side * side];
-    for _ in 0..2 {
-        blur(&v, &mut tmp, side, true);
-        blur(&tmp, &mut v, side, false);
-    }
-    v
-}
-
-/// One pass of a 5-tap box blur along x or y (clamped at the borders).
-fn blur(src: &[f32], dst: &mut [f32], side: usize, horizontal: bool) {
-    for y in 0..side {
-        for x in 0..side {
-            let mut s = 0.0;
-            let mut n = 0.0;
-            for d in -2i64..=2 {
-                let (xx, yy) = if horizontal {
-                    (x as i64 + d, y as i64)
-                } else {
-                    (x as i64, y as i64 + d)
-                };
-                if xx >= 0 && yy >= 0 && (xx as usize) < side && (yy as usize) < side {
-                    s += src[yy as usize * side + xx as usize];
-                    n += 1.0;
-                }
-            }
-            dst[y * side + x] = s / n;
-        }
-    }
-}
-
-/// `count` distinct reference images: crops of one large texture on a grid
-/// 40 px apart (beyond the search range of ±25 px at the base GSD), each
-/// under one of the 8 flips/rotations of the square, so no two checkpoints
-/// show the same ground at a reachable offset.
-fn references(count: usize, side: usize, rng: &mut ChaCha8Rng) -> Vec<GrayImage> {
-    let step = 40;
-    let positions = (count.div_ceil(8) as f64).sqrt().ceil() as usize;
-    let big = positions * step + side;
-    let tex = texture(big, rng);
-    (0..count)
-        .map(|i| {
-            let (cell, t) = (i / 8, i % 8);
-            let (x0, y0) = ((cell % positions) * step, (cell / positions) * step);
-            let px: Vec<f32> = (0..side * side)
-                .map(|k| {
-                    let (mut x, mut y) = (k % side, k / side);
-                    if t & 1 == 1 {
-                        x = side - 1 - x;
-                    }
-                    if t & 2 == 2 {
-                        y = side - 1 - y;
-                    }
-                    if t & 4 == 4 {
-                        std::mem::swap(&mut x, &mut y);
-                    }
-                    tex[(y0 + y) * big + x0 + x]
-                })
-                .collect();
-            GrayImage::new(side, side, px).unwrap()
-        })
-        .collect()
-}
 
 fn base(count: usize) -> (ReferenceBase, GrayImage, GrayImage) {
     let mut params = BaseParams::new(60.0, (116, 116), 50.0).unwrap();
     // Queries made from structural images: brightness members only.
     params.representations = vec![terranav::imagery::Representation::Brightness];
-    let methods = Methods::new(&params.method_config).unwrap();
-    let mut rng = ChaCha8Rng::seed_from_u64(7);
-    let side = params.reference_px();
-    let mut cps = Vec::with_capacity(count);
-    for (i, img) in references(count, side, &mut rng).into_iter().enumerate() {
-        let cp = Checkpoint {
-            seq: i,
-            x_m: i as f64 * 30.0,
-            y_m: 0.0,
-            z_m: 50.0,
-            heading_deg: 90.0,
-            distance_m: i as f64 * 30.0,
-        };
-        cps.push(ReferenceBase::reference_checkpoint(cp, &img, &params).unwrap());
-    }
-    let query = cps[count / 2].structural.clone();
-    let b = ReferenceBase::from_checkpoints(params, cps, &methods).unwrap();
+    let b = common::synthetic_base(count, params);
+    let query = b.checkpoints[count / 2].structural.clone();
     // The query: the centre window of one checkpoint, shifted 3 px east and
     // 2 px north; its fine working area the same ground at the fine sampling.
     let r = b.params.search_radius_px();
