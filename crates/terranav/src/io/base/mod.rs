@@ -51,7 +51,8 @@
 //! about a microsecond).
 //!
 //! # Checking
-//! Every blob carries an FNV-1a 64 checksum, so a flipped byte inside a blob
+//! Every blob carries a checksum (FNV-1a 64 over 8-byte words; version 3
+//! hashed byte by byte), so a flipped byte inside a blob
 //! is caught even where SQLite's own check (which covers the page structure,
 //! not the payload) passes. [`ReferenceBase::open`] checks the header, the
 //! tables, the schema version, the parameters and the structural and
@@ -96,7 +97,7 @@ pub use store::fnv1a64;
 /// Schema version this library writes and reads.
 ///
 /// Version 4: the orientation image in 8 bits per channel (version 3
-/// stored it as f32, 12·M² bytes). Version 3: resolution-independent
+/// stored it as f32, 12·M² bytes), blob checksums over 8-byte words. Version 3: resolution-independent
 /// references (the fine image at a fixed number of samples per structural
 /// pixel, 8-bit, read on first use; no stored window features). Version 2 stored the reference at the map's
 /// own resolution (f32) and the centred window's features; version 1 had

@@ -109,7 +109,8 @@ pub(crate) fn from_blob(blob: &[u8], m: usize) -> std::result::Result<GrayImage,
         if !(offset.is_finite() && step.is_finite() && step > 0.0) {
             return Err(format!("channel {c}: scale offset {offset}, step {step}"));
         }
-        px.extend(bytes.iter().map(|&b| decode(offset, step, b)));
+        let value: [f32; 256] = std::array::from_fn(|b| decode(offset, step, b as u8));
+        px.extend(bytes.iter().map(|&b| value[usize::from(b)]));
     }
     GrayImage::new(m, CHANNELS * m, px).map_err(|e| e.to_string())
 }

@@ -25,6 +25,31 @@ pub fn fnv1a64(bytes: &[u8]) -> u64 {
     h
 }
 
+/// The checksum of a blob (schema version 4): FNV-1a 64 over the blob's
+/// 8-byte little-endian words, then over its last `len mod 8` bytes —
+/// a multiply per 8 bytes, so checking the structural and orientation
+/// images of thousands of checkpoints at open takes milliseconds. Each
+/// step (xor a word, multiply by the odd FNV prime) is a bijection of the
+/// state, so any change within one word, a flipped byte among them,
+/// always changes the checksum.
+pub(crate) fn blob_checksum(bytes: &[u8]) -> u64 {
+    const PRIME: u64 = 0x0000_0100_0000_01b3;
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    let words = bytes.chunks_exact(8);
+    let tail = words.remainder();
+    for w in words {
+        let mut a = [0u8; 8];
+        a.copy_from_slice(w);
+        h ^= u64::from_le_bytes(a);
+        h = h.wrapping_mul(PRIME);
+    }
+    for &b in tail {
+        h ^= u64::from(b);
+        h = h.wrapping_mul(PRIME);
+    }
+    h
+}
+
 fn f32_blob(values: &[f32]) -> Vec<u8> {
     values.iter().flat_map(|v| v.to_le_bytes()).collect()
 }
@@ -161,7 +186,7 @@ impl ReferenceBase {
                         w as i64,
                         h as i64,
                         blob,
-                        fnv1a64(&blob) as i64
+                        blob_checksum(&blob) as i64
                     ],
                 )
                 .map_err(db)?;
@@ -197,6 +222,14 @@ impl ReferenceBase {
         let sql = |e: rusqlite::Error| corrupt(e.to_string());
         let conn =
             Connection::open_with_flags(path, OpenFlags::SQLITE_OPEN_READ_ONLY).map_err(sql)?;
+        // Read the pages through a memory map (up to 1 GiB of the file):
+        // opening reads every page (the blob sizes, then the structural and
+        // orientation images, which share pages with the fine images), and
+        // copying them through read(2) cost as much as checking them. A
+        // base is replaced by a rename (`write`), never rewritten in place,
+        // so the mapped file does not shrink under the map.
+        conn.pragma_update(None, "mmap_size", 1i64 << 30)
+            .map_err(sql)?;
         for table in TABLES {
             let n: i64 = conn
                 .query_row(
@@ -278,23 +311,15 @@ impl ReferenceBase {
                 let profile: String = r.get(6).map_err(sql)?;
                 Profile::from_json(&profile)
                     .map_err(|e| corrupt(format!("checkpoint {seq}: {e}")))?;
-                let blob = |at: usize| -> Result<Option<Blob>> {
-                    let w = r.get::<_, Option<i64>>(at).map_err(sql)?;
-                    let h = r.get::<_, Option<i64>>(at + 1).map_err(sql)?;
-                    let data = r.get::<_, Option<Vec<u8>>>(at + 2).map_err(sql)?;
-                    let sum = r.get::<_, Option<i64>>(at + 3).map_err(sql)?;
-                    Ok(match (w, h, data, sum) {
-                        (Some(w), Some(h), Some(d), Some(s)) => Some((w, h, d, s)),
-                        _ => None,
-                    })
-                };
+                // The blobs borrowed from the row (no copy).
+                let blob = |at: usize| blob_at(r, at).map_err(sql);
                 let missing =
                     |kind: &str| corrupt(format!("checkpoint {seq} {kind} image: missing"));
                 let (w, h, data, sum) = blob(7)?.ok_or_else(|| missing("structural"))?;
-                let structural = f32_image(path, seq, "structural", (w, h, &data, sum), (m, m))?;
+                let structural = f32_image(path, seq, "structural", (w, h, data, sum), (m, m))?;
                 let orientation = if params.uses_orientation() {
                     let (w, h, data, sum) = blob(11)?.ok_or_else(|| missing("orientation"))?;
-                    Some(orientation_image(path, seq, (w, h, &data, sum), m)?)
+                    Some(orientation_image(path, seq, (w, h, data, sum), m)?)
                 } else {
                     None
                 };
@@ -413,7 +438,22 @@ fn read_scales(conn: &Connection, path: &Path) -> Result<PerMember<f64>> {
 }
 
 /// An image row of the `images` table: width, height, data, checksum.
-type Blob = (i64, i64, Vec<u8>, i64);
+type Blob<'r> = (i64, i64, &'r [u8], i64);
+
+/// The image row in columns `at..at + 4` of `r` (`None` where the join
+/// found none), its data borrowed from the row.
+fn blob_at<'r>(r: &'r rusqlite::Row<'_>, at: usize) -> rusqlite::Result<Option<Blob<'r>>> {
+    let w = r.get::<_, Option<i64>>(at)?;
+    let h = r.get::<_, Option<i64>>(at + 1)?;
+    let data = r.get_ref(at + 2)?.as_blob_or_null().map_err(|e| {
+        rusqlite::Error::FromSqlConversionFailure(at + 2, rusqlite::types::Type::Blob, Box::new(e))
+    })?;
+    let sum = r.get::<_, Option<i64>>(at + 3)?;
+    Ok(match (w, h, data, sum) {
+        (Some(w), Some(h), Some(d), Some(s)) => Some((w, h, d, s)),
+        _ => None,
+    })
+}
 
 /// Checks a blob (checksum, size) and decodes an f32 image of `ew` × `eh`.
 fn f32_image(
@@ -427,7 +467,7 @@ fn f32_image(
         path: path.to_path_buf(),
         message: format!("checkpoint {seq} {kind} image: {message}"),
     };
-    if fnv1a64(data) as i64 != sum {
+    if blob_checksum(data) as i64 != sum {
         return Err(corrupt("checksum mismatch".into()));
     }
     if w as usize != ew || h as usize != eh || data.len() != 4 * ew * eh {
@@ -454,7 +494,7 @@ fn orientation_image(
         path: path.to_path_buf(),
         message: format!("checkpoint {seq} orientation image: {message}"),
     };
-    if fnv1a64(data) as i64 != sum {
+    if blob_checksum(data) as i64 != sum {
         return Err(corrupt("checksum mismatch".into()));
     }
     if w as usize != m || h as usize != 3 * m {
@@ -481,7 +521,7 @@ pub(super) fn read_fine(
             |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?, r.get(3)?)),
         )
         .map_err(|e| corrupt(e.to_string()))?;
-    if fnv1a64(&data) as i64 != sum {
+    if blob_checksum(&data) as i64 != sum {
         return Err(corrupt("checksum mismatch".into()));
     }
     if w as usize != side || h as usize != side {
@@ -553,5 +593,28 @@ fn first_difference(
         }
         _ if a == b => None,
         _ => Some((prefix.to_string(), a.to_string(), b.to_string())),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_flipped_byte_changes_the_blob_checksum() {
+        // 8-byte words and a 5-byte tail; against the byte-wise FNV-1a as a
+        // check that both are hashes of the content, not of the length.
+        let blob: Vec<u8> = (0..45u32).map(|i| (i * 73 % 251) as u8).collect();
+        let sum = blob_checksum(&blob);
+        assert_ne!(sum, blob_checksum(&blob[..44]));
+        assert_ne!(sum, fnv1a64(&blob));
+        for i in 0..blob.len() {
+            for bit in 0..8 {
+                let mut b = blob.clone();
+                b[i] ^= 1 << bit;
+                assert_ne!(blob_checksum(&b), sum, "byte {i} bit {bit}");
+            }
+        }
+        assert_eq!(blob_checksum(&[]), 0xcbf2_9ce4_8422_2325);
     }
 }
