@@ -31,7 +31,7 @@ pub(crate) fn blob_len(m: usize) -> usize {
 fn channel_scale(values: &[f32]) -> (f32, f32) {
     let lo = values.iter().copied().fold(f32::INFINITY, f32::min);
     let hi = values.iter().copied().fold(f32::NEG_INFINITY, f32::max);
-    if !(hi > lo) {
+    if hi <= lo {
         // Constant (or empty): every byte 0, the value the offset.
         return (if lo.is_finite() { lo } else { 0.0 }, 1.0);
     }
