@@ -225,9 +225,11 @@ impl ReferenceBase {
         // Read the pages through a memory map (up to 1 GiB of the file):
         // opening reads every page (the blob sizes, then the structural and
         // orientation images, which share pages with the fine images), and
-        // copying them through read(2) cost as much as checking them. A
-        // base is replaced by a rename (`write`), never rewritten in place,
-        // so the mapped file does not shrink under the map.
+        // copying them through read(2) cost as much as checking them. The
+        // map is dropped at the end of `open` (the fine images read later
+        // go through read(2)), so a file truncated in place by another
+        // program while a flight runs is an error, not a SIGBUS; `write`
+        // replaces a base by a rename, never in place.
         conn.pragma_update(None, "mmap_size", 1i64 << 30)
             .map_err(sql)?;
         for table in TABLES {
@@ -334,6 +336,7 @@ impl ReferenceBase {
         if checkpoints.is_empty() {
             return Err(corrupt("no checkpoints".into()));
         }
+        conn.pragma_update(None, "mmap_size", 0i64).map_err(sql)?;
         Ok(ReferenceBase {
             params,
             checkpoints,
