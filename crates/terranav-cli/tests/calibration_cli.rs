@@ -1,7 +1,8 @@
 //! The reliability threshold calibrated on decoys end to end: `base build`
 //! calibrates and says so, `base info` (text and JSON) prints it, `eval`
 //! uses it unless `--min-reliability` is given and draws the calibration
-//! curve; bad flags are refused naming them, with no file left.
+//! curve; bad flags are refused naming them, with no file left; `base
+//! verify` checks the whole base.
 
 mod common;
 use common::{ATLANTA, fails_with, stderr, stdout, temp_dir, terranav};
@@ -49,6 +50,10 @@ fn build_calibrates_info_prints_and_eval_uses_the_threshold() {
     );
     let info = stdout(&terranav(&["base", "info", b]));
     assert!(info.contains("calibrated on 40 decoys"), "{info}");
+    // `base verify` reads and checks everything.
+    let out = terranav(&["base", "verify", b]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert!(stdout(&out).contains(": ok ("), "{}", stdout(&out));
     let json: serde_json::Value =
         serde_json::from_str(&stdout(&terranav(&["base", "info", b, "--json"]))).unwrap();
     let c = &json["calibration"];
@@ -74,6 +79,8 @@ fn build_calibrates_info_prints_and_eval_uses_the_threshold() {
     assert_eq!(v["min_reliability"].as_f64().unwrap(), threshold);
     let png = std::fs::read(&curve).unwrap();
     assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+    // Not a base: refused naming the file.
+    fails_with(&["base", "verify", curve.to_str().unwrap()], &["curve.png"]);
     // 61 thresholds for each of the ensemble and NCC.
     assert_eq!(v["curve"].as_array().unwrap().len(), 122);
     let v = eval(&["--min-reliability", "0.5"]);

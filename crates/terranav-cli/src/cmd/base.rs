@@ -27,6 +27,19 @@ pub struct Args {
 enum Command {
     Build(Box<BuildArgs>),
     Info(InfoArgs),
+    Verify(VerifyArgs),
+}
+
+/// Check a whole base: what opening it checks (tables, schema, parameters,
+/// the calibrated threshold, the structural and orientation images), then
+/// SQLite's quick_check of the whole file and every fine image read and
+/// checked (opening reads those lazily, on first use). Exit 0 when sound;
+/// otherwise the first problem, naming the file, and a non-zero exit.
+#[derive(clap::Args)]
+pub struct VerifyArgs {
+    /// The base file.
+    #[arg(value_name = "BASE")]
+    pub base: PathBuf,
 }
 
 /// Build a reference base, in one SQLite file written atomically. Its
@@ -167,7 +180,21 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     match args.command {
         Command::Build(a) => build(*a),
         Command::Info(a) => info::info(a),
+        Command::Verify(a) => verify(&a),
     }
+}
+
+/// `terranav base verify`.
+fn verify(args: &VerifyArgs) -> anyhow::Result<()> {
+    let base = ReferenceBase::open(&args.base, None)?;
+    base.verify()?;
+    outln!(
+        "{}: ok ({} checkpoints: tables, schema {}, parameters, every image's checksum, SQLite quick_check)",
+        args.base.display(),
+        base.checkpoints.len(),
+        terranav::io::base::SCHEMA_VERSION
+    )?;
+    Ok(())
 }
 
 fn parse_px(text: &str) -> anyhow::Result<(usize, usize)> {

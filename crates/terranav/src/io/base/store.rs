@@ -8,7 +8,7 @@ use rusqlite::{Connection, OpenFlags, params};
 
 use super::{
     BaseParams, BlobSource, Calibration, FineImage, Profile, ReferenceBase, ReferenceCheckpoint,
-    SCHEMA_VERSION, TABLES,
+    SCHEMA_VERSION, TABLES, orient,
 };
 use crate::error::{Error, Result};
 use crate::imagery::{GrayImage, Representation};
@@ -21,6 +21,31 @@ pub fn fnv1a64(bytes: &[u8]) -> u64 {
     for &b in bytes {
         h ^= u64::from(b);
         h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    h
+}
+
+/// The checksum of a blob (schema version 4): FNV-1a 64 over the blob's
+/// 8-byte little-endian words, then over its last `len mod 8` bytes —
+/// a multiply per 8 bytes, so checking the structural and orientation
+/// images of thousands of checkpoints at open takes milliseconds. Each
+/// step (xor a word, multiply by the odd FNV prime) is a bijection of the
+/// state, so any change within one word, a flipped byte among them,
+/// always changes the checksum.
+pub(crate) fn blob_checksum(bytes: &[u8]) -> u64 {
+    const PRIME: u64 = 0x0000_0100_0000_01b3;
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    let words = bytes.chunks_exact(8);
+    let tail = words.remainder();
+    for w in words {
+        let mut a = [0u8; 8];
+        a.copy_from_slice(w);
+        h ^= u64::from_le_bytes(a);
+        h = h.wrapping_mul(PRIME);
+    }
+    for &b in tail {
+        h ^= u64::from(b);
+        h = h.wrapping_mul(PRIME);
     }
     h
 }
@@ -38,7 +63,8 @@ impl ReferenceBase {
     /// # Errors
     /// [`Error::Database`] / [`Error::Io`] naming the file;
     /// [`Error::BaseCorrupt`] when a fine image of an opened base cannot be
-    /// read.
+    /// read; [`Error::InvalidParameter`] for an orientation image that is
+    /// not M × 3M.
     pub fn write_with_hook(
         &self,
         path: &Path,
@@ -153,7 +179,14 @@ impl ReferenceBase {
                 ("fine", fine.side(), fine.side(), fine.to_blob()),
             ];
             if let Some(o) = &rc.orientation {
-                blobs.push(("orientation", o.width(), o.height(), f32_blob(o.pixels())));
+                let blob = orient::to_blob(o).map_err(|message| {
+                    Error::invalid(
+                        "orientation image",
+                        format!("checkpoint {}", c.seq),
+                        message,
+                    )
+                })?;
+                blobs.push(("orientation", o.width(), o.height(), blob));
             }
             for (kind, w, h, blob) in blobs {
                 tx.execute(
@@ -164,7 +197,7 @@ impl ReferenceBase {
                         w as i64,
                         h as i64,
                         blob,
-                        fnv1a64(&blob) as i64
+                        blob_checksum(&blob) as i64
                     ],
                 )
                 .map_err(db)?;
@@ -179,7 +212,8 @@ impl ReferenceBase {
     /// Opens a base, checking (in order) that the file exists and is a
     /// complete SQLite database (header, length), every table, the schema
     /// version, the parameters (equal to `expected` when given), the
-    /// profiles and scales, and every structural image's checksum and size.
+    /// profiles and scales, and every structural and orientation image's
+    /// checksum and size (the orientation images decoded to f32).
     /// The fine images are read and checked on first use
     /// ([`ReferenceBase::fine`]); [`ReferenceBase::verify`] checks
     /// everything at once.
@@ -199,6 +233,16 @@ impl ReferenceBase {
         let sql = |e: rusqlite::Error| corrupt(e.to_string());
         let conn =
             Connection::open_with_flags(path, OpenFlags::SQLITE_OPEN_READ_ONLY).map_err(sql)?;
+        // Read the pages through a memory map (up to 1 GiB of the file):
+        // opening reads every page (the blob sizes, then the structural and
+        // orientation images, which share pages with the fine images), and
+        // copying them through read(2) cost as much as checking them. The
+        // map is dropped at the end of `open` (the fine images read later
+        // go through read(2)), so a file truncated in place by another
+        // program while a flight runs is an error, not a SIGBUS; `write`
+        // replaces a base by a rename, never in place.
+        conn.pragma_update(None, "mmap_size", 1i64 << 30)
+            .map_err(sql)?;
         for table in TABLES {
             let n: i64 = conn
                 .query_row(
@@ -295,29 +339,15 @@ impl ReferenceBase {
                 let profile: String = r.get(6).map_err(sql)?;
                 Profile::from_json(&profile)
                     .map_err(|e| corrupt(format!("checkpoint {seq}: {e}")))?;
-                let blob = |at: usize| -> Result<Option<Blob>> {
-                    let w = r.get::<_, Option<i64>>(at).map_err(sql)?;
-                    let h = r.get::<_, Option<i64>>(at + 1).map_err(sql)?;
-                    let data = r.get::<_, Option<Vec<u8>>>(at + 2).map_err(sql)?;
-                    let sum = r.get::<_, Option<i64>>(at + 3).map_err(sql)?;
-                    Ok(match (w, h, data, sum) {
-                        (Some(w), Some(h), Some(d), Some(s)) => Some((w, h, d, s)),
-                        _ => None,
-                    })
-                };
+                // The blobs borrowed from the row (no copy).
+                let blob = |at: usize| blob_at(r, at).map_err(sql);
                 let missing =
                     |kind: &str| corrupt(format!("checkpoint {seq} {kind} image: missing"));
                 let (w, h, data, sum) = blob(7)?.ok_or_else(|| missing("structural"))?;
-                let structural = f32_image(path, seq, "structural", (w, h, &data, sum), (m, m))?;
+                let structural = f32_image(path, seq, "structural", (w, h, data, sum), (m, m))?;
                 let orientation = if params.uses_orientation() {
                     let (w, h, data, sum) = blob(11)?.ok_or_else(|| missing("orientation"))?;
-                    Some(f32_image(
-                        path,
-                        seq,
-                        "orientation",
-                        (w, h, &data, sum),
-                        (m, 3 * m),
-                    )?)
+                    Some(orientation_image(path, seq, (w, h, data, sum), m)?)
                 } else {
                     None
                 };
@@ -332,6 +362,7 @@ impl ReferenceBase {
         if checkpoints.is_empty() {
             return Err(corrupt("no checkpoints".into()));
         }
+        conn.pragma_update(None, "mmap_size", 0i64).map_err(sql)?;
         Ok(ReferenceBase {
             params,
             checkpoints,
@@ -437,9 +468,24 @@ fn read_scales(conn: &Connection, path: &Path) -> Result<PerMember<f64>> {
 }
 
 /// An image row of the `images` table: width, height, data, checksum.
-type Blob = (i64, i64, Vec<u8>, i64);
+type Blob<'r> = (i64, i64, &'r [u8], i64);
 
-/// Checks a blob (checksum, size) and decodes an f32 image of `side`².
+/// The image row in columns `at..at + 4` of `r` (`None` where the join
+/// found none), its data borrowed from the row.
+fn blob_at<'r>(r: &'r rusqlite::Row<'_>, at: usize) -> rusqlite::Result<Option<Blob<'r>>> {
+    let w = r.get::<_, Option<i64>>(at)?;
+    let h = r.get::<_, Option<i64>>(at + 1)?;
+    let data = r.get_ref(at + 2)?.as_blob_or_null().map_err(|e| {
+        rusqlite::Error::FromSqlConversionFailure(at + 2, rusqlite::types::Type::Blob, Box::new(e))
+    })?;
+    let sum = r.get::<_, Option<i64>>(at + 3)?;
+    Ok(match (w, h, data, sum) {
+        (Some(w), Some(h), Some(d), Some(s)) => Some((w, h, d, s)),
+        _ => None,
+    })
+}
+
+/// Checks a blob (checksum, size) and decodes an f32 image of `ew` × `eh`.
 fn f32_image(
     path: &Path,
     seq: usize,
@@ -451,7 +497,7 @@ fn f32_image(
         path: path.to_path_buf(),
         message: format!("checkpoint {seq} {kind} image: {message}"),
     };
-    if fnv1a64(data) as i64 != sum {
+    if blob_checksum(data) as i64 != sum {
         return Err(corrupt("checksum mismatch".into()));
     }
     if w as usize != ew || h as usize != eh || data.len() != 4 * ew * eh {
@@ -465,6 +511,26 @@ fn f32_image(
         .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
         .collect();
     GrayImage::new(ew, eh, px).map_err(|e| corrupt(e.to_string()))
+}
+
+/// Checks an orientation blob (checksum, size) and decodes it (M × 3M).
+fn orientation_image(
+    path: &Path,
+    seq: usize,
+    (w, h, data, sum): (i64, i64, &[u8], i64),
+    m: usize,
+) -> Result<GrayImage> {
+    let corrupt = |message: String| Error::BaseCorrupt {
+        path: path.to_path_buf(),
+        message: format!("checkpoint {seq} orientation image: {message}"),
+    };
+    if blob_checksum(data) as i64 != sum {
+        return Err(corrupt("checksum mismatch".into()));
+    }
+    if w as usize != m || h as usize != 3 * m {
+        return Err(corrupt(format!("{w}×{h}, expected {m}×{}", 3 * m)));
+    }
+    orient::from_blob(data, m).map_err(corrupt)
 }
 
 /// Reads and checks checkpoint `seq`'s fine image (`side`²).
@@ -485,7 +551,7 @@ pub(super) fn read_fine(
             |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?, r.get(3)?)),
         )
         .map_err(|e| corrupt(e.to_string()))?;
-    if fnv1a64(&data) as i64 != sum {
+    if blob_checksum(&data) as i64 != sum {
         return Err(corrupt("checksum mismatch".into()));
     }
     if w as usize != side || h as usize != side {
@@ -557,5 +623,28 @@ fn first_difference(
         }
         _ if a == b => None,
         _ => Some((prefix.to_string(), a.to_string(), b.to_string())),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_flipped_byte_changes_the_blob_checksum() {
+        // 8-byte words and a 5-byte tail; against the byte-wise FNV-1a as a
+        // check that both are hashes of the content, not of the length.
+        let blob: Vec<u8> = (0..45u32).map(|i| (i * 73 % 251) as u8).collect();
+        let sum = blob_checksum(&blob);
+        assert_ne!(sum, blob_checksum(&blob[..44]));
+        assert_ne!(sum, fnv1a64(&blob));
+        for i in 0..blob.len() {
+            for bit in 0..8 {
+                let mut b = blob.clone();
+                b[i] ^= 1 << bit;
+                assert_ne!(blob_checksum(&b), sum, "byte {i} bit {bit}");
+            }
+        }
+        assert_eq!(blob_checksum(&[]), 0xcbf2_9ce4_8422_2325);
     }
 }
