@@ -16,7 +16,7 @@ use crate::out::outln;
 mod info;
 mod sources;
 
-/// Build or inspect a reference base.
+/// Build, inspect or verify a reference base.
 #[derive(clap::Args)]
 pub struct Args {
     #[command(subcommand)]
