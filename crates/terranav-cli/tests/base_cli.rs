@@ -127,11 +127,10 @@ fn bad_inputs_give_clear_errors_and_leave_no_file() {
         assert!(e.contains(needle), "expected {needle:?} in {e}");
         assert!(!e.contains("panicked"), "{e}");
     };
+    // Indexed below: 3 the map, 5 the route, 7 the spacing.
     let mut args = vec![
         "base",
         "build",
-        "--decoys",
-        "0",
         "--map",
         ATLANTA,
         "--route",
@@ -142,6 +141,8 @@ fn bad_inputs_give_clear_errors_and_leave_no_file() {
         "50",
         "--out",
         out_s,
+        "--decoys",
+        "0",
     ];
     expect(terranav(&args), "--spacing-m");
     args[7] = "-5";
