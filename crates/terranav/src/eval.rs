@@ -280,9 +280,14 @@ pub fn evaluate(
             progress(trial + 1, config.trials);
             continue;
         };
+        // Right: the trial's checkpoint, within a quarter footprint.
+        let error_of = |fix: &crate::localization::Fix| (fix.x_m - x).hypot(fix.y_m - y);
+        let right_of = |fix: &crate::localization::Fix| {
+            truth == Some(fix.index) && error_of(fix) <= 0.25 * footprint
+        };
         let score = |acc: &mut Acc, fix: &crate::localization::Fix| {
-            let err = (fix.x_m - x).hypot(fix.y_m - y);
-            let right = truth == Some(fix.index) && err <= 0.25 * footprint;
+            let err = error_of(fix);
+            let right = right_of(fix);
             if truth == Some(fix.index) {
                 acc.correct += 1;
             }
@@ -342,7 +347,7 @@ pub fn evaluate(
         for (outcomes, f) in [(&mut ensemble_outcomes, &fix), (&mut ncc_outcomes, &ncc)] {
             outcomes.push(Outcome {
                 positive: truth.is_some(),
-                right: truth == Some(f.index) && (f.x_m - x).hypot(f.y_m - y) <= 0.25 * footprint,
+                right: right_of(f),
                 kappa: f.consistent.then_some(f.reliability),
             });
         }

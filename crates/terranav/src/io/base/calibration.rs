@@ -61,18 +61,15 @@ impl Calibration {
         seed: u64,
     ) -> Result<Calibration> {
         let kappas: Vec<f64> = decoys.iter().flatten().copied().collect();
+        let decoy_threshold = decoy_threshold(&kappas, decoys.len(), false_fix_rate);
         let c = Calibration {
             false_fix_rate,
             floor,
             seed,
-            decoy_threshold: decoy_threshold(&kappas, decoys.len(), false_fix_rate),
-            threshold: 0.0,
+            decoy_threshold,
+            threshold: decoy_threshold.max(floor),
             inconsistent: decoys.len() - kappas.len(),
             kappas,
-        };
-        let c = Calibration {
-            threshold: c.decoy_threshold.max(floor),
-            ..c
         };
         c.validate()?;
         Ok(c)
@@ -106,6 +103,13 @@ impl Calibration {
             if !(0.0..=1.0).contains(&v) {
                 return Err(Error::invalid(name, v, "must be in [0, 1]"));
             }
+        }
+        if self.threshold != self.decoy_threshold.max(self.floor) {
+            return Err(Error::invalid(
+                "threshold",
+                self.threshold,
+                "must be max(decoy_threshold, floor)",
+            ));
         }
         if let Some(k) = self.kappas.iter().find(|k| !(0.0..=1.0).contains(*k)) {
             return Err(Error::invalid("kappas", k, "must be in [0, 1]"));
