@@ -329,13 +329,8 @@ pub fn evaluate(
             accs[mi].time_s += table_s;
         }
         let t0 = Instant::now();
-        let (mut fix, r) = rec.locate(&q)?;
+        let (fix, r) = rec.locate(&q)?;
         accs[methods.len()].time_s += t0.elapsed().as_secs_f64();
-        // For the calibration curve, the consistency check of a fix below
-        // the threshold too (not timed: `locate` skips it).
-        if fix.reliability < threshold && !rec.members_agree(&q, &r.candidates) {
-            fix.consistent = false;
-        }
         pruned += r.stats.pruned;
         searched += r.stats.checkpoints;
         shortlisted += r.stats.shortlisted;

@@ -217,13 +217,16 @@ fn bases_of_older_schemas_are_refused_with_a_rebuild_hint() {
     // and stored window features; 3: f32 orientation images (the layouts
     // of versions 2 and 3 are made here by hand: version 2's `features`
     // table and `reference` images, version 3's 12·M² bytes orientation
-    // blobs).
+    // blobs); 4: the layout of 5, orientation of the uncompressed
+    // gradient magnitude.
     let (_, base) = small_base(9);
     assert!(base.params.uses_orientation());
-    for version in ["1", "2", "3"] {
+    for version in ["1", "2", "3", "4"] {
         let path = temp_dir(&format!("schema{version}")).join("b.tnav");
         base.write(&path).unwrap();
-        let layout = if version == "3" {
+        let layout = if version == "4" {
+            ""
+        } else if version == "3" {
             "UPDATE images SET data = zeroblob(12 * width * width) WHERE kind = 'orientation';"
         } else {
             "CREATE TABLE features (seq INTEGER, method TEXT, data BLOB, checksum INTEGER);
@@ -241,7 +244,7 @@ fn bases_of_older_schemas_are_refused_with_a_rebuild_hint() {
             "{text}"
         );
     }
-    assert_eq!(SCHEMA_VERSION, 4);
+    assert_eq!(SCHEMA_VERSION, 5);
 }
 
 #[test]

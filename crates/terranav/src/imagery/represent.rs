@@ -5,9 +5,10 @@
 //! - **Orientation**: local structure, which survives a change of band,
 //!   season or light where brightness does not (vegetation is dark in the
 //!   visible and bright in near-infrared, but its edges stay): three
-//!   channels — the gradient magnitude m and the doubled-angle pair
-//!   m·cos 2φ, m·sin 2φ (φ the gradient direction; doubling makes the pair
-//!   blind to the sign of the contrast) — computed at two samples per
+//!   channels — the square root of the gradient magnitude r = √|∇I| and
+//!   the doubled-angle pair r·cos 2φ, r·sin 2φ (φ the gradient direction;
+//!   doubling makes the pair blind to the sign of the contrast, the square
+//!   root less dependent on its strength) — computed at two samples per
 //!   structural pixel, smoothed by a 3×3 binomial filter and averaged over
 //!   each structural pixel ([`orientation_channels`]). It is the first
 //!   circular harmonic of a CFOG-like orientation histogram (Ye et al.,
@@ -33,7 +34,8 @@ pub enum Representation {
     /// The z-scored grey level (one channel).
     #[default]
     Brightness,
-    /// Gradient magnitude and doubled-angle orientation (three channels).
+    /// Compressed gradient magnitude and doubled-angle orientation (three
+    /// channels).
     Orientation,
 }
 
@@ -126,6 +128,26 @@ mod tests {
                 .zip(neg.pixels())
                 .any(|(x, y)| (x - y).abs() > 0.1)
         );
+    }
+
+    #[test]
+    fn the_channels_grow_as_the_square_root_of_the_contrast() {
+        // Twice the contrast: every channel √2 times larger (before the
+        // z-score), the angle unchanged.
+        let img = texture(20, 20);
+        let twice = GrayImage::new(20, 20, img.pixels().iter().map(|v| 2.0 * v).collect()).unwrap();
+        let (a, b) = (orientation_channels(&img), orientation_channels(&twice));
+        let mut largest = 0.0f32;
+        for (ca, cb) in a.iter().zip(&b) {
+            for (&x, &y) in ca.pixels().iter().zip(cb.pixels()) {
+                assert!(
+                    (y - std::f32::consts::SQRT_2 * x).abs() <= 1e-5 * (1.0 + x.abs()),
+                    "{x} {y}"
+                );
+                largest = largest.max(x.abs());
+            }
+        }
+        assert!(largest > 0.1, "{largest}");
     }
 
     #[test]

@@ -91,7 +91,7 @@ pub use pose::{
     DEFAULT_ALTITUDE_SIGMA, DEFAULT_HEADING_SIGMA_DEG, MAX_ALTITUDE_SIGMA, MAX_HEADING_SIGMA_DEG,
     PoseUncertainty,
 };
-pub use recognizer::reliability;
+pub use recognizer::{Consistency, reliability};
 pub use resample::resize_bilinear;
 pub use sequential::{Direction, Localizer, LocalizerOptions};
 
@@ -221,6 +221,10 @@ pub struct Candidate {
     pub offset_px: (i32, i32),
     /// The pose hypothesis of its best match.
     pub pose: PoseHypothesis,
+    /// Each member's D_k at that offset and pose (the minimum over the
+    /// nine windows); NaN for a member the search did not compare (one of
+    /// zero weight).
+    pub distances: PerMember<f64>,
 }
 
 /// Counters of a search.
@@ -247,7 +251,33 @@ pub struct Recognition {
     pub reliability: f64,
     /// Search counters.
     pub stats: SearchStats,
+    /// The appearance-invariant member's own ranking of the whole
+    /// shortlist ([`Invariant`]); `None` on a base without AM on
+    /// orientation (or where it has zero weight).
+    pub invariant: Option<Invariant>,
 }
+
+/// AM on the orientation representation (`AM-O`), the member that survives
+/// a change of appearance best (docs/recognition.md, "Pose error and
+/// appearance change"): its first over the whole shortlist and its κ there.
+/// The consistency check asks it to agree with P*, and names its first as
+/// P* when it does not ([`Recognizer::consistency`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Invariant {
+    /// Its first: index, offset and pose, its distances so far (D_A is
+    /// infinite where the search pruned the candidate before finishing).
+    pub candidate: Candidate,
+    /// Its D_k / s_k there.
+    pub distance: f64,
+    /// κ of its ranking: (d_(2) − d_(1)) / d_(2).
+    pub reliability: f64,
+}
+
+/// The member [`Invariant`] is about.
+pub const INVARIANT_MEMBER: Member = Member {
+    method: crate::method::Method::Amplitude,
+    representation: Representation::Orientation,
+};
 
 /// A position fix.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
@@ -257,7 +287,8 @@ pub struct Fix {
     /// check): a fix whose representations disagree is not accepted,
     /// whatever κ (the brightness and the structure of the frame point at
     /// different places: a change of appearance the weights did not
-    /// foresee). True for single methods and NCC.
+    /// foresee), and its P* is then the appearance-invariant member's first
+    /// ([`Recognizer::consistency`]). True for single methods and NCC.
     pub consistent: bool,
     /// Index of P* in the base.
     pub index: usize,
@@ -273,7 +304,8 @@ pub struct Fix {
     pub reliability: f64,
     /// κ ≥ the threshold.
     pub accepted: bool,
-    /// D_A of P* (or 1 − ρ for NCC).
+    /// D_A of P* (or 1 − ρ for NCC; for an inconsistent fix, the
+    /// appearance-invariant member's D_k / s_k).
     pub score: f64,
     /// Heading correction found by the pose search (docs/design.md §10):
     /// the true heading is the reported one plus this, degrees; 0 when the

@@ -3,8 +3,8 @@
 //! exactly, DTW and DDTW bounded below by max(LB_Kim, LB_Keogh) and
 //! evaluated with early abandoning against the k-th best D_A (eq. 5) so far.
 
-use super::recognizer::{cmp_candidates, finish};
-use super::{Candidate, Guided, Query, Recognition, Recognizer, SearchStats};
+use super::recognizer::{InvariantRanking, cmp_candidates, finish};
+use super::{Candidate, Guided, INVARIANT_MEMBER, Query, Recognition, Recognizer, SearchStats};
 use crate::method::dtw::{DtwScratch, lb_keogh, lb_kim};
 use crate::method::{Member, PerMember};
 
@@ -33,6 +33,12 @@ impl Recognizer {
         };
         let top_k = self.options.top_k;
         let mut best: Vec<Candidate> = Vec::with_capacity(top_k + 1);
+        // The appearance-invariant member is a cheap one: compared exactly
+        // at every shortlisted candidate before any pruning.
+        let mut invariant = InvariantRanking::default();
+        let invariant_scale = self
+            .invariant_counts()
+            .then(|| *self.base.scales.get(INVARIANT_MEMBER));
         for &slot in &order {
             let (i, _, h) = list[slot];
             let patch = q.source.as_ref().map(|s| &s.patch);
@@ -86,6 +92,21 @@ impl Recognizer {
                     }
                 }
             }
+            if let Some(scale) = invariant_scale {
+                invariant.offer(
+                    *row.get(INVARIANT_MEMBER) / scale,
+                    || {
+                        self.candidate(
+                            i,
+                            f64::INFINITY,
+                            offset,
+                            q.lattice.hypothesis(h),
+                            row.clone(),
+                        )
+                    },
+                    i,
+                );
+            }
             let lb_rest: f64 = costly.iter().map(|c| c.2 * c.3).sum();
             if partial + lb_rest > tau {
                 stats.pruned += 1;
@@ -123,10 +144,11 @@ impl Recognizer {
             }
             // The same summation as brute force, so equal rows give equal D_A.
             let d_a = self.integral_metric(i, &row);
-            best.push(self.candidate(i, d_a, offset, q.lattice.hypothesis(h)));
+            invariant.complete(i, d_a, &row);
+            best.push(self.candidate(i, d_a, offset, q.lattice.hypothesis(h), row));
             best.sort_by(cmp_candidates);
             best.truncate(top_k);
         }
-        finish(&mut best, top_k, stats)
+        finish(&mut best, top_k, stats, invariant.finish())
     }
 }

@@ -9,8 +9,8 @@ use rayon::prelude::*;
 
 use super::coarse::CoarseLevel;
 use super::{
-    Candidate, CheckpointDistances, Fix, Guided, Query, Recognition, Recognizer, SearchOptions,
-    SearchStats, Weighting,
+    Candidate, CheckpointDistances, Fix, Guided, INVARIANT_MEMBER, Invariant, Query, Recognition,
+    Recognizer, SearchOptions, SearchStats, Weighting,
 };
 use crate::error::{Error, Result};
 use crate::imagery::{PoseHypothesis, Representation, window_channels};
@@ -284,9 +284,21 @@ impl Recognizer {
                         self.integral_metric(row.index, &row.distances),
                         row.offset_px,
                         row.pose,
+                        row.distances.clone(),
                     )
                 })
                 .collect();
+            let mut invariant = InvariantRanking::default();
+            if self.invariant_counts() {
+                let scale = *self.base.scales.get(INVARIANT_MEMBER);
+                for c in &cands {
+                    invariant.offer(
+                        *c.distances.get(INVARIANT_MEMBER) / scale,
+                        || c.clone(),
+                        c.index,
+                    );
+                }
+            }
             finish(
                 &mut cands,
                 self.options.top_k,
@@ -295,8 +307,17 @@ impl Recognizer {
                     shortlisted: table.len(),
                     ..SearchStats::default()
                 },
+                invariant.finish(),
             )
         }
+    }
+
+    /// Whether the appearance-invariant member is one of the base's and
+    /// counts in every checkpoint's D_A (the pruned search compares only
+    /// the members that do).
+    pub(super) fn invariant_counts(&self) -> bool {
+        self.members.contains(&INVARIANT_MEMBER)
+            && self.weights.iter().all(|w| *w.get(INVARIANT_MEMBER) > 0.0)
     }
 
     pub(super) fn candidate(
@@ -305,6 +326,7 @@ impl Recognizer {
         d_a: f64,
         offset_px: (i32, i32),
         pose: PoseHypothesis,
+        distances: PerMember<f64>,
     ) -> Candidate {
         Candidate {
             index,
@@ -312,6 +334,7 @@ impl Recognizer {
             d_a,
             offset_px,
             pose,
+            distances,
         }
     }
 
@@ -334,9 +357,8 @@ impl Recognizer {
     }
 
     /// [`Recognizer::locate`] with the reliability threshold `threshold`
-    /// in place of the options' (the consistency check runs for every fix
-    /// with κ ≥ it: with 0, for every fix, as the threshold calibration
-    /// and the calibration curve of `eval` need).
+    /// in place of the options' (0: every consistent fix accepted, as the
+    /// threshold calibration needs).
     ///
     /// # Errors
     /// As [`Recognizer::locate`].
@@ -356,63 +378,154 @@ impl Recognizer {
             .candidates
             .first()
             .ok_or_else(|| Error::invalid("candidates", "none", "no checkpoint passes the gate"))?;
-        let mut fix = self.fix(
-            q,
-            best.index,
-            best.offset_px,
-            best.pose,
-            rec.reliability,
-            best.d_a,
-        )?;
-        fix.accepted = fix.reliability >= threshold;
-        if fix.accepted && !self.members_agree(q, &rec.candidates) {
-            fix.consistent = false;
-            fix.accepted = false;
-        }
+        let mut fix = match self.consistency(q, &rec) {
+            Consistency::Agree => self.fix(
+                q,
+                best.index,
+                best.offset_px,
+                best.pose,
+                rec.reliability,
+                best.d_a,
+            )?,
+            Consistency::Disagree {
+                first,
+                reliability,
+                score,
+            } => Fix {
+                consistent: false,
+                ..self.fix(
+                    q,
+                    first.index,
+                    first.offset_px,
+                    first.pose,
+                    reliability,
+                    score,
+                )?
+            },
+        };
+        fix.accepted = fix.consistent && fix.reliability >= threshold;
         Ok((fix, rec))
     }
 
-    /// The consistency check of the members (issue 11): for each
-    /// representation the members use, the mean of its members' scaled
-    /// distances D_k / s_k (equal weights: the adequacy weights come from
-    /// families of the map's own appearance) at each of `candidates`
-    /// (their offsets and poses); true when every representation ranks the
-    /// first candidate first (a representation with no finite distance at
-    /// it abstains), or when there is one representation or one candidate.
-    pub fn members_agree(&self, q: &Query, candidates: &[Candidate]) -> bool {
+    /// Whether the consistency check passes ([`Recognizer::consistency`]).
+    pub fn members_agree(&self, q: &Query, rec: &Recognition) -> bool {
+        self.consistency(q, rec) == Consistency::Agree
+    }
+
+    /// The consistency check of the members (issue 11): P* must be
+    ///
+    /// - first among the top-k for each representation's members alone
+    ///   (the mean of their scaled distances D_k / s_k, equal weights: the
+    ///   adequacy weights come from families of the map's own appearance;
+    ///   a representation with no finite distance at P* abstains), and
+    /// - the appearance-invariant member's first over the whole shortlist
+    ///   ([`Invariant`], AM on orientation: blind to the sign of the
+    ///   contrast, compressed in its strength, comparing where the edges
+    ///   run), where the base has it.
+    ///
+    /// A change of band, season or light is what makes them disagree, and
+    /// under it that member is the one that holds (docs/recognition.md,
+    /// "Pose error and appearance change"), so its first becomes the fix's
+    /// P*, with its own κ; the fix is not accepted either way. Without it,
+    /// the orientation members' first among the top-k. One representation
+    /// or one candidate: nothing to check.
+    pub fn consistency(&self, q: &Query, rec: &Recognition) -> Consistency {
+        let candidates = &rec.candidates;
         let mut reps: Vec<Representation> = self.members.iter().map(|m| m.representation).collect();
+        reps.sort();
         reps.dedup();
         if reps.len() < 2 || candidates.len() < 2 {
-            return true;
+            return Consistency::Agree;
         }
-        let rows: Vec<CheckpointDistances> = candidates
+        // The search's own distances where it compared every member (the
+        // same windows, hypothesis and methods: the same values); computed
+        // afresh where it skipped one of zero weight.
+        let rows: Vec<PerMember<f64>> = candidates
             .iter()
-            .map(|c| self.distances_at(q, q.lattice.nearest(c.pose), c.index, c.offset_px))
+            .map(|c| {
+                if self.members.iter().all(|&m| !c.distances.get(m).is_nan()) {
+                    c.distances.clone()
+                } else {
+                    self.distances_at(q, q.lattice.nearest(c.pose), c.index, c.offset_px)
+                        .distances
+                }
+            })
             .collect();
-        reps.iter().all(|&r| {
-            let score = |row: &CheckpointDistances| {
-                let group: Vec<f64> = self
-                    .members
-                    .iter()
-                    .filter(|m| m.representation == r)
-                    .map(|&m| row.distances.get(m) / self.base.scales.get(m))
-                    .collect();
-                group.iter().sum::<f64>() / group.len() as f64
-            };
-            let first = score(&rows[0]);
+        let score = |r: Representation, row: &PerMember<f64>| {
+            let group: Vec<f64> = self
+                .members
+                .iter()
+                .filter(|m| m.representation == r)
+                .map(|&m| row.get(m) / self.base.scales.get(m))
+                .collect();
+            group.iter().sum::<f64>() / group.len() as f64
+        };
+        let first_of = |r: Representation| {
+            let first = score(r, &rows[0]);
             !first.is_finite()
                 || rows[1..]
                     .iter()
-                    .all(|row| score(row).total_cmp(&first).is_ge())
-        })
+                    .all(|row| score(r, row).total_cmp(&first).is_ge())
+        };
+        let invariant = rec.invariant.as_ref();
+        let agree = reps.iter().all(|&r| match (r, invariant) {
+            (Representation::Orientation, Some(inv)) => inv.candidate.index == candidates[0].index,
+            _ => first_of(r),
+        });
+        if agree {
+            return Consistency::Agree;
+        }
+        if let Some(inv) = invariant {
+            return Consistency::Disagree {
+                first: inv.candidate.clone(),
+                reliability: inv.reliability,
+                score: inv.distance,
+            };
+        }
+        let mut order: Vec<(f64, usize)> = rows
+            .iter()
+            .enumerate()
+            .map(|(k, row)| (score(Representation::Orientation, row), k))
+            .filter(|(d, _)| d.is_finite())
+            .collect();
+        order.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        let sorted: Vec<f64> = order.iter().map(|o| o.0).collect();
+        let (score, k) = order.first().copied().unwrap_or((candidates[0].d_a, 0));
+        Consistency::Disagree {
+            first: candidates[k].clone(),
+            reliability: reliability(&sorted),
+            score,
+        }
     }
+}
+
+/// The outcome of the consistency check ([`Recognizer::consistency`]).
+#[derive(Clone, Debug, PartialEq)]
+pub enum Consistency {
+    /// P* passes (or there is nothing to check).
+    Agree,
+    /// It does not: the candidate the appearance-invariant member (or, on a
+    /// base without it, the orientation members) ranks first.
+    Disagree {
+        /// That candidate.
+        first: Candidate,
+        /// κ of that ranking.
+        reliability: f64,
+        /// Its scaled distance there.
+        score: f64,
+    },
 }
 
 pub(super) fn cmp_candidates(a: &Candidate, b: &Candidate) -> std::cmp::Ordering {
     a.d_a.total_cmp(&b.d_a).then(a.index.cmp(&b.index))
 }
 
-pub(super) fn finish(cands: &mut Vec<Candidate>, top_k: usize, stats: SearchStats) -> Recognition {
+pub(super) fn finish(
+    cands: &mut Vec<Candidate>,
+    top_k: usize,
+    stats: SearchStats,
+    invariant: Option<Invariant>,
+) -> Recognition {
     cands.sort_by(cmp_candidates);
     cands.truncate(top_k);
     let reliability = match (cands.first(), cands.get(1)) {
@@ -425,6 +538,58 @@ pub(super) fn finish(cands: &mut Vec<Candidate>, top_k: usize, stats: SearchStat
         candidates: std::mem::take(cands),
         reliability,
         stats,
+        invariant,
+    }
+}
+
+/// The running first and second of the appearance-invariant member over
+/// the candidates a search visits.
+#[derive(Default)]
+pub(super) struct InvariantRanking {
+    first: Option<(f64, Candidate)>,
+    second: f64,
+}
+
+impl InvariantRanking {
+    /// Offers a visited candidate with its D_k / s_k (ties keep the
+    /// smaller base index, as the ensemble's ranking does).
+    pub(super) fn offer(
+        &mut self,
+        distance: f64,
+        candidate: impl FnOnce() -> Candidate,
+        index: usize,
+    ) {
+        if !distance.is_finite() {
+            return;
+        }
+        match &self.first {
+            Some((d, c)) if distance > *d || (distance == *d && index > c.index) => {
+                self.second = self.second.min(distance);
+            }
+            _ => {
+                let old = self.first.replace((distance, candidate()));
+                self.second = old.map_or(f64::INFINITY, |(d, _)| d).min(self.second);
+            }
+        }
+    }
+
+    /// The candidate `index` finished with D_A = `d_a` and `distances`.
+    pub(super) fn complete(&mut self, index: usize, d_a: f64, distances: &PerMember<f64>) {
+        if let Some((_, c)) = &mut self.first
+            && c.index == index
+        {
+            c.d_a = d_a;
+            c.distances = distances.clone();
+        }
+    }
+
+    pub(super) fn finish(self) -> Option<Invariant> {
+        let (distance, candidate) = self.first?;
+        Some(Invariant {
+            candidate,
+            distance,
+            reliability: reliability(&[distance, self.second]),
+        })
     }
 }
 

@@ -101,14 +101,17 @@ pub use store::fnv1a64;
 
 /// Schema version this library writes and reads.
 ///
-/// Version 4: the orientation image in 8 bits per channel (version 3
+/// Version 5: the orientation channels of the square root of the gradient
+/// magnitude ([`crate::imagery::orientation_channels`]; version 4's held
+/// the magnitude itself, so its orientation images no longer match a
+/// query's). Version 4: the orientation image in 8 bits per channel (version 3
 /// stored it as f32, 12·M² bytes), blob checksums over 8-byte words. Version 3: resolution-independent
 /// references (the fine image at a fixed number of samples per structural
 /// pixel, 8-bit, read on first use; no stored window features). Version 2 stored the reference at the map's
 /// own resolution (f32) and the centred window's features; version 1 had
 /// equal-weight placeholder profiles. Older bases are refused with a
 /// rebuild hint.
-pub const SCHEMA_VERSION: i64 = 4;
+pub const SCHEMA_VERSION: i64 = 5;
 
 /// The tables every base has.
 pub const TABLES: [&str; 4] = ["meta", "checkpoints", "images", "scales"];

@@ -1,9 +1,9 @@
 //! The orientation image of a checkpoint in the base file: its three
-//! channels (gradient magnitude m, doubled-angle pair m·cos 2φ, m·sin 2φ;
+//! channels (r = √|∇I|, doubled-angle pair r·cos 2φ, r·sin 2φ;
 //! [`orientation_image`]) in 8 bits each, with a per-channel linear scale
 //! `value = offset + step · byte` (docs/design.md §10–11).
 //!
-//! The channels' ranges differ by image (m ≥ 0, the pair within ±m, all in
+//! The channels' ranges differ by image (r ≥ 0, the pair within ±r, all in
 //! units of the z-scored brightness's gradient), so the scale is per image
 //! and channel, over the channel's own range, not a fixed mapping. The step
 //! is the smallest power of two with `range ≤ 255 · step` and the offset a
