@@ -6,8 +6,18 @@ mod common;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use terranav::ViewGeometry;
+use terranav::imagery::{PoseHypothesis, Representation};
 use terranav::io::footprint::Camera;
-use terranav::localization::{Recognizer, SearchOptions};
+use terranav::localization::{Candidate, Recognizer, SearchOptions};
+use terranav::method::{Member, Method};
+
+/// What a top-k answers: each candidate's checkpoint, D_A (bits), offset
+/// and pose, in order.
+fn answer(c: &[Candidate]) -> Vec<(usize, usize, u64, (i32, i32), PoseHypothesis)> {
+    c.iter()
+        .map(|c| (c.index, c.seq, c.d_a.to_bits(), c.offset_px, c.pose))
+        .collect()
+}
 
 /// Brute force and the pruned search with `options` otherwise.
 fn brute_and_pruned(
@@ -64,9 +74,30 @@ fn pruned_search_returns_the_brute_force_top_k_on_seeded_random_bases() {
                 let q = brute.query(&frame, &view).unwrap();
                 let a = brute.recognize(&q);
                 let b = pruned.recognize(&q);
-                assert_eq!(a.candidates, b.candidates, "shortlist {shortlist}");
+                // Every member has weight: the same answer and the same
+                // distances, bit for bit (NaN for the base's non-members).
+                let bits = |c: &[Candidate]| {
+                    c.iter()
+                        .map(|c| {
+                            let d: Vec<u64> =
+                                Member::select(&Method::ALL, &Method::ALL, &Representation::ALL)
+                                    .iter()
+                                    .map(|&m| c.distances.get(m).to_bits())
+                                    .collect();
+                            (answer(std::slice::from_ref(c)), d)
+                        })
+                        .collect::<Vec<_>>()
+                };
+                assert_eq!(
+                    bits(&a.candidates),
+                    bits(&b.candidates),
+                    "shortlist {shortlist}"
+                );
                 assert_eq!(a.reliability, b.reliability);
-                assert_eq!(parallel.recognize(&q).candidates, b.candidates);
+                assert_eq!(
+                    bits(&parallel.recognize(&q).candidates),
+                    bits(&b.candidates)
+                );
                 let expected = if shortlist == 0 {
                     base.checkpoints.len()
                 } else {
@@ -309,7 +340,9 @@ fn pruned_search_with_zero_weight_members_returns_the_brute_force_top_k() {
         let q = brute.query(&frame, &view).unwrap();
         let (a, b) = (brute.recognize(&q), pruned.recognize(&q));
         assert!(!a.candidates.is_empty());
-        assert_eq!(a.candidates, b.candidates);
+        // The same answer; the pruned search leaves the zero-weight
+        // members' distances NaN (it never compares them).
+        assert_eq!(answer(&a.candidates), answer(&b.candidates));
         assert_eq!(a.reliability, b.reliability);
     }
 }
