@@ -11,9 +11,12 @@ use terranav::io::footprint::Camera;
 use terranav::localization::{Candidate, Recognizer, SearchOptions};
 use terranav::method::{Member, Method};
 
-/// What a top-k answers: each candidate's checkpoint, D_A (bits), offset
-/// and pose, in order.
-fn answer(c: &[Candidate]) -> Vec<(usize, usize, u64, (i32, i32), PoseHypothesis)> {
+/// One candidate's answer: checkpoint index and sequence number, D_A
+/// (bits), offset and pose.
+type Answer = (usize, usize, u64, (i32, i32), PoseHypothesis);
+
+/// What a top-k answers, in order.
+fn answer(c: &[Candidate]) -> Vec<Answer> {
     c.iter()
         .map(|c| (c.index, c.seq, c.d_a.to_bits(), c.offset_px, c.pose))
         .collect()
