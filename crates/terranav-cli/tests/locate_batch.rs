@@ -589,3 +589,53 @@ fn sequential_gives_the_fixes_of_single_frame_calls_where_the_gate_holds_the_tru
     near.extend(["--near", "0,0"]);
     fails_with(&near, &["--near"]);
 }
+
+/// A negative frame (its grey levels inverted, as vegetation between the
+/// visible and near-infrared): where brightness and AM-O disagree, the
+/// single-frame report says why the fix is rejected, and names AM-O's
+/// first, the right checkpoint.
+#[test]
+fn a_fix_whose_representations_disagree_is_reported_as_such() {
+    let dir = Scratch::new("batch-negative");
+    let mut flagged = 0;
+    for (k, index) in [1usize, 4, 7, 10, 13, 16].into_iter().enumerate() {
+        let name = format!("neg{k}.png");
+        let truth = cut(&dir, &name, index, (2.0, -3.0), 0.0);
+        let path = dir.join(&name);
+        let img = terranav::io::frame::read_gray(&path).unwrap();
+        let neg = terranav::GrayImage::new(
+            img.width(),
+            img.height(),
+            img.pixels().iter().map(|v| 1.0 - v).collect(),
+        )
+        .unwrap();
+        terranav::io::frame::write_gray_png(&path, &neg).unwrap();
+        let args = [
+            "locate",
+            base_arg(),
+            path.to_str().unwrap(),
+            "--heading-deg",
+            "0",
+            "--altitude-m",
+            "50",
+        ];
+        let json: serde_json::Value =
+            serde_json::from_str(&run_ok(&[&args[..], &["--json"]].concat()).0).unwrap();
+        let fix = &json["fix"];
+        if fix["consistent"] == false {
+            flagged += 1;
+            assert_eq!(fix["accepted"], false, "{fix}");
+            assert_eq!(fix["seq"], truth.seq, "{fix}");
+            let (text, _) = run_ok(&args);
+            assert!(
+                text.contains("REJECTED (the representations disagree"),
+                "{text}"
+            );
+            assert!(
+                text.contains(&format!("checkpoint #{}", truth.seq)),
+                "{text}"
+            );
+        }
+    }
+    assert!(flagged >= 1, "no negative frame was flagged");
+}

@@ -202,9 +202,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     let f = &report.fix;
     outln!(
-        "fix {} : checkpoint #{} , position ({:.2}, {:.2}) m, offset ({:.2}, {:.2}) m, reliability κ = {:.3}, D_A = {:.4}",
+        "fix {} : checkpoint #{} , position ({:.2}, {:.2}) m, offset ({:.2}, {:.2}) m, reliability κ = {:.3}, {} = {:.4}",
         if f.accepted {
             "accepted"
+        } else if !f.consistent {
+            "REJECTED (the representations disagree: checkpoint and κ are AM-O's)"
         } else {
             "REJECTED (κ below threshold)"
         },
@@ -214,6 +216,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         f.offset_m.0,
         f.offset_m.1,
         f.reliability,
+        if f.consistent { "D_A" } else { "AM-O D/s" },
         f.score
     )?;
     outln!("rank  checkpoint  D_A       at (x, y) m")?;
