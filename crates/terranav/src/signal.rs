@@ -57,7 +57,7 @@ impl Signal {
         let mut values = Vec::with_capacity(image.pixels().len());
         for c in 0..channels {
             let block = &image.pixels()[c * side * w..(c + 1) * side * w];
-            values.extend(linearize_block(block, w, side, op));
+            linearize_block_into(block, w, side, op, &mut values);
         }
         // Blocks of a finite image are finite; at least one row each.
         Signal { values }
@@ -191,11 +191,17 @@ impl std::str::FromStr for Linearization {
 /// 𝔍 of the row-major `w`×`h` block `px` (eq. 1): the readings of
 /// [`Linearization`].
 fn linearize_block(px: &[f32], w: usize, h: usize, op: Linearization) -> Vec<f64> {
+    let mut out = Vec::with_capacity(w * h);
+    linearize_block_into(px, w, h, op, &mut out);
+    out
+}
+
+/// [`linearize_block`] appended to `out`.
+fn linearize_block_into(px: &[f32], w: usize, h: usize, op: Linearization, out: &mut Vec<f64>) {
     let row = |y: usize| &px[y * w..(y + 1) * w];
     match op {
-        Linearization::Raster => px.iter().map(|&v| f64::from(v)).collect(),
+        Linearization::Raster => out.extend(px.iter().map(|&v| f64::from(v))),
         Linearization::Snake => {
-            let mut out = Vec::with_capacity(w * h);
             for y in 0..h {
                 if y % 2 == 0 {
                     out.extend(row(y).iter().map(|&v| f64::from(v)));
@@ -203,17 +209,17 @@ fn linearize_block(px: &[f32], w: usize, h: usize, op: Linearization) -> Vec<f64
                     out.extend(row(y).iter().rev().map(|&v| f64::from(v)));
                 }
             }
-            out
         }
-        Linearization::Hilbert => hilbert_order(w, h)
-            .into_iter()
-            .map(|(x, y)| f64::from(px[y * w + x]))
-            .collect(),
+        Linearization::Hilbert => out.extend(
+            hilbert_order(w, h)
+                .into_iter()
+                .map(|(x, y)| f64::from(px[y * w + x])),
+        ),
         Linearization::Profiles => {
             let rows = (0..h).map(|y| row(y).iter().map(|&v| f64::from(v)).sum::<f64>() / w as f64);
             let cols =
                 (0..w).map(|x| (0..h).map(|y| f64::from(px[y * w + x])).sum::<f64>() / h as f64);
-            rows.chain(cols).collect()
+            out.extend(rows.chain(cols));
         }
     }
 }

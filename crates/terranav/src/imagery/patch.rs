@@ -2,10 +2,12 @@
 //! structural image, an altitude error scales it. The query's working area
 //! is made once at [`PATCH_FACTOR`] samples per structural pixel over an
 //! enlarged extent (the *patch*); the N×N structural image of any
-//! hypothesis is then sampled from it — each structural pixel the mean of
-//! 2×2 bilinear samples at the rotated and scaled positions — instead of
-//! correcting the frame again (tested against the direct correction of
-//! the frame with the corrected view: correlation > 0.98).
+//! hypothesis is then sampled from it — each structural pixel a bilinear
+//! sample, at its rotated and scaled centre, of the patch's 2×2 box means
+//! (made once: at the reported pose exactly the 2×2 block means of the
+//! patch) — instead of correcting the frame again (tested against the
+//! direct correction of the frame with the corrected view: correlation >
+//! 0.98).
 
 use super::{GrayImage, ImageryConfig, ViewGeometry, WorkingArea, structural_image};
 use crate::error::{Error, Result};
@@ -37,9 +39,14 @@ pub const PATCH_FACTOR: usize = 2;
 #[derive(Clone, Debug)]
 pub struct QueryPatch {
     patch: GrayImage,
+    /// The patch's 2×2 box means ([`box2`]), as [`QueryPatch::sample`]
+    /// reads them.
+    brightness: Vec<[f32; 1]>,
     n: usize,
-    /// The orientation channels of the patch, made on first use.
-    channels: std::sync::OnceLock<[GrayImage; 3]>,
+    /// The 2×2 box means of the patch's orientation channels, interleaved
+    /// per pixel (r, r·cos 2φ, r·sin 2φ, 0: one 16-byte load per corner),
+    /// made on first use.
+    channels: std::sync::OnceLock<Vec<[f32; 4]>>,
 }
 
 impl QueryPatch {
@@ -74,7 +81,9 @@ impl QueryPatch {
             };
             match structural_image(frame, config, Some(view)) {
                 Ok(patch) => {
+                    let px: Vec<[f32; 1]> = patch.pixels().iter().map(|&v| [v]).collect();
                     return Ok(QueryPatch {
+                        brightness: box2(&px, patch.width(), patch.height()),
                         patch,
                         n,
                         channels: std::sync::OnceLock::new(),
@@ -93,15 +102,15 @@ impl QueryPatch {
         &self.patch
     }
 
-    /// The N×N structural image of hypothesis `h`, z-scored: each pixel the
-    /// mean of 2×2 bilinear samples of the patch at the rotated and scaled
-    /// positions.
+    /// The N×N structural image of hypothesis `h`, z-scored: each pixel a
+    /// bilinear sample of the patch's 2×2 box means at its rotated and
+    /// scaled centre.
     ///
     /// # Errors
     /// [`Error::FlatTerrain`] for a flat result; [`Error::InvalidParameter`]
     /// for a non-positive scale.
     pub fn brightness(&self, h: PoseHypothesis) -> Result<GrayImage> {
-        let [mut v] = self.sample([&self.patch], h);
+        let [mut v] = self.sample(&self.brightness, h);
         zscore(&mut v)?;
         GrayImage::new(self.n, self.n, v)
     }
@@ -115,10 +124,13 @@ impl QueryPatch {
     /// # Errors
     /// [`Error::FlatTerrain`] for a flat result.
     pub fn orientation(&self, h: PoseHypothesis) -> Result<GrayImage> {
-        let ch = self
-            .channels
-            .get_or_init(|| orientation_channels(&self.patch));
-        let [m, c, s] = self.sample([&ch[0], &ch[1], &ch[2]], h);
+        let px = self.channels.get_or_init(|| {
+            let [m, c, s] = orientation_channels(&self.patch);
+            let [m, c, s] = [m.pixels(), c.pixels(), s.pixels()];
+            let px: Vec<[f32; 4]> = (0..m.len()).map(|k| [m[k], c[k], s[k], 0.0]).collect();
+            box2(&px, self.patch.width(), self.patch.height())
+        });
+        let [m, c, s, _] = self.sample(px, h);
         let (sin2, cos2) = (2.0 * h.rotation_deg.to_radians()).sin_cos();
         let (sin2, cos2) = (sin2 as f32, cos2 as f32);
         let mut v = m;
@@ -128,59 +140,73 @@ impl QueryPatch {
         GrayImage::new(self.n, 3 * self.n, v)
     }
 
-    /// The N×N samples of each of `src` (images of the patch's size) under
-    /// `h`, in one pass: the positions and bilinear weights are the same for
-    /// every channel.
-    fn sample<const C: usize>(&self, src: [&GrayImage; C], h: PoseHypothesis) -> [Vec<f32>; C] {
+    /// The N×N samples of each channel of `px` (the patch's 2×2 box
+    /// means, [`box2`], `C` channels interleaved) under `h`, in one pass:
+    /// each structural pixel one bilinear sample of the box means at its
+    /// rotated and scaled centre; the positions and weights are the same
+    /// for every channel.
+    fn sample<const C: usize>(&self, px: &[[f32; C]], h: PoseHypothesis) -> [Vec<f32>; C] {
         // The map from output coordinates to the patch is affine:
-        // (x, y) = c + k·R·((u + ½ + d − out/2)·f, (v + ½ + d − out/2)·f)
-        // for the four sub-samples d ∈ {±¼}²: stepped per row and column.
+        // (x, y) = c + k·R·((u + ½ − out/2)·f, (v + ½ − out/2)·f), stepped
+        // per row and column; the box mean at (x, y) of the patch is the
+        // box image's pixel (x − ½, y − ½).
         let out = self.n;
         let f = PATCH_FACTOR as f64;
-        let (w, hh) = (self.patch.width(), self.patch.height());
-        let c = (w as f64 - 1.0) / 2.0;
+        let (w, hh) = (self.patch.width() - 1, self.patch.height() - 1);
+        let c = (self.patch.width() as f64 - 1.0) / 2.0 - 0.5;
         let (sin, cos) = h.rotation_deg.to_radians().sin_cos();
         let k = 1.0 / h.scale;
         // d(x, y)/du and d(x, y)/dv.
         let (xu, yu) = (k * cos * f, -k * sin * f);
         let (xv, yv) = (k * sin * f, k * cos * f);
-        let sub = [-0.25, 0.25];
         let corner = 0.5 - out as f64 / 2.0;
-        let px: [&[f32]; C] = src.map(|s| s.pixels());
         let (xmax, ymax) = ((w - 1) as f64, (hh - 1) as f64);
         let mut values: [Vec<f32>; C] = std::array::from_fn(|_| Vec::with_capacity(out * out));
         for v in 0..out {
-            // Sub-sample origins of this row's first pixel.
-            let mut origins = [(0.0f64, 0.0f64); 4];
-            for (i, (dx, dy)) in sub
-                .iter()
-                .flat_map(|&dy| sub.iter().map(move |&dx| (dx, dy)))
-                .enumerate()
-            {
-                let (a, b) = (corner + dx, v as f64 + corner + dy);
-                origins[i] = (c + a * xu + b * xv, c + a * yu + b * yv);
-            }
+            let b = v as f64 + corner;
+            let (x0, y0) = (c + corner * xu + b * xv, c + corner * yu + b * yv);
             for u in 0..out {
+                let x = (x0 + u as f64 * xu).clamp(0.0, xmax);
+                let y = (y0 + u as f64 * yu).clamp(0.0, ymax);
+                let (ix, iy) = (x as usize, y as usize);
+                let (jx, jy) = ((ix + 1).min(w - 1), (iy + 1).min(hh - 1));
+                let (fx, fy) = ((x - ix as f64) as f32, (y - iy as f64) as f32);
+                let (p00, p01) = (&px[iy * w + ix], &px[iy * w + jx]);
+                let (p10, p11) = (&px[jy * w + ix], &px[jy * w + jx]);
                 let mut s = [0.0f32; C];
-                for &(x0, y0) in &origins {
-                    let x = (x0 + u as f64 * xu).clamp(0.0, xmax);
-                    let y = (y0 + u as f64 * yu).clamp(0.0, ymax);
-                    let (ix, iy) = (x as usize, y as usize);
-                    let (jx, jy) = ((ix + 1).min(w - 1), (iy + 1).min(hh - 1));
-                    let (fx, fy) = ((x - ix as f64) as f32, (y - iy as f64) as f32);
-                    for (acc, p) in s.iter_mut().zip(&px) {
-                        let top = p[iy * w + ix] * (1.0 - fx) + p[iy * w + jx] * fx;
-                        let bottom = p[jy * w + ix] * (1.0 - fx) + p[jy * w + jx] * fx;
-                        *acc += top * (1.0 - fy) + bottom * fy;
-                    }
+                for k in 0..C {
+                    let top = p00[k] * (1.0 - fx) + p01[k] * fx;
+                    let bottom = p10[k] * (1.0 - fx) + p11[k] * fx;
+                    s[k] = top * (1.0 - fy) + bottom * fy;
                 }
-                for (vals, acc) in values.iter_mut().zip(s) {
-                    vals.push(acc / 4.0);
+                for (vals, v) in values.iter_mut().zip(s) {
+                    vals.push(v);
                 }
             }
         }
         values
     }
+}
+
+/// The 2×2 box means of a `w` × `h` image of `C` interleaved channels:
+/// (w − 1) × (h − 1), pixel (x, y) the mean of (x..=x+1, y..=y+1), at
+/// (x + ½, y + ½) of the image.
+fn box2<const C: usize>(px: &[[f32; C]], w: usize, h: usize) -> Vec<[f32; C]> {
+    let mut out = Vec::with_capacity((w - 1) * (h - 1));
+    for y in 0..h - 1 {
+        for x in 0..w - 1 {
+            let (a, b, c, d) = (
+                px[y * w + x],
+                px[y * w + x + 1],
+                px[(y + 1) * w + x],
+                px[(y + 1) * w + x + 1],
+            );
+            out.push(std::array::from_fn(|k| {
+                ((a[k] + b[k]) + (c[k] + d[k])) * 0.25
+            }));
+        }
+    }
+    out
 }
 
 /// The orientation channels of `img`: the square root of the gradient
@@ -244,13 +270,7 @@ pub fn orientation_channels(img: &GrayImage) -> [GrayImage; 3] {
 }
 
 fn zscore(v: &mut [f32]) -> Result<()> {
-    let n = v.len().max(1) as f64;
-    let mean = v.iter().map(|&x| f64::from(x)).sum::<f64>() / n;
-    let var = v
-        .iter()
-        .map(|&x| (f64::from(x) - mean).powi(2))
-        .sum::<f64>()
-        / n;
+    let (mean, var) = super::mean_and_variance(v);
     let sd = var.sqrt();
     if sd.is_nan() || sd <= 1e-9 {
         return Err(Error::FlatTerrain { std_dev: sd });

@@ -30,13 +30,7 @@ pub fn window_channels(
             vals.extend_from_slice(&px[row + x0..row + x0 + n]);
         }
     }
-    let len = vals.len() as f64;
-    let mean = vals.iter().map(|&v| f64::from(v)).sum::<f64>() / len;
-    let var = vals
-        .iter()
-        .map(|&v| (f64::from(v) - mean).powi(2))
-        .sum::<f64>()
-        / len;
+    let (mean, var) = mean_and_variance(&vals);
     if var.is_nan() || var.sqrt() <= 1e-6 {
         return None;
     }
@@ -45,6 +39,28 @@ pub fn window_channels(
         *v = ((f64::from(*v) - mean) * inv) as f32;
     }
     GrayImage::new(n, channels.max(1) * n, vals).ok()
+}
+
+/// The mean and the (population) variance of `v` in f64, two passes, each
+/// sum in four lanes (independent chains of additions: a frame z-scores
+/// hundreds of these windows, and one chain of 3N² additions waits on
+/// every one); NaN for an empty slice.
+pub(crate) fn mean_and_variance(v: &[f32]) -> (f64, f64) {
+    let len = v.len() as f64;
+    let sum = |f: &dyn Fn(f32) -> f64| {
+        let mut acc = [0.0f64; 4];
+        let mut c = v.chunks_exact(4);
+        for x in c.by_ref() {
+            for k in 0..4 {
+                acc[k] += f(x[k]);
+            }
+        }
+        let tail: f64 = c.remainder().iter().map(|&x| f(x)).sum();
+        (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
+    };
+    let mean = sum(&|x| f64::from(x)) / len;
+    let var = sum(&|x| (f64::from(x) - mean).powi(2)) / len;
+    (mean, var)
 }
 
 #[cfg(test)]
@@ -70,5 +86,27 @@ mod tests {
         }
         let flat = GrayImage::new(4, 4, vec![0.5; 16]).unwrap();
         assert_eq!(window(&flat, 0, 0, 4), None);
+    }
+
+    #[test]
+    fn mean_and_variance_are_the_naive_ones() {
+        for len in [1usize, 3, 4, 9, 3072] {
+            let v: Vec<f32> = (0..len)
+                .map(|i| ((i * 37 % 101) as f32 - 40.0) * 0.3)
+                .collect();
+            let n = len as f64;
+            let mean = v.iter().map(|&x| f64::from(x)).sum::<f64>() / n;
+            let var = v
+                .iter()
+                .map(|&x| (f64::from(x) - mean).powi(2))
+                .sum::<f64>()
+                / n;
+            let (m, s2) = mean_and_variance(&v);
+            assert!(
+                (m - mean).abs() < 1e-12 && (s2 - var).abs() < 1e-10,
+                "{len}"
+            );
+        }
+        assert!(mean_and_variance(&[]).0.is_nan());
     }
 }

@@ -171,6 +171,15 @@ impl CoarseLevel {
     }
 
     fn dot(&self) -> DotFn {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            return match self.nc {
+                32 => avx2::dot_window_fixed::<32>,
+                16 => avx2::dot_window_fixed::<16>,
+                8 => avx2::dot_window_fixed::<8>,
+                _ => avx2::dot_window,
+            };
+        }
         match self.nc {
             32 => dot_window_fixed::<32>,
             16 => dot_window_fixed::<16>,
@@ -183,13 +192,7 @@ impl CoarseLevel {
     /// image, z-scored (all zeros when flat).
     pub(super) fn query(&self, structural: &GrayImage) -> Vec<f32> {
         let mut v = downsample_channels(structural, self.channels, 0, self.factor, self.nc);
-        let len = v.len().max(1) as f64;
-        let mean = v.iter().map(|&x| f64::from(x)).sum::<f64>() / len;
-        let var = v
-            .iter()
-            .map(|&x| (f64::from(x) - mean).powi(2))
-            .sum::<f64>()
-            / len;
+        let (mean, var) = crate::imagery::mean_and_variance(&v);
         let inv = if var.sqrt() > 1e-9 {
             1.0 / var.sqrt()
         } else {
@@ -209,16 +212,29 @@ impl CoarseLevel {
         let img = &self.images[index];
         let st = &self.stats[index];
         let len = (self.channels * nc * nc) as f64;
-        let dot = self.dot();
+        let row_dot = self.row_dot();
+        // Each channel's Σ q·w at every offset of a row of offsets, then
+        // summed over the channels as [`CoarseLevel::dot_all`] does.
+        let mut rows = vec![0.0f32; self.channels * span];
         // The residual Σ(q − w̃)² (AM² · len), minimised; AM at the end.
         let mut best = (0usize, f64::INFINITY);
         for oy in 0..span {
+            for (c, row) in rows.chunks_exact_mut(span).enumerate() {
+                row_dot(
+                    img,
+                    self.mc,
+                    oy + c * self.mc,
+                    &q[c * nc * nc..(c + 1) * nc * nc],
+                    nc,
+                    row,
+                );
+            }
             for ox in 0..span {
                 let (mean, inv) = st[oy * span + ox];
                 if inv == 0.0 {
                     continue;
                 }
-                let d = f64::from(self.dot_all(dot, img, ox, oy, q));
+                let d = f64::from((0..self.channels).map(|c| rows[c * span + ox]).sum::<f32>());
                 let sum = (q_sq - 2.0 * (d - mean * q_sum) * inv + len).max(0.0);
                 // Row-major scan, strict improvement: ties keep the first.
                 if sum < best.1 {
@@ -231,6 +247,26 @@ impl CoarseLevel {
         let h = self.h as i32;
         let (ox, oy) = ((best.0 % span) as i32 - h, (best.0 / span) as i32 - h);
         ((f * ox, f * oy), best.1)
+    }
+
+    /// The row kernel for this level's window side (AVX2 where the CPU has
+    /// it).
+    fn row_dot(&self) -> RowFn {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            return match self.nc {
+                32 => avx2::dot_row_fixed::<32>,
+                16 => avx2::dot_row_fixed::<16>,
+                8 => avx2::dot_row_fixed::<8>,
+                _ => avx2::dot_row,
+            };
+        }
+        match self.nc {
+            32 => dot_row_fixed::<32>,
+            16 => dot_row_fixed::<16>,
+            8 => dot_row_fixed::<8>,
+            _ => dot_row,
+        }
     }
 }
 
@@ -279,9 +315,67 @@ fn downsample(img: &GrayImage, start: usize, f: usize, side: usize) -> Vec<f32> 
 /// A window dot product: (image, stride, x0, y0, query, n) → Σ q·w.
 type DotFn = fn(&[f32], usize, usize, usize, &[f32], usize) -> f32;
 
+/// A row of window dot products: (image, stride, y0, query, n, out) →
+/// out[x0] = Σ q·w of the n×n window at (x0, y0), for x0 in 0..out.len().
+type RowFn = fn(&[f32], usize, usize, &[f32], usize, &mut [f32]);
+
+/// [`RowFn`] for a window side known at compile time: four neighbouring
+/// windows at a time share each query row's loads and run 4·N independent
+/// accumulator lanes (one window's N lanes wait on their own additions);
+/// each window's lanes add the same products in the same order as
+/// [`dot_window_fixed`], so every sum is bit for bit its sum (tested).
+#[inline(always)]
+fn dot_row_fixed<const N: usize>(
+    img: &[f32],
+    stride: usize,
+    y0: usize,
+    q: &[f32],
+    n: usize,
+    out: &mut [f32],
+) {
+    debug_assert_eq!(n, N);
+    let count = out.len();
+    let mut x0 = 0;
+    while x0 + 4 <= count {
+        let mut acc = [[0.0f32; N]; 4];
+        for (y, qr) in q.chunks_exact(N).take(N).enumerate() {
+            let start = (y0 + y) * stride + x0;
+            let (Some(row), Ok(qr)) = (img.get(start..start + N + 3), <&[f32; N]>::try_from(qr))
+            else {
+                out.fill(f32::NAN);
+                return;
+            };
+            for (j, a) in acc.iter_mut().enumerate() {
+                let Ok(r) = <&[f32; N]>::try_from(&row[j..j + N]) else {
+                    continue;
+                };
+                for k in 0..N {
+                    a[k] += r[k] * qr[k];
+                }
+            }
+        }
+        for (j, a) in acc.iter().enumerate() {
+            out[x0 + j] = a.iter().sum();
+        }
+        x0 += 4;
+    }
+    for (x, o) in out.iter_mut().enumerate().skip(x0) {
+        *o = dot_window_fixed::<N>(img, stride, x, y0, q, n);
+    }
+}
+
+/// [`RowFn`] for any window side: [`dot_window`] at each offset.
+#[inline(always)]
+fn dot_row(img: &[f32], stride: usize, y0: usize, q: &[f32], n: usize, out: &mut [f32]) {
+    for (x, o) in out.iter_mut().enumerate() {
+        *o = dot_window(img, stride, x, y0, q, n);
+    }
+}
+
 /// [`dot_window`] for a window side known at compile time (`n` = N): the
 /// rows are fixed-size arrays, so the loops unroll without per-row
 /// iterator bookkeeping; N accumulator lanes.
+#[inline(always)]
 fn dot_window_fixed<const N: usize>(
     img: &[f32],
     stride: usize,
@@ -312,6 +406,7 @@ fn dot_window_fixed<const N: usize>(
 /// sixteen f32 lanes (vectorised by the compiler; four independent chains
 /// of additions per row), then eight, then a scalar tail, summed in a fixed
 /// order.
+#[inline(always)]
 fn dot_window(img: &[f32], stride: usize, x0: usize, y0: usize, q: &[f32], n: usize) -> f32 {
     let mut acc = [0.0f32; 16];
     let mut acc8 = [0.0f32; 8];
@@ -338,6 +433,116 @@ fn dot_window(img: &[f32], stride: usize, x0: usize, y0: usize, q: &[f32], n: us
         }
     }
     acc.iter().sum::<f32>() + acc8.iter().sum::<f32>() + tail
+}
+
+/// The same kernels compiled for AVX2 (twice the lanes of the baseline
+/// x86-64 SSE2 per instruction; stage 1 is most of a frame's dot
+/// products). No FMA: every lane performs the same multiplications and
+/// additions in the same order as the baseline kernels, so the sums are
+/// bit for bit the same (tested below).
+#[cfg(target_arch = "x86_64")]
+mod avx2 {
+    #[target_feature(enable = "avx2")]
+    fn fixed<const N: usize>(
+        img: &[f32],
+        stride: usize,
+        x0: usize,
+        y0: usize,
+        q: &[f32],
+        n: usize,
+    ) -> f32 {
+        super::dot_window_fixed::<N>(img, stride, x0, y0, q, n)
+    }
+
+    #[target_feature(enable = "avx2")]
+    fn any(img: &[f32], stride: usize, x0: usize, y0: usize, q: &[f32], n: usize) -> f32 {
+        super::dot_window(img, stride, x0, y0, q, n)
+    }
+
+    /// [`super::dot_window_fixed`] on AVX2; only handed out by
+    /// [`super::CoarseLevel::dot`] (the row kernels by
+    /// [`super::CoarseLevel::row_dot`]) after
+    /// `is_x86_feature_detected!("avx2")`.
+    pub(super) fn dot_window_fixed<const N: usize>(
+        img: &[f32],
+        stride: usize,
+        x0: usize,
+        y0: usize,
+        q: &[f32],
+        n: usize,
+    ) -> f32 {
+        #[allow(unsafe_code)]
+        // SAFETY: this function is only selected where the CPU reports
+        // AVX2 (`CoarseLevel::dot`); the kernel itself is safe code.
+        unsafe {
+            fixed::<N>(img, stride, x0, y0, q, n)
+        }
+    }
+
+    #[target_feature(enable = "avx2")]
+    fn row_fixed<const N: usize>(
+        img: &[f32],
+        stride: usize,
+        y0: usize,
+        q: &[f32],
+        n: usize,
+        out: &mut [f32],
+    ) {
+        super::dot_row_fixed::<N>(img, stride, y0, q, n, out);
+    }
+
+    #[target_feature(enable = "avx2")]
+    fn row_any(img: &[f32], stride: usize, y0: usize, q: &[f32], n: usize, out: &mut [f32]) {
+        super::dot_row(img, stride, y0, q, n, out);
+    }
+
+    /// [`super::dot_row_fixed`] on AVX2, selected as above.
+    pub(super) fn dot_row_fixed<const N: usize>(
+        img: &[f32],
+        stride: usize,
+        y0: usize,
+        q: &[f32],
+        n: usize,
+        out: &mut [f32],
+    ) {
+        #[allow(unsafe_code)]
+        // SAFETY: as for `dot_window_fixed`.
+        unsafe {
+            row_fixed::<N>(img, stride, y0, q, n, out);
+        }
+    }
+
+    /// [`super::dot_row`] on AVX2, selected as above.
+    pub(super) fn dot_row(
+        img: &[f32],
+        stride: usize,
+        y0: usize,
+        q: &[f32],
+        n: usize,
+        out: &mut [f32],
+    ) {
+        #[allow(unsafe_code)]
+        // SAFETY: as for `dot_window_fixed`.
+        unsafe {
+            row_any(img, stride, y0, q, n, out);
+        }
+    }
+
+    /// [`super::dot_window`] on AVX2, selected as above.
+    pub(super) fn dot_window(
+        img: &[f32],
+        stride: usize,
+        x0: usize,
+        y0: usize,
+        q: &[f32],
+        n: usize,
+    ) -> f32 {
+        #[allow(unsafe_code)]
+        // SAFETY: as for `dot_window_fixed`.
+        unsafe {
+            any(img, stride, x0, y0, q, n)
+        }
+    }
 }
 
 #[cfg(test)]
@@ -431,6 +636,62 @@ mod tests {
             }
         }
         best
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn the_avx2_kernels_give_the_baseline_kernels_sums_bit_for_bit() {
+        if !std::arch::is_x86_feature_detected!("avx2") {
+            return;
+        }
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let img: Vec<f32> = (0..60 * 60).map(|_| rng.random_range(-3.0..3.0)).collect();
+        for n in [8usize, 16, 20, 32] {
+            let q: Vec<f32> = (0..n * n).map(|_| rng.random_range(-3.0..3.0)).collect();
+            for (x0, y0) in [(0, 0), (3, 7), (60 - n, 60 - n)] {
+                let base = dot_window(&img, 60, x0, y0, &q, n);
+                assert_eq!(
+                    avx2::dot_window(&img, 60, x0, y0, &q, n).to_bits(),
+                    base.to_bits()
+                );
+                let fixed: Option<(DotFn, DotFn)> = match n {
+                    8 => Some((dot_window_fixed::<8>, avx2::dot_window_fixed::<8>)),
+                    16 => Some((dot_window_fixed::<16>, avx2::dot_window_fixed::<16>)),
+                    32 => Some((dot_window_fixed::<32>, avx2::dot_window_fixed::<32>)),
+                    _ => None,
+                };
+                // Rows of offsets (4 at a time and the remainder) against
+                // single windows, baseline and AVX2.
+                let count = (60 - n - y0.min(60 - n)).min(11);
+                let rows: [RowFn; 2] = match n {
+                    8 => [dot_row_fixed::<8>, avx2::dot_row_fixed::<8>],
+                    16 => [dot_row_fixed::<16>, avx2::dot_row_fixed::<16>],
+                    32 => [dot_row_fixed::<32>, avx2::dot_row_fixed::<32>],
+                    _ => [dot_row, avx2::dot_row],
+                };
+                for row in rows {
+                    let mut out = vec![0.0f32; count];
+                    row(&img, 60, y0, &q, n, &mut out);
+                    for (x, o) in out.iter().enumerate() {
+                        let single = dot_window(&img, 60, x, y0, &q, n);
+                        let single = match fixed {
+                            Some((f, _)) => f(&img, 60, x, y0, &q, n),
+                            None => single,
+                        };
+                        assert_eq!(o.to_bits(), single.to_bits(), "n {n} row {y0} x {x}");
+                    }
+                }
+                if let Some((a, b)) = fixed {
+                    let (a, b) = (a(&img, 60, x0, y0, &q, n), b(&img, 60, x0, y0, &q, n));
+                    assert_eq!(a.to_bits(), b.to_bits(), "n {n} at ({x0}, {y0})");
+                    // The kernels compute the dot product at all.
+                    let naive: f64 = (0..n * n)
+                        .map(|k| f64::from(img[(y0 + k / n) * 60 + x0 + k % n]) * f64::from(q[k]))
+                        .sum();
+                    assert!((f64::from(a) - naive).abs() < 1e-3, "{a} vs {naive}");
+                }
+            }
+        }
     }
 
     #[test]

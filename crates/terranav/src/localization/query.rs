@@ -278,42 +278,71 @@ impl Recognizer {
         used: impl Fn(usize) -> bool,
     ) -> Option<Vec<Features>> {
         let p = &self.base.params;
-        // Members reading the same image the same way share its signal.
-        let mut signals: Vec<(Representation, Linearization, Signal)> = Vec::new();
-        self.members
+        let images: Vec<&GrayImage> = self
+            .members
             .iter()
-            .enumerate()
-            .map(|(mi, &m)| {
-                let image = match m.representation {
-                    Representation::Brightness => brightness?,
-                    Representation::Orientation => orientation?,
-                };
-                if !used(mi) {
-                    return Some(Features(Vec::new()));
-                }
-                let op = *p.signal.linearization.get(m.method);
-                let at = match signals
-                    .iter()
-                    .position(|(r, o, _)| *r == m.representation && *o == op)
-                {
-                    Some(i) => i,
-                    None => {
-                        let channels = m.representation.channels();
-                        let signal = Signal::linearize_channels(image, channels, op);
-                        signals.push((m.representation, op, signal));
-                        signals.len() - 1
-                    }
-                };
-                Some(self.methods.get(m.method).prepare(&signals[at].2))
+            .map(|m| match m.representation {
+                Representation::Brightness => brightness,
+                Representation::Orientation => orientation,
             })
-            .collect()
+            .collect::<Option<_>>()?;
+        let key = |mi: usize| {
+            let m = self.members[mi];
+            (m.representation, *p.signal.linearization.get(m.method))
+        };
+        // Members reading the same image the same way share its signal; a
+        // method whose features are the samples (AM) takes the signal when
+        // no other member needs it any more, so those come last.
+        let mut order: Vec<usize> = (0..self.members.len()).filter(|&mi| used(mi)).collect();
+        order.sort_by_key(|&mi| self.members[mi].method == Method::Amplitude);
+        let mut signals: Vec<((Representation, Linearization), Option<Signal>)> = Vec::new();
+        let mut out: Vec<Features> = (0..self.members.len())
+            .map(|_| Features(Vec::new()))
+            .collect();
+        for (k, &mi) in order.iter().enumerate() {
+            let (rep, op) = key(mi);
+            let at = match signals.iter().position(|(kk, _)| *kk == (rep, op)) {
+                Some(i) => i,
+                None => {
+                    signals.push(((rep, op), None));
+                    signals.len() - 1
+                }
+            };
+            let signal = match signals[at].1.take() {
+                Some(s) => s,
+                None => Signal::linearize_channels(images[mi], rep.channels(), op),
+            };
+            let method = self.methods.get(self.members[mi].method);
+            out[mi] = if order[k + 1..].iter().any(|&mj| key(mj) == (rep, op)) {
+                let f = method.prepare(&signal);
+                signals[at].1 = Some(signal);
+                f
+            } else {
+                method.prepare_owned(signal)
+            };
+        }
+        Some(out)
     }
 }
 
-/// Σv and Σv² of `px`, in f64.
+/// Σv and Σv² of `px`, in f64, in four lanes (as
+/// [`crate::imagery::mean_and_variance`]).
 fn sum_and_squares(px: &[f32]) -> (f64, f64) {
-    px.iter().fold((0.0, 0.0), |(a, b), &v| {
+    let (mut a, mut b) = ([0.0f64; 4], [0.0f64; 4]);
+    let mut c = px.chunks_exact(4);
+    for x in c.by_ref() {
+        for k in 0..4 {
+            let v = f64::from(x[k]);
+            a[k] += v;
+            b[k] += v * v;
+        }
+    }
+    let (ta, tb) = c.remainder().iter().fold((0.0, 0.0), |(s, s2), &v| {
         let v = f64::from(v);
-        (a + v, b + v * v)
-    })
+        (s + v, s2 + v * v)
+    });
+    (
+        (a[0] + a[1]) + (a[2] + a[3]) + ta,
+        (b[0] + b[1]) + (b[2] + b[3]) + tb,
+    )
 }

@@ -17,6 +17,7 @@
 //!
 //! On z-scored windows of equal length (population σ), `AM² = 2(1 − ρ)` with
 //! ρ the Pearson correlation, so AM over dense offsets ranks like ZNCC.
+use super::numeric::squared_distance;
 use super::{Features, Method, RecognitionMethod};
 use crate::signal::Signal;
 
@@ -49,13 +50,8 @@ impl Amplitude {
             return if long.is_empty() { 0.0 } else { f64::INFINITY };
         }
         let sum: f64 = if long.len() == m {
-            long.iter()
-                .zip(short)
-                .map(|(&x, &y)| {
-                    let d = x - y;
-                    d * d
-                })
-                .sum()
+            // Four lanes: a frame compares hundreds of windows of 3N².
+            squared_distance(long, short)
         } else {
             let grid = ResampleGrid::new(long.len(), m);
             short
@@ -135,6 +131,10 @@ impl RecognitionMethod for Amplitude {
     /// The samples themselves.
     fn prepare(&self, signal: &Signal) -> Features {
         Features(signal.values().to_vec())
+    }
+
+    fn prepare_owned(&self, signal: Signal) -> Features {
+        Features(signal.into_values())
     }
 
     /// [`Amplitude::distance_slices`] on the prepared samples.

@@ -65,7 +65,7 @@ use std::sync::{Arc, RwLock};
 use realfft::num_complex::Complex;
 use realfft::{RealFftPlanner, RealToComplex};
 
-use super::numeric::{guard_distance, max_abs, safe_scale, squared_distance};
+use super::numeric::{guard_distance, max_abs, safe_scale, squared_distance, sum_of_squares};
 use super::{Features, Method, RecognitionMethod};
 use crate::signal::Signal;
 
@@ -180,7 +180,7 @@ impl Fourier {
         let scale = safe_scale(max_abs(x));
         scratch.input.clear();
         scratch.input.extend(x.iter().map(|v| v * scale));
-        let energy_norm = l2_norm(&scratch.input);
+        let energy_norm = sum_of_squares(&scratch.input).sqrt();
         let spectrum = self.transform_input(scratch);
         Features(normalized_ac_magnitudes(spectrum, x.len(), energy_norm))
     }
@@ -235,7 +235,7 @@ fn normalized_ac_magnitudes(spectrum: &[Complex<f64>], n: usize, signal_norm: f6
         // (and is several times faster than hypot).
         .map(|c| (c.re * c.re + c.im * c.im).sqrt())
         .collect();
-    let norm = l2_norm(&m);
+    let norm = sum_of_squares(&m).sqrt();
     let floor = ZERO_SPECTRUM_TOLERANCE * (n as f64).sqrt() * signal_norm;
     if norm > floor && norm > 0.0 {
         m.iter_mut().for_each(|v| *v /= norm);
@@ -243,10 +243,6 @@ fn normalized_ac_magnitudes(spectrum: &[Complex<f64>], n: usize, signal_norm: f6
         m.iter_mut().for_each(|v| *v = 0.0);
     }
     m
-}
-
-fn l2_norm(v: &[f64]) -> f64 {
-    v.iter().map(|x| x * x).sum::<f64>().sqrt()
 }
 
 /// D_FT between two FT feature vectors (module docs): ‖a − b‖₂ for equal
@@ -312,7 +308,13 @@ impl RecognitionMethod for Fourier {
     }
 
     fn prepare(&self, signal: &Signal) -> Features {
-        self.prepare_with_scratch(signal, &mut FourierScratch::new())
+        thread_local! {
+            static SCRATCH: std::cell::RefCell<FourierScratch> = std::cell::RefCell::default();
+        }
+        SCRATCH.with(|s| match s.try_borrow_mut() {
+            Ok(mut s) => self.prepare_with_scratch(signal, &mut s),
+            Err(_) => self.prepare_with_scratch(signal, &mut FourierScratch::new()),
+        })
     }
 
     fn distance(&self, a: &Features, b: &Features) -> f64 {
@@ -323,6 +325,10 @@ impl RecognitionMethod for Fourier {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn l2_norm(v: &[f64]) -> f64 {
+        v.iter().map(|x| x * x).sum::<f64>().sqrt()
+    }
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 

@@ -400,6 +400,12 @@ pub trait RecognitionMethod: Send + Sync {
     /// Prepares the features of `signal` (once per signal).
     fn prepare(&self, signal: &Signal) -> Features;
 
+    /// [`Self::prepare`] of a signal no one needs afterwards (a method whose
+    /// features are the samples themselves takes them instead of copying).
+    fn prepare_owned(&self, signal: Signal) -> Features {
+        self.prepare(&signal)
+    }
+
     /// D_k between two prepared signals: ≥ 0, 0 for identical inputs, smaller
     /// is more similar. Never NaN for features made by [`Self::prepare`].
     fn distance(&self, a: &Features, b: &Features) -> f64;

@@ -3,9 +3,33 @@
 //! and the guard that keeps a distance of hand-made feature vectors from
 //! being NaN (FT, WT).
 
-/// Largest |v| (0 for an empty slice).
+/// Largest |v| (0 for an empty slice; NaNs ignored), in four lanes: the
+/// maximum does not depend on the order.
 pub(super) fn max_abs(v: &[f64]) -> f64 {
-    v.iter().fold(0.0f64, |m, x| m.max(x.abs()))
+    let mut m = [0.0f64; 4];
+    let mut c = v.chunks_exact(4);
+    for x in c.by_ref() {
+        for k in 0..4 {
+            m[k] = m[k].max(x[k].abs());
+        }
+    }
+    c.remainder()
+        .iter()
+        .fold(m[0].max(m[1]).max(m[2].max(m[3])), |a, x| a.max(x.abs()))
+}
+
+/// Σ v², with four accumulators (independent chains of additions; the
+/// rounding is not the sequential sum's).
+pub(super) fn sum_of_squares(v: &[f64]) -> f64 {
+    let mut acc = [0.0f64; 4];
+    let mut c = v.chunks_exact(4);
+    for x in c.by_ref() {
+        for k in 0..4 {
+            acc[k] += x[k] * x[k];
+        }
+    }
+    let tail: f64 = c.remainder().iter().map(|x| x * x).sum();
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
 }
 
 /// An exact power of two 2^−e that brings `max_abs` to about 1 when it lies
@@ -102,5 +126,18 @@ mod tests {
         );
         assert_eq!(max_abs(&[]), 0.0);
         assert_eq!(max_abs(&[-3.0, 2.0]), 3.0);
+        // Every lane and the tail: the largest anywhere, NaNs ignored.
+        for at in 0..9 {
+            let mut v = vec![0.5f64; 9];
+            v[at] = -7.0;
+            v[(at + 3) % 9] = f64::NAN;
+            assert_eq!(max_abs(&v), 7.0, "at {at}");
+            let naive: f64 = v.iter().filter(|x| !x.is_nan()).map(|x| x * x).sum();
+            let w: Vec<f64> = v
+                .iter()
+                .map(|x| if x.is_nan() { 0.0 } else { *x })
+                .collect();
+            assert!((sum_of_squares(&w) - naive).abs() < 1e-12, "at {at}");
+        }
     }
 }

@@ -564,7 +564,13 @@ impl RecognitionMethod for Wavelet {
     }
 
     fn prepare(&self, signal: &Signal) -> Features {
-        self.prepare_with_scratch(signal, &mut WaveletScratch::new())
+        thread_local! {
+            static SCRATCH: std::cell::RefCell<WaveletScratch> = std::cell::RefCell::default();
+        }
+        SCRATCH.with(|s| match s.try_borrow_mut() {
+            Ok(mut s) => self.prepare_with_scratch(signal, &mut s),
+            Err(_) => self.prepare_with_scratch(signal, &mut WaveletScratch::new()),
+        })
     }
 
     fn distance(&self, a: &Features, b: &Features) -> f64 {
