@@ -279,26 +279,25 @@ fn downsample_channels(
     f: usize,
     side: usize,
 ) -> Vec<f32> {
-    if channels <= 1 {
-        return downsample(img, start, f, side);
-    }
-    let (w, rows) = (img.width(), img.height() / channels);
-    let mut out = Vec::with_capacity(channels * side * side);
-    for c in 0..channels {
-        let block = img.pixels()[c * rows * w..(c + 1) * rows * w].to_vec();
-        if let Ok(ch) = GrayImage::new(w, rows, block) {
-            out.extend(downsample(&ch, start, f, side));
-        }
+    let (w, rows) = (img.width(), img.height() / channels.max(1));
+    let mut out = Vec::with_capacity(channels.max(1) * side * side);
+    for c in 0..channels.max(1) {
+        downsample(
+            &img.pixels()[c * rows * w..(c + 1) * rows * w],
+            w,
+            start,
+            f,
+            side,
+            &mut out,
+        );
     }
     out
 }
 
-/// f×f block means of `img` from (start, start), `side` × `side` blocks.
-fn downsample(img: &GrayImage, start: usize, f: usize, side: usize) -> Vec<f32> {
-    let w = img.width();
-    let px = img.pixels();
+/// f×f block means of the image `px` (row stride `w`) from (start, start),
+/// `side` × `side` blocks, appended to `out`.
+fn downsample(px: &[f32], w: usize, start: usize, f: usize, side: usize, out: &mut Vec<f32>) {
     let inv = 1.0 / (f * f) as f64;
-    let mut out = Vec::with_capacity(side * side);
     for by in 0..side {
         for bx in 0..side {
             let mut s = 0.0f64;
@@ -309,7 +308,6 @@ fn downsample(img: &GrayImage, start: usize, f: usize, side: usize) -> Vec<f32> 
             out.push((s * inv) as f32);
         }
     }
-    out
 }
 
 /// A window dot product: (image, stride, x0, y0, query, n) → Σ q·w.

@@ -82,7 +82,13 @@ impl Recognizer {
         };
         let coarse = CoarseLevel::new(&base, guide);
         let full = CoarseLevel::full(&base, guide);
-        let tiny = CoarseLevel::tiny(&base, guide);
+        // Only a base with more than STAGE0_MIN_CHECKPOINTS checkpoints ever
+        // runs stage 0 (a search is among its checkpoints).
+        let tiny = if base.checkpoints.len() > super::STAGE0_MIN_CHECKPOINTS {
+            CoarseLevel::tiny(&base, guide)
+        } else {
+            None
+        };
         Ok(Recognizer {
             base,
             methods,
