@@ -3,11 +3,18 @@
 //! single-threaded: the two-stage search pruned (exact within its
 //! shortlist), brute force on the same shortlist, and the NCC baseline on the
 //! same query (1,000 only).
+//!
+//! `locate_pose_*`: a camera frame (cut from a checkpoint's reference image)
+//! against bases of the default representations (brightness and
+//! orientation members), with the pose search at its default σ (5°, 5 %):
+//! query preparation, the search and the metric fix, as `terranav locate`
+//! times a frame.
 
 mod common;
 
 use criterion::{Criterion, criterion_main};
 use terranav::GrayImage;
+use terranav::imagery::ViewGeometry;
 use terranav::io::base::{BaseParams, ReferenceBase};
 use terranav::localization::{Recognizer, SearchOptions};
 
@@ -29,7 +36,49 @@ fn base(count: usize) -> (ReferenceBase, GrayImage, GrayImage) {
     (b, q, fine)
 }
 
+/// The pose-search benches: per base size, a frame of checkpoint
+/// `count / 2` at heading 0 (the camera's 116 px at the base GSD cut from its
+/// reference image, 3 px east and 2 px south of the centre).
+fn bench_pose(c: &mut Criterion) {
+    for count in [1_000usize, 10_000] {
+        let params = BaseParams::new(60.0, (116, 116), 50.0).unwrap();
+        let (b, reference) = common::synthetic_base_keeping(count, params, count / 2);
+        let (w, h) = (b.params.frame_width_px, b.params.frame_height_px);
+        let (x0, y0) = (
+            (reference.width() - w) / 2 + 3,
+            (reference.height() - h) / 2 + 2,
+        );
+        let px: Vec<f32> = (0..w * h)
+            .map(|k| reference.get(x0 + k % w, y0 + k / w))
+            .collect();
+        let frame = GrayImage::new(w, h, px).unwrap();
+        let view = ViewGeometry::level(0.0, 50.0, 60.0);
+        let rec = Recognizer::new(b, SearchOptions::default()).unwrap();
+        let q = rec.query(&frame, &view).unwrap();
+        let (fix, r) = rec.locate(&q).unwrap();
+        eprintln!(
+            "{count} checkpoints, pose search: stage 1 kept {} of {}; P* = {} (truth {}), heading correction {:.2}°, scale {:.4}",
+            r.stats.shortlisted,
+            r.stats.checkpoints,
+            r.candidates[0].index,
+            count / 2,
+            fix.heading_correction_deg,
+            fix.scale_correction,
+        );
+        let mut g = c.benchmark_group(format!("locate_pose_{count}"));
+        g.sample_size(10);
+        g.bench_function("pruned", |bch| {
+            bch.iter(|| {
+                let q = rec.query(&frame, &view).unwrap();
+                rec.locate(&q).unwrap()
+            })
+        });
+        g.finish();
+    }
+}
+
 fn bench(c: &mut Criterion) {
+    bench_pose(c);
     for count in [1_000usize, 10_000] {
         let (b, q, fine) = base(count);
         let pruned = Recognizer::new(b.clone(), SearchOptions::default()).unwrap();
@@ -58,7 +107,17 @@ fn bench(c: &mut Criterion) {
             },
         )
         .unwrap();
-        assert_eq!(brute.recognize(&query).candidates, r.candidates);
+        // The same answer (checkpoint, D_A bits, offset, pose; the members
+        // not compared carry NaN distances, so not the whole candidates).
+        let answer = |c: &[terranav::localization::Candidate]| -> Vec<_> {
+            c.iter()
+                .map(|c| (c.index, c.d_a.to_bits(), c.offset_px, c.pose))
+                .collect()
+        };
+        assert_eq!(
+            answer(&brute.recognize(&query).candidates),
+            answer(&r.candidates)
+        );
         g.bench_function("brute_force", |bch| bch.iter(|| brute.recognize(&query)));
         drop(brute);
         // The NCC baseline on the same frame (its reference spectra are

@@ -349,3 +349,57 @@ fn pruned_search_with_zero_weight_members_returns_the_brute_force_top_k() {
         assert_eq!(a.reliability, b.reliability);
     }
 }
+
+#[test]
+fn a_base_large_enough_for_stage_zero_finds_the_frame_under_pose_error_as_brute_force_does() {
+    // More than STAGE0_MIN_CHECKPOINTS checkpoints (0.8 m apart on the
+    // synthetic map): stage 0 ranks them on the f = 4 level over the pose
+    // search's coarse rotations, and stage 1 compares each kept one under
+    // the rotation stage 0 found best for it. Frames with heading errors up
+    // to ±10° (the default σ covers ±15°) are fixed near their true place,
+    // and the pruned search answers as brute force over the same shortlist.
+    let map = common::synthetic_map(300, 21);
+    let cps = common::checkpoints(&map, 0.8, 30.0);
+    assert!(
+        cps.len() > terranav::localization::STAGE0_MIN_CHECKPOINTS,
+        "{}",
+        cps.len()
+    );
+    let p = common::small_params();
+    let base = terranav::io::base::ReferenceBase::build(&map, &cps, &p, |_, _| {}).unwrap();
+    let (brute, pruned) = brute_and_pruned(&base, &SearchOptions::default());
+    let camera = Camera::new(p.hfov_deg, p.frame_width_px, p.frame_height_px).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    for _ in 0..4 {
+        let c = base.checkpoints[rng.random_range(0..base.checkpoints.len())].checkpoint;
+        let (x, y) = (
+            c.x_m + rng.random_range(-2.0..2.0),
+            c.y_m + rng.random_range(-2.0..2.0),
+        );
+        let heading = rng.random_range(0.0..360.0);
+        let error = rng.random_range(-10.0..10.0);
+        let frame = map
+            .camera_view(&camera, x, y, p.altitude_m, heading)
+            .unwrap();
+        // The reported heading is off by `error`: true = reported + error.
+        let view = ViewGeometry::level(heading - error, p.altitude_m, p.hfov_deg);
+        let q = pruned.query(&frame, &view).unwrap();
+        let (fix, r) = pruned.locate(&q).unwrap();
+        assert_eq!(r.stats.checkpoints, base.checkpoints.len());
+        assert_eq!(r.stats.shortlisted, SearchOptions::default().shortlist);
+        assert_eq!(
+            answer(&brute.recognize(&q).candidates),
+            answer(&r.candidates)
+        );
+        let miss = (fix.x_m - x).hypot(fix.y_m - y);
+        assert!(
+            miss < 1.0,
+            "fix {miss:.2} m from the truth (heading error {error:.1}°)"
+        );
+        assert!(
+            (fix.heading_correction_deg - error).abs() < 2.0,
+            "heading correction {:.2}° for an error of {error:.2}°",
+            fix.heading_correction_deg
+        );
+    }
+}

@@ -79,10 +79,23 @@ fn references(count: usize, side: usize, rng: &mut ChaCha8Rng) -> Vec<GrayImage>
 
 /// A base of `count` checkpoints 30 m apart with `params`, their
 /// references from [`references`] (seed 7).
+#[allow(dead_code)] // not every bench uses both
 pub fn synthetic_base(count: usize, params: BaseParams) -> ReferenceBase {
+    synthetic_base_keeping(count, params, 0).0
+}
+
+/// [`synthetic_base`] and the reference image (at the base GSD) of
+/// checkpoint `keep`, to cut camera frames from.
+#[allow(dead_code)] // not every bench uses both
+pub fn synthetic_base_keeping(
+    count: usize,
+    params: BaseParams,
+    keep: usize,
+) -> (ReferenceBase, GrayImage) {
     let methods = Methods::new(&params.method_config).unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(7);
     let side = params.reference_px();
+    let mut kept = None;
     let cps = references(count, side, &mut rng)
         .into_iter()
         .enumerate()
@@ -95,8 +108,13 @@ pub fn synthetic_base(count: usize, params: BaseParams) -> ReferenceBase {
                 heading_deg: 90.0,
                 distance_m: i as f64 * 30.0,
             };
-            ReferenceBase::reference_checkpoint(cp, &img, &params).unwrap()
+            let c = ReferenceBase::reference_checkpoint(cp, &img, &params).unwrap();
+            if i == keep {
+                kept = Some(img);
+            }
+            c
         })
         .collect();
-    ReferenceBase::from_checkpoints(params, cps, &methods).unwrap()
+    let base = ReferenceBase::from_checkpoints(params, cps, &methods).unwrap();
+    (base, kept.unwrap())
 }

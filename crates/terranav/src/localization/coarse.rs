@@ -215,7 +215,15 @@ impl CoarseLevel {
         let row_dot = self.row_dot();
         // Each channel's Σ q·w at every offset of a row of offsets, then
         // summed over the channels as [`CoarseLevel::dot_all`] does.
-        let mut rows = vec![0.0f32; self.channels * span];
+        // (On the stack for the levels of the defaults: 3 × 11 at f = 2.)
+        let mut stack = [0.0f32; 64];
+        let mut heap = Vec::new();
+        let rows: &mut [f32] = if self.channels * span <= stack.len() {
+            &mut stack[..self.channels * span]
+        } else {
+            heap.resize(self.channels * span, 0.0);
+            &mut heap
+        };
         // The residual Σ(q − w̃)² (AM² · len), minimised; AM at the end.
         let mut best = (0usize, f64::INFINITY);
         for oy in 0..span {

@@ -111,15 +111,30 @@ impl Recognizer {
     /// pixels), coarse AM and hypothesis, over stage 1's hypotheses
     /// ([`super::pose`]; the reported pose alone without pose search).
     pub(super) fn stage1(&self, q: &Query, among: &[usize]) -> Vec<((i32, i32), f64, usize)> {
+        self.stage1_under(q, among, None)
+    }
+
+    /// [`Recognizer::stage1`], each candidate `among[k]` under hypothesis
+    /// `only[k]` alone when given (the one stage 0 found best for it).
+    fn stage1_under(
+        &self,
+        q: &Query,
+        among: &[usize],
+        only: Option<&[usize]>,
+    ) -> Vec<((i32, i32), f64, usize)> {
         let hyps: Vec<(usize, &Hyp)> = q
             .lattice
             .coarse()
             .into_iter()
             .filter_map(|h| self.hyp(q, h).map(|x| (h, x)))
             .collect();
-        let run = |&i: &usize| {
+        let run = |k: usize| {
+            let i = among[k];
             let mut best: Option<((i32, i32), f64, usize)> = None;
             for &(h, x) in &hyps {
+                if only.is_some_and(|o| o[k] != h) {
+                    continue;
+                }
                 let (cq, c_sum, c_sq) = (&x.coarse.0, x.coarse.1, x.coarse.2);
                 let (o, am) = self.coarse.best(i, cq, c_sum, c_sq);
                 if best.is_none_or(|b| am < b.1) {
@@ -129,9 +144,9 @@ impl Recognizer {
             best.unwrap_or(((0, 0), f64::INFINITY, q.lattice.identity()))
         };
         if self.options.parallel {
-            among.par_iter().map(run).collect()
+            (0..among.len()).into_par_iter().map(run).collect()
         } else {
-            among.iter().map(run).collect()
+            (0..among.len()).map(run).collect()
         }
     }
 
@@ -139,38 +154,44 @@ impl Recognizer {
     /// [`super::STAGE0_MIN_CHECKPOINTS`]): each candidate's best AM on the
     /// f = 4 level over stage 1's hypotheses, and the best
     /// max([`super::STAGE0_MIN_KEPT`], |among| / [`super::STAGE0_KEEP_DIVISOR`])
-    /// of them (ties by index) in `among` order; `None` when there is no
-    /// stage 0.
-    fn stage0(&self, q: &Query, among: &[usize]) -> Option<Vec<usize>> {
+    /// of them (ties by index) in `among` order, each with the hypothesis of
+    /// its best AM (stage 1 then compares it under that hypothesis alone);
+    /// `None` when there is no stage 0.
+    fn stage0(&self, q: &Query, among: &[usize]) -> Option<Vec<(usize, usize)>> {
         let tiny = self.tiny.as_ref()?;
         if among.len() <= super::STAGE0_MIN_CHECKPOINTS || self.options.shortlist == 0 {
             return None;
         }
         let keep = (among.len() / super::STAGE0_KEEP_DIVISOR).max(super::STAGE0_MIN_KEPT);
-        let windows: Vec<&(Vec<f32>, f64, f64)> = q
+        let windows: Vec<(usize, &(Vec<f32>, f64, f64))> = q
             .lattice
             .coarse()
             .into_iter()
-            .filter_map(|h| self.hyp(q, h).and_then(|x| x.tiny.as_ref()))
+            .filter_map(|h| self.hyp(q, h).and_then(|x| x.tiny.as_ref().map(|t| (h, t))))
             .collect();
         let run = |&i: &usize| {
             windows
                 .iter()
-                .map(|w| tiny.best(i, &w.0, w.1, w.2).1)
-                .fold(f64::INFINITY, f64::min)
+                .map(|(h, w)| (tiny.best(i, &w.0, w.1, w.2).1, *h))
+                .fold((f64::INFINITY, q.lattice.identity()), |a, b| {
+                    if b.0 < a.0 { b } else { a }
+                })
         };
-        let score: Vec<f64> = if self.options.parallel {
+        let score: Vec<(f64, usize)> = if self.options.parallel {
             among.par_iter().map(run).collect()
         } else {
             among.iter().map(run).collect()
         };
         let mut slots: Vec<usize> = (0..among.len()).collect();
         slots.select_nth_unstable_by(keep - 1, |&a, &b| {
-            score[a].total_cmp(&score[b]).then(among[a].cmp(&among[b]))
+            score[a]
+                .0
+                .total_cmp(&score[b].0)
+                .then(among[a].cmp(&among[b]))
         });
         slots.truncate(keep);
         slots.sort_unstable();
-        Some(slots.into_iter().map(|k| among[k]).collect())
+        Some(slots.into_iter().map(|k| (among[k], score[k].1)).collect())
     }
 
     /// Stage 2 of one candidate: the full-resolution hill climb from
@@ -232,8 +253,15 @@ impl Recognizer {
             };
         }
         let kept = self.stage0(q, among);
-        let among: &[usize] = kept.as_deref().unwrap_or(among);
-        let coarse = self.stage1(q, among);
+        let (among, only): (Vec<usize>, Option<Vec<usize>>) = match kept {
+            Some(k) => {
+                let (a, h): (Vec<usize>, Vec<usize>) = k.into_iter().unzip();
+                (a, Some(h))
+            }
+            None => (among.to_vec(), None),
+        };
+        let among = &among[..];
+        let coarse = self.stage1_under(q, among, only.as_deref());
         let mut slots: Vec<usize> = (0..among.len()).collect();
         let by = |a: &usize, b: &usize| {
             coarse[*a]

@@ -11,7 +11,9 @@
 //! - **Stage 1** compares every candidate on the coarse level under every
 //!   [`COARSE_EVERY`]-th rotation of the lattice (scale as reported: the
 //!   coarse level tolerates a few percent) and keeps, per candidate, the
-//!   best (rotation, offset).
+//!   best (rotation, offset). On a base large enough for stage 0, stage 0
+//!   does that on the f = 4 level and stage 1 compares each candidate it
+//!   keeps under its stage-0 rotation alone.
 //! - **Stage 2**, for each shortlisted candidate, climbs the lattice from
 //!   there (rotation and scale neighbours, each with the full-resolution
 //!   offset hill climb) to the best (hypothesis, offset); the methods then
