@@ -8,6 +8,9 @@
 use rayon::prelude::*;
 
 use super::pose::Hyp;
+
+/// A query's window on a pyramid level with Σq and Σq² ([`Hyp::tiny`]).
+type CoarseWindow = (Vec<f32>, f64, f64);
 use super::{Guided, Query, Recognizer};
 
 impl Recognizer {
@@ -163,7 +166,7 @@ impl Recognizer {
             return None;
         }
         let keep = (among.len() / super::STAGE0_KEEP_DIVISOR).max(super::STAGE0_MIN_KEPT);
-        let windows: Vec<(usize, &(Vec<f32>, f64, f64))> = q
+        let windows: Vec<(usize, &CoarseWindow)> = q
             .lattice
             .coarse()
             .into_iter()
