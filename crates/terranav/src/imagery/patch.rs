@@ -354,4 +354,51 @@ mod tests {
             }
         }
     }
+
+    #[test]
+    fn at_the_reported_pose_a_hypothesis_is_the_patchs_2x2_block_means() {
+        // The identity maps structural pixel (u, v) onto patch pixels
+        // (2u + m, 2v + m) … (2u + m + 1, 2v + m + 1), m the patch's margin:
+        // the bilinear sample of the box means lands on one box mean.
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/aerial");
+        let map = Map::open(&root.join("spacenet_atlanta_pan_0.5m.tif"), None).unwrap();
+        let camera = Camera::new(60.0, 116, 116).unwrap();
+        let frame = map.camera_view(&camera, -30.0, 15.0, 50.0, 0.0).unwrap();
+        let mut signal = ImageryConfig {
+            gsd_m: Some(camera.gsd_m(50.0).unwrap()),
+            ..ImageryConfig::default()
+        };
+        signal.working_area.fraction = 0.7;
+        let view = ViewGeometry::level(0.0, 50.0, 60.0);
+        let patch = QueryPatch::new(&frame, &signal, &view).unwrap();
+        let n = signal.size;
+        let img = patch.image();
+        let m = (img.width() - 2 * n) / 2;
+        let mut want: Vec<f32> = (0..n * n)
+            .map(|k| {
+                let (x, y) = (2 * (k % n) + m, 2 * (k / n) + m);
+                ((img.get(x, y) + img.get(x + 1, y)) + (img.get(x, y + 1) + img.get(x + 1, y + 1)))
+                    * 0.25
+            })
+            .collect();
+        zscore(&mut want).unwrap();
+        let got = patch.brightness(PoseHypothesis::IDENTITY).unwrap();
+        for (k, (g, w)) in got.pixels().iter().zip(&want).enumerate() {
+            assert!((g - w).abs() < 1e-5, "pixel {k}: {g} vs {w}");
+        }
+        // A rotated hypothesis is not that image (the test can fail).
+        let turned = patch
+            .brightness(PoseHypothesis {
+                rotation_deg: 8.0,
+                scale: 1.0,
+            })
+            .unwrap();
+        let far = turned
+            .pixels()
+            .iter()
+            .zip(&want)
+            .filter(|(g, w)| (*g - *w).abs() > 0.1)
+            .count();
+        assert!(far > n * n / 4, "{far} of {} pixels moved", n * n);
+    }
 }
