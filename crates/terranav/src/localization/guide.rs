@@ -8,10 +8,10 @@
 use rayon::prelude::*;
 
 use super::pose::Hyp;
+use super::{Guided, Query, Recognizer};
 
 /// A query's window on a pyramid level with Σq and Σq² ([`Hyp::tiny`]).
 type CoarseWindow = (Vec<f32>, f64, f64);
-use super::{Guided, Query, Recognizer};
 
 impl Recognizer {
     /// The guide's search for checkpoint `index`: best offset and its AM (2-D
