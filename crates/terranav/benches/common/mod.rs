@@ -79,7 +79,6 @@ fn references(count: usize, side: usize, rng: &mut ChaCha8Rng) -> Vec<GrayImage>
 
 /// A base of `count` checkpoints 30 m apart with `params`, their
 /// references from [`references`] (seed 7).
-#[allow(dead_code)] // not every bench uses both
 pub fn synthetic_base(count: usize, params: BaseParams) -> ReferenceBase {
     synthetic_base_keeping(count, params, 0).0
 }

@@ -91,7 +91,7 @@ pub use raster::GrayImage;
 pub use represent::{Representation, orientation_image};
 pub use scale::halve;
 pub use view::{MAX_TILT_DEG, ViewGeometry};
-pub(crate) use window::mean_and_variance;
+pub(crate) use window::{lane_sum, mean_and_variance};
 pub use window::{window, window_channels};
 
 use crate::error::{Error, Result};

@@ -297,17 +297,25 @@ mod tests {
             / n
     }
 
-    #[test]
-    fn hypotheses_equal_direct_structural_images_of_the_corrected_view() {
+    /// A 116 px frame of the Atlanta orthophoto at (x, y) m, 50 m up,
+    /// heading `heading_deg`, and the pipeline of a base of that camera
+    /// (working area 70 %).
+    fn atlanta_frame(x: f64, y: f64, heading_deg: f64) -> (GrayImage, ImageryConfig) {
         let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/aerial");
         let map = Map::open(&root.join("spacenet_atlanta_pan_0.5m.tif"), None).unwrap();
         let camera = Camera::new(60.0, 116, 116).unwrap();
-        let frame = map.camera_view(&camera, 10.0, -20.0, 50.0, 37.0).unwrap();
+        let frame = map.camera_view(&camera, x, y, 50.0, heading_deg).unwrap();
         let mut signal = ImageryConfig {
             gsd_m: Some(camera.gsd_m(50.0).unwrap()),
             ..ImageryConfig::default()
         };
         signal.working_area.fraction = 0.7;
+        (frame, signal)
+    }
+
+    #[test]
+    fn hypotheses_equal_direct_structural_images_of_the_corrected_view() {
+        let (frame, signal) = atlanta_frame(10.0, -20.0, 37.0);
         let reported = ViewGeometry::level(37.0, 50.0, 60.0);
         let patch = QueryPatch::new(&frame, &signal, &reported).unwrap();
         for (rot, scale) in [(0.0, 1.0), (8.0, 1.0), (-12.0, 1.0), (0.0, 1.1), (6.0, 0.9)] {
@@ -360,15 +368,7 @@ mod tests {
         // The identity maps structural pixel (u, v) onto patch pixels
         // (2u + m, 2v + m) … (2u + m + 1, 2v + m + 1), m the patch's margin:
         // the bilinear sample of the box means lands on one box mean.
-        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/aerial");
-        let map = Map::open(&root.join("spacenet_atlanta_pan_0.5m.tif"), None).unwrap();
-        let camera = Camera::new(60.0, 116, 116).unwrap();
-        let frame = map.camera_view(&camera, -30.0, 15.0, 50.0, 0.0).unwrap();
-        let mut signal = ImageryConfig {
-            gsd_m: Some(camera.gsd_m(50.0).unwrap()),
-            ..ImageryConfig::default()
-        };
-        signal.working_area.fraction = 0.7;
+        let (frame, signal) = atlanta_frame(-30.0, 15.0, 0.0);
         let view = ViewGeometry::level(0.0, 50.0, 60.0);
         let patch = QueryPatch::new(&frame, &signal, &view).unwrap();
         let n = signal.size;

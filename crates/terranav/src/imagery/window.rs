@@ -41,26 +41,28 @@ pub fn window_channels(
     GrayImage::new(n, channels.max(1) * n, vals).ok()
 }
 
-/// The mean and the (population) variance of `v` in f64, two passes, each
-/// sum in four lanes (independent chains of additions: a frame z-scores
-/// hundreds of these windows, and one chain of 3N² additions waits on
-/// every one); NaN for an empty slice.
+/// The mean and the (population) variance of `v` in f64, two passes of
+/// [`lane_sum`]; NaN for an empty slice.
 pub(crate) fn mean_and_variance(v: &[f32]) -> (f64, f64) {
     let len = v.len() as f64;
-    let sum = |f: &dyn Fn(f32) -> f64| {
-        let mut acc = [0.0f64; 4];
-        let mut c = v.chunks_exact(4);
-        for x in c.by_ref() {
-            for k in 0..4 {
-                acc[k] += f(x[k]);
-            }
-        }
-        let tail: f64 = c.remainder().iter().map(|&x| f(x)).sum();
-        (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
-    };
-    let mean = sum(&|x| f64::from(x)) / len;
-    let var = sum(&|x| (f64::from(x) - mean).powi(2)) / len;
+    let mean = lane_sum(v, f64::from) / len;
+    let var = lane_sum(v, |x| (f64::from(x) - mean).powi(2)) / len;
     (mean, var)
+}
+
+/// Σ f(v_i) in f64 over four lanes (independent chains of additions: a
+/// frame z-scores hundreds of windows of 3N², and one chain would wait on
+/// every addition), the lanes added pairwise, then the tail.
+pub(crate) fn lane_sum(v: &[f32], f: impl Fn(f32) -> f64) -> f64 {
+    let mut acc = [0.0f64; 4];
+    let mut c = v.chunks_exact(4);
+    for x in c.by_ref() {
+        for k in 0..4 {
+            acc[k] += f(x[k]);
+        }
+    }
+    let tail: f64 = c.remainder().iter().map(|&x| f(x)).sum();
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
 }
 
 #[cfg(test)]

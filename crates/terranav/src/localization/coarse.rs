@@ -31,6 +31,8 @@ pub(super) struct CoarseLevel {
     /// Per checkpoint, per offset (row-major over (2h+1)²): (μ, 1/σ) of the
     /// window; 1/σ = 0 for a flat window.
     stats: Vec<Vec<(f64, f64)>>,
+    /// The row kernel for N_c (AVX2 where the CPU has it), chosen once.
+    row: RowFn,
 }
 
 impl CoarseLevel {
@@ -124,6 +126,7 @@ impl CoarseLevel {
             channels,
             images,
             stats,
+            row: row_kernel(nc),
         }
     }
 
@@ -148,44 +151,29 @@ impl CoarseLevel {
             return f64::INFINITY;
         }
         let len = (self.channels * self.nc * self.nc) as f64;
-        let d = f64::from(self.dot_all(self.dot(), &self.images[index], ox, oy, q));
+        let d = f64::from(self.dot_all(&self.images[index], ox, oy, q));
         ((q_sq - 2.0 * (d - mean * q_sum) * inv + len).max(0.0) / len).sqrt()
     }
 
     /// Σ q·w over every channel's window at (ox, oy) (level pixels from the
-    /// image's corner).
-    fn dot_all(&self, dot: DotFn, img: &[f32], ox: usize, oy: usize, q: &[f32]) -> f32 {
+    /// image's corner): the row kernel on a row of one offset.
+    fn dot_all(&self, img: &[f32], ox: usize, oy: usize, q: &[f32]) -> f32 {
         let (nc, mc) = (self.nc, self.mc);
+        let img = img.get(ox..).unwrap_or(&[]);
         (0..self.channels)
             .map(|c| {
-                dot(
+                let mut d = [0.0f32];
+                (self.row)(
                     img,
                     mc,
-                    ox,
                     oy + c * mc,
                     &q[c * nc * nc..(c + 1) * nc * nc],
                     nc,
-                )
+                    &mut d,
+                );
+                d[0]
             })
             .sum()
-    }
-
-    fn dot(&self) -> DotFn {
-        #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") {
-            return match self.nc {
-                32 => avx2::dot_window_fixed::<32>,
-                16 => avx2::dot_window_fixed::<16>,
-                8 => avx2::dot_window_fixed::<8>,
-                _ => avx2::dot_window,
-            };
-        }
-        match self.nc {
-            32 => dot_window_fixed::<32>,
-            16 => dot_window_fixed::<16>,
-            8 => dot_window_fixed::<8>,
-            _ => dot_window,
-        }
     }
 
     /// The query's coarse window: f×f block means of its N×N structural
@@ -212,7 +200,6 @@ impl CoarseLevel {
         let img = &self.images[index];
         let st = &self.stats[index];
         let len = (self.channels * nc * nc) as f64;
-        let row_dot = self.row_dot();
         // Each channel's Σ q·w at every offset of a row of offsets, then
         // summed over the channels as [`CoarseLevel::dot_all`] does.
         // (On the stack for the levels of the defaults: 3 × 11 at f = 2.)
@@ -228,7 +215,7 @@ impl CoarseLevel {
         let mut best = (0usize, f64::INFINITY);
         for oy in 0..span {
             for (c, row) in rows.chunks_exact_mut(span).enumerate() {
-                row_dot(
+                (self.row)(
                     img,
                     self.mc,
                     oy + c * self.mc,
@@ -256,25 +243,25 @@ impl CoarseLevel {
         let (ox, oy) = ((best.0 % span) as i32 - h, (best.0 / span) as i32 - h);
         ((f * ox, f * oy), best.1)
     }
+}
 
-    /// The row kernel for this level's window side (AVX2 where the CPU has
-    /// it).
-    fn row_dot(&self) -> RowFn {
-        #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") {
-            return match self.nc {
-                32 => avx2::dot_row_fixed::<32>,
-                16 => avx2::dot_row_fixed::<16>,
-                8 => avx2::dot_row_fixed::<8>,
-                _ => avx2::dot_row,
-            };
-        }
-        match self.nc {
-            32 => dot_row_fixed::<32>,
-            16 => dot_row_fixed::<16>,
-            8 => dot_row_fixed::<8>,
-            _ => dot_row,
-        }
+/// The row kernel for window side `nc`: fixed-size for 8, 16 and 32, AVX2
+/// builds where the CPU has AVX2.
+fn row_kernel(nc: usize) -> RowFn {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        return match nc {
+            32 => avx2::dot_row_fixed::<32>,
+            16 => avx2::dot_row_fixed::<16>,
+            8 => avx2::dot_row_fixed::<8>,
+            _ => avx2::dot_row,
+        };
+    }
+    match nc {
+        32 => dot_row_fixed::<32>,
+        16 => dot_row_fixed::<16>,
+        8 => dot_row_fixed::<8>,
+        _ => dot_row,
     }
 }
 
@@ -317,9 +304,6 @@ fn downsample(px: &[f32], w: usize, start: usize, f: usize, side: usize, out: &m
         }
     }
 }
-
-/// A window dot product: (image, stride, x0, y0, query, n) → Σ q·w.
-type DotFn = fn(&[f32], usize, usize, usize, &[f32], usize) -> f32;
 
 /// A row of window dot products: (image, stride, y0, query, n, out) →
 /// out[x0] = Σ q·w of the n×n window at (x0, y0), for x0 in 0..out.len().
@@ -449,43 +433,6 @@ fn dot_window(img: &[f32], stride: usize, x0: usize, y0: usize, q: &[f32], n: us
 #[cfg(target_arch = "x86_64")]
 mod avx2 {
     #[target_feature(enable = "avx2")]
-    fn fixed<const N: usize>(
-        img: &[f32],
-        stride: usize,
-        x0: usize,
-        y0: usize,
-        q: &[f32],
-        n: usize,
-    ) -> f32 {
-        super::dot_window_fixed::<N>(img, stride, x0, y0, q, n)
-    }
-
-    #[target_feature(enable = "avx2")]
-    fn any(img: &[f32], stride: usize, x0: usize, y0: usize, q: &[f32], n: usize) -> f32 {
-        super::dot_window(img, stride, x0, y0, q, n)
-    }
-
-    /// [`super::dot_window_fixed`] on AVX2; only handed out by
-    /// [`super::CoarseLevel::dot`] (the row kernels by
-    /// [`super::CoarseLevel::row_dot`]) after
-    /// `is_x86_feature_detected!("avx2")`.
-    pub(super) fn dot_window_fixed<const N: usize>(
-        img: &[f32],
-        stride: usize,
-        x0: usize,
-        y0: usize,
-        q: &[f32],
-        n: usize,
-    ) -> f32 {
-        #[allow(unsafe_code)]
-        // SAFETY: this function is only selected where the CPU reports
-        // AVX2 (`CoarseLevel::dot`); the kernel itself is safe code.
-        unsafe {
-            fixed::<N>(img, stride, x0, y0, q, n)
-        }
-    }
-
-    #[target_feature(enable = "avx2")]
     fn row_fixed<const N: usize>(
         img: &[f32],
         stride: usize,
@@ -502,7 +449,8 @@ mod avx2 {
         super::dot_row(img, stride, y0, q, n, out);
     }
 
-    /// [`super::dot_row_fixed`] on AVX2, selected as above.
+    /// [`super::dot_row_fixed`] on AVX2; only handed out by
+    /// [`super::row_kernel`] after `is_x86_feature_detected!("avx2")`.
     pub(super) fn dot_row_fixed<const N: usize>(
         img: &[f32],
         stride: usize,
@@ -512,7 +460,8 @@ mod avx2 {
         out: &mut [f32],
     ) {
         #[allow(unsafe_code)]
-        // SAFETY: as for `dot_window_fixed`.
+        // SAFETY: this function is only selected where the CPU reports
+        // AVX2 (`row_kernel`); the kernel itself is safe code.
         unsafe {
             row_fixed::<N>(img, stride, y0, q, n, out);
         }
@@ -528,25 +477,9 @@ mod avx2 {
         out: &mut [f32],
     ) {
         #[allow(unsafe_code)]
-        // SAFETY: as for `dot_window_fixed`.
+        // SAFETY: as for `dot_row_fixed`.
         unsafe {
             row_any(img, stride, y0, q, n, out);
-        }
-    }
-
-    /// [`super::dot_window`] on AVX2, selected as above.
-    pub(super) fn dot_window(
-        img: &[f32],
-        stride: usize,
-        x0: usize,
-        y0: usize,
-        q: &[f32],
-        n: usize,
-    ) -> f32 {
-        #[allow(unsafe_code)]
-        // SAFETY: as for `dot_window_fixed`.
-        unsafe {
-            any(img, stride, x0, y0, q, n)
         }
     }
 }
@@ -646,55 +579,50 @@ mod tests {
 
     #[cfg(target_arch = "x86_64")]
     #[test]
-    fn the_avx2_kernels_give_the_baseline_kernels_sums_bit_for_bit() {
+    fn the_avx2_row_kernels_give_the_baseline_kernels_sums_bit_for_bit() {
         if !std::arch::is_x86_feature_detected!("avx2") {
             return;
         }
+        type Single = fn(&[f32], usize, usize, usize, &[f32], usize) -> f32;
         let mut rng = ChaCha8Rng::seed_from_u64(11);
         let img: Vec<f32> = (0..60 * 60).map(|_| rng.random_range(-3.0..3.0)).collect();
         for n in [8usize, 16, 20, 32] {
             let q: Vec<f32> = (0..n * n).map(|_| rng.random_range(-3.0..3.0)).collect();
+            let (single, rows): (Single, [RowFn; 2]) = match n {
+                8 => (
+                    dot_window_fixed::<8>,
+                    [dot_row_fixed::<8>, avx2::dot_row_fixed::<8>],
+                ),
+                16 => (
+                    dot_window_fixed::<16>,
+                    [dot_row_fixed::<16>, avx2::dot_row_fixed::<16>],
+                ),
+                32 => (
+                    dot_window_fixed::<32>,
+                    [dot_row_fixed::<32>, avx2::dot_row_fixed::<32>],
+                ),
+                _ => (dot_window, [dot_row, avx2::dot_row]),
+            };
             for (x0, y0) in [(0, 0), (3, 7), (60 - n, 60 - n)] {
-                let base = dot_window(&img, 60, x0, y0, &q, n);
-                assert_eq!(
-                    avx2::dot_window(&img, 60, x0, y0, &q, n).to_bits(),
-                    base.to_bits()
-                );
-                let fixed: Option<(DotFn, DotFn)> = match n {
-                    8 => Some((dot_window_fixed::<8>, avx2::dot_window_fixed::<8>)),
-                    16 => Some((dot_window_fixed::<16>, avx2::dot_window_fixed::<16>)),
-                    32 => Some((dot_window_fixed::<32>, avx2::dot_window_fixed::<32>)),
-                    _ => None,
-                };
-                // Rows of offsets (4 at a time and the remainder) against
-                // single windows, baseline and AVX2.
-                let count = (60 - n - y0.min(60 - n)).min(11);
-                let rows: [RowFn; 2] = match n {
-                    8 => [dot_row_fixed::<8>, avx2::dot_row_fixed::<8>],
-                    16 => [dot_row_fixed::<16>, avx2::dot_row_fixed::<16>],
-                    32 => [dot_row_fixed::<32>, avx2::dot_row_fixed::<32>],
-                    _ => [dot_row, avx2::dot_row],
-                };
+                let want = single(&img, 60, x0, y0, &q, n);
+                // The kernels compute the dot product at all.
+                let naive: f64 = (0..n * n)
+                    .map(|k| f64::from(img[(y0 + k / n) * 60 + x0 + k % n]) * f64::from(q[k]))
+                    .sum();
+                assert!((f64::from(want) - naive).abs() < 1e-3, "{want} vs {naive}");
+                // Rows of offsets from x0 (4 at a time and the remainder;
+                // one offset, as `CoarseLevel::dot_all` reads them), baseline
+                // and AVX2, against single windows.
+                let count = (60 - n - x0).min(11);
                 for row in rows {
-                    let mut out = vec![0.0f32; count];
-                    row(&img, 60, y0, &q, n, &mut out);
-                    for (x, o) in out.iter().enumerate() {
-                        let single = dot_window(&img, 60, x, y0, &q, n);
-                        let single = match fixed {
-                            Some((f, _)) => f(&img, 60, x, y0, &q, n),
-                            None => single,
-                        };
-                        assert_eq!(o.to_bits(), single.to_bits(), "n {n} row {y0} x {x}");
+                    for len in [count, 1] {
+                        let mut out = vec![0.0f32; len];
+                        row(&img[x0..], 60, y0, &q, n, &mut out);
+                        for (x, o) in out.iter().enumerate() {
+                            let w = single(&img, 60, x0 + x, y0, &q, n);
+                            assert_eq!(o.to_bits(), w.to_bits(), "n {n} at ({}, {y0})", x0 + x);
+                        }
                     }
-                }
-                if let Some((a, b)) = fixed {
-                    let (a, b) = (a(&img, 60, x0, y0, &q, n), b(&img, 60, x0, y0, &q, n));
-                    assert_eq!(a.to_bits(), b.to_bits(), "n {n} at ({x0}, {y0})");
-                    // The kernels compute the dot product at all.
-                    let naive: f64 = (0..n * n)
-                        .map(|k| f64::from(img[(y0 + k / n) * 60 + x0 + k % n]) * f64::from(q[k]))
-                        .sum();
-                    assert!((f64::from(a) - naive).abs() < 1e-3, "{a} vs {naive}");
                 }
             }
         }

@@ -325,24 +325,10 @@ impl Recognizer {
     }
 }
 
-/// Σv and Σv² of `px`, in f64, in four lanes (as
-/// [`crate::imagery::mean_and_variance`]).
+/// Σv and Σv² of `px`, in f64 ([`crate::imagery::lane_sum`]).
 fn sum_and_squares(px: &[f32]) -> (f64, f64) {
-    let (mut a, mut b) = ([0.0f64; 4], [0.0f64; 4]);
-    let mut c = px.chunks_exact(4);
-    for x in c.by_ref() {
-        for k in 0..4 {
-            let v = f64::from(x[k]);
-            a[k] += v;
-            b[k] += v * v;
-        }
-    }
-    let (ta, tb) = c.remainder().iter().fold((0.0, 0.0), |(s, s2), &v| {
-        let v = f64::from(v);
-        (s + v, s2 + v * v)
-    });
     (
-        (a[0] + a[1]) + (a[2] + a[3]) + ta,
-        (b[0] + b[1]) + (b[2] + b[3]) + tb,
+        crate::imagery::lane_sum(px, f64::from),
+        crate::imagery::lane_sum(px, |v| f64::from(v) * f64::from(v)),
     )
 }

@@ -325,12 +325,12 @@ impl RecognitionMethod for Fourier {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
 
     fn l2_norm(v: &[f64]) -> f64 {
         v.iter().map(|x| x * x).sum::<f64>().sqrt()
     }
-    use rand::{Rng, SeedableRng};
-    use rand_chacha::ChaCha8Rng;
 
     fn random_signal(rng: &mut ChaCha8Rng, n: usize) -> Signal {
         Signal::new((0..n).map(|_| rng.random_range(-2.0..2.0)).collect()).unwrap()
