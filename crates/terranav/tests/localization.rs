@@ -134,6 +134,56 @@ fn pruned_search_returns_the_brute_force_top_k_on_seeded_random_bases() {
 }
 
 #[test]
+fn where_one_member_carries_the_weight_only_the_top_k_get_the_others() {
+    // The adequacy profile often gives one or two members nearly all the
+    // weight (eq. 6; ~1e-8 for the rest). The first pass compares the
+    // leading member everywhere, the second completes the checkpoints by
+    // increasing bound: the answer stays brute force's, bit for bit, and
+    // DTW runs at about the top-k only.
+    let (map, base) = common::small_base(12);
+    let members = base.params.members();
+    let lead = Member::from(Method::Amplitude);
+    assert!(members.contains(&lead) && members.len() > 2);
+    let mut weights = terranav::method::PerMember::from_fn(|_| 1e-8);
+    *weights.get_mut(lead) = 1.0;
+    let options = SearchOptions {
+        weights: Some(weights),
+        ..SearchOptions::default()
+    };
+    let (brute, pruned) = brute_and_pruned(&base, &options);
+    let p = base.params.clone();
+    let camera = Camera::new(p.hfov_deg, p.frame_width_px, p.frame_height_px).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(12);
+    for _ in 0..6 {
+        let c = &base.checkpoints[rng.random_range(0..base.checkpoints.len())].checkpoint;
+        let heading = rng.random_range(0.0..360.0);
+        let frame = map
+            .camera_view(&camera, c.x_m + 3.0, c.y_m - 2.0, p.altitude_m, heading)
+            .unwrap();
+        let view = ViewGeometry::level(heading, p.altitude_m, p.hfov_deg);
+        let q = brute.query(&frame, &view).unwrap();
+        let (a, b) = (brute.recognize(&q), pruned.recognize(&q));
+        assert_eq!(answer(&a.candidates), answer(&b.candidates));
+        for (x, y) in a.candidates.iter().zip(&b.candidates) {
+            for &m in &members {
+                assert_eq!(x.distances.get(m).to_bits(), y.distances.get(m).to_bits());
+            }
+        }
+        assert_eq!(a.reliability.to_bits(), b.reliability.to_bits());
+        // DTW and DDTW over at most nine windows at the top-k (and one
+        // near-tie), every other shortlisted checkpoint stopped by its bound.
+        let k = options.top_k;
+        assert!(b.stats.shortlisted > k + 1, "{:?}", b.stats);
+        assert!(b.stats.dtw_evaluations <= 2 * 9 * (k + 1), "{:?}", b.stats);
+        assert!(
+            b.stats.pruned + k + 1 >= b.stats.shortlisted,
+            "{:?}",
+            b.stats
+        );
+    }
+}
+
+#[test]
 fn the_two_stage_search_finds_what_the_one_stage_search_finds() {
     // Accuracy of the shortlist on the synthetic map: frames near
     // checkpoints, perturbed in heading; the default shortlist recognises

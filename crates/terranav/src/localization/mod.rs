@@ -35,13 +35,16 @@
 //!    guide's offset, with a parabola through the peak for sub-pixel.
 //!
 //! # Pruning (exact within the search)
-//! With [`SearchOptions::pruning`], the shortlisted checkpoints are visited
-//! by increasing full-resolution guide distance; the cheap methods (AM, DM,
-//! FT, WT) are evaluated first, DTW and DDTW are bounded below by
-//! max(LB_Kim, LB_Keogh) (the query's envelope against each window) and
-//! evaluated with early abandoning against the k-th best D_A so far. A
-//! checkpoint whose lower bound exceeds it cannot enter the top-k, so the
-//! top-k equals brute force over the same shortlist.
+//! With [`SearchOptions::pruning`], the search runs in two passes
+//! (prune.rs). First, at every shortlisted checkpoint, the *leading*
+//! members: the appearance-invariant one and the cheap methods (AM, DM, FT,
+//! WT) of weight w_k ≥ [`LEAD_WEIGHT`]; their part of D_A bounds it
+//! below. Then the checkpoints by increasing bound: the other cheap methods
+//! exactly, DTW and DDTW bounded below by max(LB_Kim, LB_Keogh) (the
+//! query's envelope against each window) and evaluated with early
+//! abandoning against the k-th best D_A so far. A checkpoint whose lower
+//! bound exceeds it cannot enter the top-k, so the top-k equals brute force
+//! over the same shortlist.
 //!
 //! # Data flow (one file per stage)
 //! ```text
@@ -91,6 +94,7 @@ pub use pose::{
     DEFAULT_ALTITUDE_SIGMA, DEFAULT_HEADING_SIGMA_DEG, MAX_ALTITUDE_SIGMA, MAX_HEADING_SIGMA_DEG,
     PoseUncertainty,
 };
+pub use prune::LEAD_WEIGHT;
 pub use recognizer::{Consistency, reliability};
 pub use resample::resize_bilinear;
 pub use sequential::{Direction, Localizer, LocalizerOptions};

@@ -13,7 +13,7 @@ use super::{
     Recognizer, SearchOptions, SearchStats, Weighting,
 };
 use crate::error::{Error, Result};
-use crate::imagery::{PoseHypothesis, Representation, window_channels};
+use crate::imagery::{GrayImage, PoseHypothesis, Representation, window_channels};
 use crate::io::base::{Profile, ReferenceBase};
 use crate::method::{Features, Member, Methods, PerMember};
 
@@ -141,29 +141,41 @@ impl Recognizer {
         offset: (i32, i32),
         used: impl Fn(usize) -> bool + Copy,
     ) -> Vec<Vec<Features>> {
+        self.window_images(index, offset)
+            .filter_map(|(b, o)| self.features_of(b.as_ref(), o.as_ref(), used))
+            .collect()
+    }
+
+    /// The z-scored structural windows (brightness, orientation) of the
+    /// nine offsets around `offset` (clamped to the search), in row order,
+    /// made one at a time, keeping those where every member's
+    /// representation is not flat: exactly the windows
+    /// [`Recognizer::features_of`] prepares.
+    pub(super) fn window_images(
+        &self,
+        index: usize,
+        offset: (i32, i32),
+    ) -> impl Iterator<Item = WindowImages> + '_ {
         let p = &self.base.params;
         let r = p.search_radius_px() as i32;
         let n = p.window_px();
         let c = &self.base.checkpoints[index];
-        let mut out = Vec::with_capacity(9);
-        for dy in -1..=1 {
-            for dx in -1..=1 {
-                let (x, y) = (offset.0 + dx, offset.1 + dy);
-                if x.abs() > r || y.abs() > r {
-                    continue;
-                }
+        (-1..=1)
+            .flat_map(move |dy| (-1..=1).map(move |dx| (offset.0 + dx, offset.1 + dy)))
+            .filter(move |&(x, y)| x.abs() <= r && y.abs() <= r)
+            .filter_map(move |(x, y)| {
                 let (u, v) = ((x + r) as usize, (y + r) as usize);
                 let b = window_channels(&c.structural, 1, u, v, n);
                 let o = c
                     .orientation
                     .as_ref()
                     .and_then(|o| window_channels(o, 3, u, v, n));
-                if let Some(f) = self.features_of(b.as_ref(), o.as_ref(), used) {
-                    out.push(f);
-                }
-            }
-        }
-        out
+                let complete = self.members.iter().all(|m| match m.representation {
+                    Representation::Brightness => b.is_some(),
+                    Representation::Orientation => o.is_some(),
+                });
+                complete.then_some((b, o))
+            })
     }
 
     /// Brute force: every method's distance to every checkpoint (within the
@@ -504,6 +516,10 @@ impl Recognizer {
         }
     }
 }
+
+/// One window's structural images: brightness (N×N) and orientation
+/// (N × 3N), each where the base has it.
+pub(super) type WindowImages = (Option<GrayImage>, Option<GrayImage>);
 
 /// The outcome of the consistency check ([`Recognizer::consistency`]).
 #[derive(Clone, Debug, PartialEq)]
