@@ -23,8 +23,11 @@ Per map, in one run:
 4. terranav: `terranav locate BASE --frames DIR --poses CSV --csv OUT
    --single-thread` (RAYON_NUM_THREADS=1); reads time_ms (localisation
    alone: query preparation, six methods with the offset search, metric
-   fix) and the recognised seq.
-5. Prints a markdown table per map.
+   fix) and the recognised seq; twice: with the pose search at the
+   default sigma (target ratio <= 0.4) and with the reported heading and
+   altitude trusted, `--heading-sigma-deg 0 --altitude-sigma 0` (target
+   <= 0.2, the issue's 1/5).
+5. Prints a markdown table per map, one row per terranav run.
 
 Georeference of the cuts (the maps are north-up): map pixel (col, row) of a
 local point (x, y) is ((W-1)/2 + x/gsd_x, (H-1)/2 - y/gsd_y), integer
@@ -258,59 +261,81 @@ def bench_map(name, spec, args, rng):
                                [cutter.to_u8(t) for t in templates], seqs)
     cv_f32_ms, cv_f32_top1 = match_all(refs, templates, seqs)
 
-    # terranav on the same frames.
-    out_csv = work / "terranav.csv"
-    env = dict(os.environ, RAYON_NUM_THREADS="1")
-    start = time.perf_counter()
-    run([args.bin, "locate", str(base), "--frames", str(frames_dir), "--poses", str(poses_csv),
-         "--csv", str(out_csv), "--single-thread"], env=env)
-    wall_s = time.perf_counter() - start
-    with open(out_csv, newline="") as f:
-        rows = list(csv.DictReader(f))
-    by_name = {Path(r["image"]).name: r for r in rows}
-    tn_ms, tn_top1, accepted, errors, failed = [], 0, 0, [], 0
-    for t in truth:
-        r = by_name[t["image"]]
-        if r["status"] != "ok":
-            failed += 1
-            continue
-        tn_ms.append(float(r["time_ms"]))
-        tn_top1 += int(r["seq"]) == t["seq"]
-        accepted += r["accepted"] == "true"
-        errors.append(float(r["error_m"]))
+    # terranav on the same frames, with its pose search and without.
+    modes = []
+    for label, extra, target, csv_name in MODES:
+        out_csv = work / csv_name
+        env = dict(os.environ, RAYON_NUM_THREADS="1")
+        start = time.perf_counter()
+        run([args.bin, "locate", str(base), "--frames", str(frames_dir), "--poses", str(poses_csv),
+             "--csv", str(out_csv), "--single-thread", *extra], env=env)
+        wall_s = time.perf_counter() - start
+        with open(out_csv, newline="") as f:
+            rows = list(csv.DictReader(f))
+        by_name = {Path(r["image"]).name: r for r in rows}
+        tn_ms, tn_top1, accepted, errors, failed = [], 0, 0, [], 0
+        for t in truth:
+            r = by_name[t["image"]]
+            if r["status"] != "ok":
+                failed += 1
+                continue
+            tn_ms.append(float(r["time_ms"]))
+            tn_top1 += int(r["seq"]) == t["seq"]
+            accepted += r["accepted"] == "true"
+            errors.append(float(r["error_m"]))
+        modes.append({"label": label, "target": target, "tn_ms": tn_ms, "tn_top1": tn_top1,
+                      "accepted": accepted, "failed": failed, "errors": errors, "wall_s": wall_s})
     return {
         "name": name, "k": k, "frames": n_frames, "frame_px": f"{fw}×{fh}",
         "ref_px": ref_px, "tmpl_px": tmpl_px, "gsd": gsd,
-        "cv_ms": cv_ms, "cv_top1": cv_top1, "cv_f32_ms": cv_f32_ms, "cv_f32_top1": cv_f32_top1, "tn_ms": tn_ms, "tn_top1": tn_top1,
-        "accepted": accepted, "failed": failed, "errors": errors, "wall_s": wall_s,
+        "cv_ms": cv_ms, "cv_top1": cv_top1, "cv_f32_ms": cv_f32_ms, "cv_f32_top1": cv_f32_top1,
+        "modes": modes,
     }
 
 
 def table(r):
     n = r["frames"]
     cv_med, cv_mean = statistics.median(r["cv_ms"]), statistics.fmean(r["cv_ms"])
-    tn_med = statistics.median(r["tn_ms"]) if r["tn_ms"] else float("nan")
-    tn_mean = statistics.fmean(r["tn_ms"]) if r["tn_ms"] else float("nan")
+    cv_f32 = statistics.median(r["cv_f32_ms"])
     pct = lambda c: f"{c}/{n} ({100.0 * c / n:.0f} %)"
     lines = [
         f"**{r['name']}**: frames {r['frame_px']} px at {r['gsd']:.3f} m/px; "
-        f"OpenCV template {r['tmpl_px']} px (central 70 %) in references of {r['ref_px']} px",
+        f"OpenCV template {r['tmpl_px']} px (central 70 %) in references of {r['ref_px']} px; "
+        f"OpenCV {cv_med:.1f} ms/frame median ({cv_mean:.1f} mean), top-1 {pct(r['cv_top1'])}",
         "",
-        "| K | frames | OpenCV ms/frame (median / mean) | terranav ms/frame (median / mean) "
-        "| ratio terranav/OpenCV (median / mean) | OpenCV top-1 | terranav top-1 | terranav accepted |",
-        "|---|---|---|---|---|---|---|---|",
-        f"| {r['k']} | {n} | {cv_med:.1f} / {cv_mean:.1f} | {tn_med:.1f} / {tn_mean:.1f} "
-        f"| {tn_med / cv_med:.2f} / {tn_mean / cv_mean:.2f} | {pct(r['cv_top1'])} "
-        f"| {pct(r['tn_top1'])} | {pct(r['accepted'])} |",
+        "| K | frames | terranav | terranav ms/frame (median / mean) "
+        "| ratio terranav/OpenCV (median / mean) | target | terranav top-1 | terranav accepted "
+        "| median error_m |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for m in r["modes"]:
+        med = statistics.median(m["tn_ms"]) if m["tn_ms"] else float("nan")
+        mean = statistics.fmean(m["tn_ms"]) if m["tn_ms"] else float("nan")
+        err = statistics.median(m["errors"]) if m["errors"] else float("nan")
+        verdict = "met" if med / cv_med <= m["target"] else "not met"
+        lines.append(
+            f"| {r['k']} | {n} | {m['label']} | {med:.1f} / {mean:.1f} "
+            f"| {med / cv_med:.2f} / {mean / cv_mean:.2f} | ≤ {m['target']} ({verdict}) "
+            f"| {pct(m['tn_top1'])} | {pct(m['accepted'])} | {err:.2f} |")
+    first = r["modes"][0]
+    lines += [
         "",
-        f"terranav: median error_m {statistics.median(r['errors']) if r['errors'] else float('nan'):.2f} m, "
-        f"{r['failed']} frames failed. OpenCV on the float32 cuts instead of 8-bit: "
-        f"{statistics.median(r['cv_f32_ms']):.1f} ms/frame median (ratio "
-        f"{tn_med / statistics.median(r['cv_f32_ms']):.2f}), top-1 {pct(r['cv_f32_top1'])}. "
-        f"The whole `locate` run (base opened once, "
-        f"{n} frames decoded and located) took {r['wall_s']:.2f} s wall.",
+        f"{sum(m['failed'] for m in r['modes'])} frames failed. OpenCV on the float32 cuts "
+        f"instead of 8-bit: {cv_f32:.1f} ms/frame median, top-1 {pct(r['cv_f32_top1'])}. "
+        f"The whole `locate` run with the pose search (base opened once, {n} frames decoded "
+        f"and located) took {first['wall_s']:.2f} s wall.",
     ]
     return "\n".join(lines)
+
+
+# terranav's runs: (label, extra `locate` flags, target ratio to OpenCV's
+# median, CSV). The budget: <= 1/5 of OpenCV's time with the
+# reported pose trusted, at most twice that with the pose search on.
+MODES = [
+    ("pose search (default σ)", [], 0.4, "terranav.csv"),
+    ("pose trusted (σ = 0)", ["--heading-sigma-deg", "0", "--altitude-sigma", "0"], 0.2,
+     "terranav_pose_trusted.csv"),
+]
 
 
 def main():

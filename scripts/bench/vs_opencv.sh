@@ -3,8 +3,8 @@
 # matchTemplate (TM_CCOEFF_NORMED, one thread) on the same frames and the
 # same checkpoints, in one run: per map a base of K = 50 checkpoints, frames
 # cut north-up near them, both timed per frame; prints a markdown table per
-# map (times, ratio terranav/OpenCV, top-1 of each, terranav's accepted
-# share). Not part of scripts/test.sh (minutes).
+# map (times, ratio terranav/OpenCV against its target, top-1 of each,
+# terranav's accepted share), terranav with its pose search and without. Not part of scripts/test.sh (minutes).
 #
 # Usage: scripts/bench/vs_opencv.sh [--quick] [--frames-per-checkpoint N] [--seed S]
 #   --quick   5 frames on one map (Atlanta): a smoke test of the script
