@@ -85,6 +85,59 @@ fn build_calibrates_info_prints_and_eval_uses_the_threshold() {
     assert_eq!(v["curve"].as_array().unwrap().len(), 122);
     let v = eval(&["--min-reliability", "0.5"]);
     assert_eq!(v["min_reliability"].as_f64().unwrap(), 0.5);
+    // --trials-csv: one row per trial, in order, agreeing with the report.
+    let trials = dir.join("trials.csv");
+    let v = eval(&["--trials-csv", trials.to_str().unwrap()]);
+    let text = std::fs::read_to_string(&trials).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    assert_eq!(header.len(), 18, "{header:?}");
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len(), 6);
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    for (k, r) in rows.iter().enumerate() {
+        assert_eq!(r.len(), header.len(), "{r:?}");
+        assert_eq!(r[col("trial")], k.to_string());
+    }
+    let positives = rows.iter().filter(|r| !r[col("seq")].is_empty()).count();
+    assert_eq!(positives as u64, v["positives"].as_u64().unwrap());
+    let ensemble = v["rows"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|r| r["name"] == "ensemble")
+        .unwrap();
+    let top1 = rows
+        .iter()
+        .filter(|r| !r[col("seq")].is_empty() && r[col("seq")] == r[col("ensemble_seq")])
+        .count();
+    assert_eq!(
+        top1 as f64 / positives.max(1) as f64,
+        ensemble["top1"].as_f64().unwrap()
+    );
+    let accepted = rows
+        .iter()
+        .filter(|r| !r[col("seq")].is_empty() && r[col("ensemble_accepted")] == "true")
+        .count();
+    assert_eq!(
+        accepted as f64 / positives.max(1) as f64,
+        ensemble["accepted"].as_f64().unwrap()
+    );
+    // An unwritable path is refused naming the flag.
+    fails_with(
+        &[
+            "eval",
+            "--base",
+            b,
+            "--map",
+            ATLANTA,
+            "--trials",
+            "1",
+            "--trials-csv",
+            "/nonexistent/dir/t.csv",
+        ],
+        &["--trials-csv"],
+    );
     // Without decoys: the default, said so.
     let plain = dir.join("plain.tnav");
     let out = terranav(&build_args(plain.to_str().unwrap(), &["--decoys", "0"]));

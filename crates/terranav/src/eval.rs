@@ -115,6 +115,53 @@ pub struct EvalReport {
     /// the share of positives accepted against the share of accepted
     /// fixes that are wrong.
     pub curve: Vec<CurvePoint>,
+    /// Every trial, in order (not in the JSON report: `eval --trials-csv`
+    /// writes them).
+    #[serde(skip)]
+    pub trials: Vec<Trial>,
+}
+
+/// One trial of an evaluation: where its frame was cut, and what the
+/// ensemble and NCC made of it (`eval --trials-csv`).
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct Trial {
+    /// Its number, from 0.
+    pub trial: usize,
+    /// The checkpoint (base index) the frame was cut near; `None` for a
+    /// negative (an off-route place).
+    pub truth: Option<usize>,
+    /// The frame's true centre, local metres.
+    pub x_m: f64,
+    /// The frame's true centre, local metres.
+    pub y_m: f64,
+    /// The camera's true heading, degrees.
+    pub heading_deg: f64,
+    /// The heading reported with the frame (true heading plus the drawn
+    /// error), degrees.
+    pub reported_heading_deg: f64,
+    /// The camera's true altitude, m (the base's altitude is reported).
+    pub altitude_m: f64,
+    /// The ensemble's fix; `None` when the frame gave no query (flat).
+    pub ensemble: Option<TrialFix>,
+    /// NCC's fix; `None` when the frame gave no query.
+    pub ncc: Option<TrialFix>,
+}
+
+/// One estimator's fix in a [`Trial`].
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct TrialFix {
+    /// The recognised checkpoint (base index).
+    pub index: usize,
+    /// κ.
+    pub reliability: f64,
+    /// Whether the consistency check passed.
+    pub consistent: bool,
+    /// Whether the fix was accepted.
+    pub accepted: bool,
+    /// The trial's checkpoint and within a quarter footprint of the truth.
+    pub right: bool,
+    /// Distance of the fix from the frame's true centre, m.
+    pub error_m: f64,
 }
 
 /// One point of the calibration curve: the figures at κ ≥ `threshold`.
@@ -215,6 +262,7 @@ pub fn evaluate(
     let threshold = rec.options().min_reliability;
     let pert = config.perturbation;
     let (mut ensemble_outcomes, mut ncc_outcomes) = (Vec::new(), Vec::new());
+    let mut records: Vec<Trial> = Vec::with_capacity(config.trials);
     for trial in 0..config.trials {
         // Draw a frame that fits the map.
         let mut drawn = None;
@@ -257,6 +305,17 @@ pub fn evaluate(
             // The corrections a perfect pose search would report.
             let pose = (heading - reported, z / p.altitude_m);
             drawn = Some((truth, x, y, frame, reported, pose));
+            records.push(Trial {
+                trial,
+                truth,
+                x_m: x,
+                y_m: y,
+                heading_deg: heading,
+                reported_heading_deg: reported,
+                altitude_m: z,
+                ensemble: None,
+                ncc: None,
+            });
             break;
         }
         let Some((truth, x, y, frame, reported, pose)) = drawn else {
@@ -339,6 +398,18 @@ pub fn evaluate(
         let ncc = rec.locate_ncc(&q)?;
         accs[methods.len() + 1].time_s += t0.elapsed().as_secs_f64();
         score(&mut accs[methods.len() + 1], &ncc);
+        let record = |f: &crate::localization::Fix| TrialFix {
+            index: f.index,
+            reliability: f.reliability,
+            consistent: f.consistent,
+            accepted: f.accepted,
+            right: right_of(f),
+            error_m: error_of(f),
+        };
+        if let Some(t) = records.last_mut() {
+            t.ensemble = Some(record(&fix));
+            t.ncc = Some(record(&ncc));
+        }
         for (outcomes, f) in [(&mut ensemble_outcomes, &fix), (&mut ncc_outcomes, &ncc)] {
             outcomes.push(Outcome {
                 positive: truth.is_some(),
@@ -391,6 +462,7 @@ pub fn evaluate(
             .into_iter()
             .flat_map(|(name, o)| calibration_curve(name, o))
             .collect(),
+        trials: records,
     })
 }
 

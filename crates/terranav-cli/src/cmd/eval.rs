@@ -93,6 +93,13 @@ pub struct Args {
     /// operating point marked).
     #[arg(long, value_name = "PNG")]
     pub curve: Option<PathBuf>,
+    /// Write every trial as a CSV row: where its frame was cut (the true
+    /// checkpoint's seq, empty for a negative; centre, heading, reported
+    /// heading, altitude) and the ensemble's and NCC's fix (seq, κ, the
+    /// consistency check, accepted, right, error in m); empty fix columns
+    /// where the frame gave no query. Written at the end, atomically.
+    #[arg(long, value_name = "CSV")]
+    pub trials_csv: Option<PathBuf>,
     /// The map's band (default: the band the base was built from).
     #[command(flatten)]
     pub band: super::BandArg,
@@ -187,6 +194,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if let Some(path) = &args.curve {
         curve_png(path, &report)?;
     }
+    if let Some(path) = &args.trials_csv {
+        let text = trials_csv(&report.trials, rec.base());
+        terranav::io::write_atomic(path, text.as_bytes())
+            .with_context(|| format!("--trials-csv {}", path.display()))?;
+    }
     if args.json {
         outln!("{}", serde_json::to_string_pretty(&report)?)?;
         return Ok(());
@@ -250,6 +262,58 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         outln!("calibration {name}: {}", points.join("; "))?;
     }
     Ok(())
+}
+
+/// The header of `--trials-csv`.
+const TRIALS_HEADER: &str = "trial,seq,x_m,y_m,heading_deg,reported_heading_deg,altitude_m,\
+ensemble_seq,ensemble_reliability,ensemble_consistent,ensemble_accepted,ensemble_right,\
+ensemble_error_m,ncc_seq,ncc_reliability,ncc_accepted,ncc_right,ncc_error_m";
+
+/// The trials as CSV ([`TRIALS_HEADER`]; checkpoints by their seq).
+fn trials_csv(trials: &[terranav::eval::Trial], base: &ReferenceBase) -> String {
+    use std::fmt::Write;
+    let seq = |i: usize| base.checkpoints[i].checkpoint.seq;
+    let mut s = String::from(TRIALS_HEADER);
+    s.push('\n');
+    for t in trials {
+        let truth = t.truth.map(|i| seq(i).to_string()).unwrap_or_default();
+        let _ = write!(
+            s,
+            "{},{truth},{:.3},{:.3},{:.3},{:.3},{:.3}",
+            t.trial, t.x_m, t.y_m, t.heading_deg, t.reported_heading_deg, t.altitude_m
+        );
+        match &t.ensemble {
+            Some(f) => {
+                let _ = write!(
+                    s,
+                    ",{},{:.4},{},{},{},{:.3}",
+                    seq(f.index),
+                    f.reliability,
+                    f.consistent,
+                    f.accepted,
+                    f.right,
+                    f.error_m
+                );
+            }
+            None => s.push_str(",,,,,,"),
+        }
+        match &t.ncc {
+            Some(f) => {
+                let _ = write!(
+                    s,
+                    ",{},{:.4},{},{},{:.3}",
+                    seq(f.index),
+                    f.reliability,
+                    f.accepted,
+                    f.right,
+                    f.error_m
+                );
+            }
+            None => s.push_str(",,,,,"),
+        }
+        s.push('\n');
+    }
+    s
 }
 
 /// The thresholds of the calibration curve printed in the table output.
