@@ -20,18 +20,9 @@ pub fn window_channels(
     y0: usize,
     n: usize,
 ) -> Option<GrayImage> {
-    let w = image.width();
-    let px = image.pixels();
-    let side = image.height() / channels.max(1);
-    let mut vals = Vec::with_capacity(channels * n * n);
-    for c in 0..channels.max(1) {
-        for y in y0..y0 + n {
-            let row = (c * side + y) * w;
-            vals.extend_from_slice(&px[row + x0..row + x0 + n]);
-        }
-    }
+    let mut vals = crop_channels(image, channels, x0, y0, n);
     let (mean, var) = mean_and_variance(&vals);
-    if var.is_nan() || var.sqrt() <= 1e-6 {
+    if flat(var) {
         return None;
     }
     let inv = 1.0 / var.sqrt();
@@ -39,6 +30,32 @@ pub fn window_channels(
         *v = ((f64::from(*v) - mean) * inv) as f32;
     }
     GrayImage::new(n, channels.max(1) * n, vals).ok()
+}
+
+/// Whether [`window_channels`] of the same arguments is `None` (the crop is
+/// flat), without z-scoring it.
+pub fn window_is_flat(image: &GrayImage, channels: usize, x0: usize, y0: usize, n: usize) -> bool {
+    flat(mean_and_variance(&crop_channels(image, channels, x0, y0, n)).1)
+}
+
+/// The N×N crop at (x0, y0) of every channel, stacked.
+fn crop_channels(image: &GrayImage, channels: usize, x0: usize, y0: usize, n: usize) -> Vec<f32> {
+    let w = image.width();
+    let px = image.pixels();
+    let side = image.height() / channels.max(1);
+    let mut vals = Vec::with_capacity(channels.max(1) * n * n);
+    for c in 0..channels.max(1) {
+        for y in y0..y0 + n {
+            let row = (c * side + y) * w;
+            vals.extend_from_slice(&px[row + x0..row + x0 + n]);
+        }
+    }
+    vals
+}
+
+/// A crop of variance `var` is flat: σ ≤ 1e-6 (or no samples).
+fn flat(var: f64) -> bool {
+    var.is_nan() || var.sqrt() <= 1e-6
 }
 
 /// The mean and the (population) variance of `v` in f64, two passes of
@@ -88,6 +105,22 @@ mod tests {
         }
         let flat = GrayImage::new(4, 4, vec![0.5; 16]).unwrap();
         assert_eq!(window(&flat, 0, 0, 4), None);
+        // window_is_flat says so without z-scoring, for one channel and for
+        // three stacked (one textured channel is enough for both).
+        assert!(window_is_flat(&flat, 1, 0, 0, 4));
+        assert!(!window_is_flat(&image, 1, 1, 1, 3));
+        let mut three = vec![0.5f32; 4 * 12];
+        assert!(window_is_flat(
+            &GrayImage::new(4, 12, three.clone()).unwrap(),
+            3,
+            0,
+            0,
+            4
+        ));
+        three[4 * 9 + 1] = 0.7;
+        let three = GrayImage::new(4, 12, three).unwrap();
+        assert!(!window_is_flat(&three, 3, 0, 0, 4));
+        assert!(window_channels(&three, 3, 0, 0, 4).is_some());
     }
 
     #[test]

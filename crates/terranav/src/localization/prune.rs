@@ -18,6 +18,7 @@
 
 use super::recognizer::{InvariantRanking, cmp_candidates, finish};
 use super::{Candidate, Guided, INVARIANT_MEMBER, Query, Recognition, Recognizer, SearchStats};
+use crate::imagery::Representation;
 use crate::method::dtw::{DtwScratch, lb_keogh, lb_kim};
 use crate::method::{Features, Member, PerMember};
 
@@ -89,7 +90,19 @@ impl Recognizer {
                 .filter(|&mi| self.coefficient(index, mi) > 0.0 && self.leads(index, mi))
                 .collect();
             let mut d = vec![f64::INFINITY; lead.len()];
-            for (b, o) in self.window_images(index, offset) {
+            // A representation no leading member reads is only checked for
+            // flatness (the window is skipped where it is flat, as in pass 2).
+            let reads =
+                |r: Representation| lead.iter().any(|&mi| self.members[mi].representation == r);
+            let (b_read, o_read) = (
+                reads(Representation::Brightness),
+                reads(Representation::Orientation),
+            );
+            let made = move |r: Representation| match r {
+                Representation::Brightness => b_read,
+                Representation::Orientation => o_read,
+            };
+            for (b, o) in self.window_images(index, offset, made) {
                 let Some(win) = self.features_of(b.as_ref(), o.as_ref(), |mi| lead.contains(&mi))
                 else {
                     continue;
@@ -148,7 +161,7 @@ impl Recognizer {
             // member of zero weight is never compared here).
             let rest = |mi: usize| self.coefficient(i, mi) > 0.0 && !self.leads(i, mi);
             let windows: Vec<Vec<Features>> = self
-                .window_images(i, c.offset)
+                .window_images(i, c.offset, |_| true)
                 .filter_map(|(b, o)| self.features_of(b.as_ref(), o.as_ref(), rest))
                 .collect();
             // Cheap members exactly; DTW-type bounded.

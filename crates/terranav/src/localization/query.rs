@@ -269,8 +269,8 @@ impl Recognizer {
     }
 
     /// [`Recognizer::features`] of the members `used(index)` selects; the
-    /// others get empty features (never compared). `None` on the same
-    /// condition as when every member is used.
+    /// others get empty features (never compared). `None` when a selected
+    /// member's image is missing (the others' may be).
     pub(super) fn features_of(
         &self,
         brightness: Option<&GrayImage>,
@@ -278,14 +278,14 @@ impl Recognizer {
         used: impl Fn(usize) -> bool,
     ) -> Option<Vec<Features>> {
         let p = &self.base.params;
-        let images: Vec<&GrayImage> = self
+        let images: Vec<Option<&GrayImage>> = self
             .members
             .iter()
             .map(|m| match m.representation {
                 Representation::Brightness => brightness,
                 Representation::Orientation => orientation,
             })
-            .collect::<Option<_>>()?;
+            .collect();
         let key = |mi: usize| {
             let m = self.members[mi];
             (m.representation, *p.signal.linearization.get(m.method))
@@ -294,6 +294,9 @@ impl Recognizer {
         // method whose features are the samples (AM) takes the signal when
         // no other member needs it any more, so those come last.
         let mut order: Vec<usize> = (0..self.members.len()).filter(|&mi| used(mi)).collect();
+        if order.iter().any(|&mi| images[mi].is_none()) {
+            return None;
+        }
         order.sort_by_key(|&mi| self.members[mi].method == Method::Amplitude);
         let mut signals: Vec<((Representation, Linearization), Option<Signal>)> = Vec::new();
         let mut out: Vec<Features> = (0..self.members.len())
@@ -310,7 +313,7 @@ impl Recognizer {
             };
             let signal = match signals[at].1.take() {
                 Some(s) => s,
-                None => Signal::linearize_channels(images[mi], rep.channels(), op),
+                None => Signal::linearize_channels(images[mi]?, rep.channels(), op),
             };
             let method = self.methods.get(self.members[mi].method);
             out[mi] = if order[k + 1..].iter().any(|&mj| key(mj) == (rep, op)) {

@@ -13,7 +13,7 @@ use super::{
     Recognizer, SearchOptions, SearchStats, Weighting,
 };
 use crate::error::{Error, Result};
-use crate::imagery::{GrayImage, PoseHypothesis, Representation, window_channels};
+use crate::imagery::{GrayImage, PoseHypothesis, Representation, window_channels, window_is_flat};
 use crate::io::base::{Profile, ReferenceBase};
 use crate::method::{Features, Member, Methods, PerMember};
 
@@ -141,7 +141,7 @@ impl Recognizer {
         offset: (i32, i32),
         used: impl Fn(usize) -> bool + Copy,
     ) -> Vec<Vec<Features>> {
-        self.window_images(index, offset)
+        self.window_images(index, offset, |_| true)
             .filter_map(|(b, o)| self.features_of(b.as_ref(), o.as_ref(), used))
             .collect()
     }
@@ -150,31 +150,56 @@ impl Recognizer {
     /// nine offsets around `offset` (clamped to the search), in row order,
     /// made one at a time, keeping those where every member's
     /// representation is not flat: exactly the windows
-    /// [`Recognizer::features_of`] prepares.
+    /// [`Recognizer::features_of`] prepares. A representation `made`
+    /// rejects is only checked for flatness (its image `None`).
     pub(super) fn window_images(
         &self,
         index: usize,
         offset: (i32, i32),
+        made: impl Fn(Representation) -> bool + Copy + 'static,
     ) -> impl Iterator<Item = WindowImages> + '_ {
         let p = &self.base.params;
         let r = p.search_radius_px() as i32;
         let n = p.window_px();
         let c = &self.base.checkpoints[index];
+        let needed = |rep: Representation| self.members.iter().any(|m| m.representation == rep);
+        let (need_b, need_o) = (
+            needed(Representation::Brightness),
+            needed(Representation::Orientation),
+        );
         (-1..=1)
             .flat_map(move |dy| (-1..=1).map(move |dx| (offset.0 + dx, offset.1 + dy)))
             .filter(move |&(x, y)| x.abs() <= r && y.abs() <= r)
             .filter_map(move |(x, y)| {
                 let (u, v) = ((x + r) as usize, (y + r) as usize);
-                let b = window_channels(&c.structural, 1, u, v, n);
-                let o = c
-                    .orientation
-                    .as_ref()
-                    .and_then(|o| window_channels(o, 3, u, v, n));
-                let complete = self.members.iter().all(|m| match m.representation {
-                    Representation::Brightness => b.is_some(),
-                    Representation::Orientation => o.is_some(),
-                });
-                complete.then_some((b, o))
+                // One representation's window: made, or only checked for
+                // flatness; `Err` when a member needs it and it is flat.
+                let one =
+                    |image: Option<&GrayImage>, channels: usize, rep: Representation, need| {
+                        let Some(image) = image else {
+                            return if need { Err(()) } else { Ok(None) };
+                        };
+                        if made(rep) {
+                            match window_channels(image, channels, u, v, n) {
+                                Some(w) => Ok(Some(w)),
+                                None if need => Err(()),
+                                None => Ok(None),
+                            }
+                        } else if need && window_is_flat(image, channels, u, v, n) {
+                            Err(())
+                        } else {
+                            Ok(None)
+                        }
+                    };
+                let b = one(Some(&c.structural), 1, Representation::Brightness, need_b).ok()?;
+                let o = one(
+                    c.orientation.as_ref(),
+                    3,
+                    Representation::Orientation,
+                    need_o,
+                )
+                .ok()?;
+                Some((b, o))
             })
     }
 

@@ -78,13 +78,7 @@ impl Recognizer {
         let f = p.fine_factor as f64;
         let sub = self.subpixel_offset(hyp, index, offset_px);
         let centre = (reference.width() as f64 - fine.width() as f64) / 2.0;
-        // Step 2 at half the fine sampling.
-        let (t2, r2) = (halve(fine), halve(&reference));
-        let c2 = (r2.width() as f64 - t2.width() as f64) / 2.0;
-        let guess = (c2 + sub.0 * f / 2.0, c2 + sub.1 * f / 2.0);
-        let (u2, v2) = best_zncc(&t2, &r2, guess, COARSE_RADIUS_PX);
-        // Step 3 at the fine sampling, ±1 around step 2's peak.
-        let (u, v) = refine_zncc(fine, &reference, (2.0 * u2, 2.0 * v2), 1);
+        let (u, v) = coarse_to_fine(fine, &reference, (sub.0 * f, sub.1 * f));
         let mut fix = self.fix_at(index, (u - centre, v - centre), reliability, score);
         fix.heading_correction_deg = pose.rotation_deg;
         fix.scale_correction = pose.scale;
@@ -241,6 +235,19 @@ pub(super) fn zncc_at(t: &GrayImage, r: &GrayImage, u: usize, v: usize) -> f64 {
     }
 }
 
+/// Steps 2 and 3 of the module docs: the position of `fine` in
+/// `reference` (top-left, fine pixels), predicted at `predicted` fine
+/// pixels from the centred position: the best integer ZNCC at half the
+/// sampling within ±[`COARSE_RADIUS_PX`] of the prediction, then at the
+/// fine sampling ±1 around it with a parabola through the peak.
+fn coarse_to_fine(fine: &GrayImage, reference: &GrayImage, predicted: (f64, f64)) -> (f64, f64) {
+    let (t2, r2) = (halve(fine), halve(reference));
+    let c2 = (r2.width() as f64 - t2.width() as f64) / 2.0;
+    let guess = (c2 + predicted.0 / 2.0, c2 + predicted.1 / 2.0);
+    let (u2, v2) = best_zncc(&t2, &r2, guess, COARSE_RADIUS_PX);
+    refine_zncc(fine, reference, (2.0 * u2, 2.0 * v2), 1)
+}
+
 /// Best integer ZNCC position of `t` in `r` within `radius` of `guess`
 /// (ties: the first in row-major order).
 fn best_zncc(t: &GrayImage, r: &GrayImage, guess: (f64, f64), radius: i64) -> (f64, f64) {
@@ -287,4 +294,70 @@ pub(super) fn refine_zncc(
         u as f64 + sub(at(u - 1, v), at(u + 1, v)),
         v as f64 + sub(at(u, v - 1), at(u, v + 1)),
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// A real frame: the bundled Atlanta orthophoto under a camera.
+    fn atlanta_frame(side: usize, x: f64, y: f64) -> GrayImage {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../data/aerial/spacenet_atlanta_pan_0.5m.tif");
+        let map = crate::io::map::Map::open(&path, None).unwrap();
+        let camera = crate::io::footprint::Camera::new(60.0, side, side).unwrap();
+        map.camera_view(&camera, x, y, 40.0, 0.0).unwrap()
+    }
+
+    #[test]
+    fn the_coarse_to_fine_search_finds_what_an_exhaustive_fine_search_finds() {
+        // Seeded real windows: a template cut from a real reference at a
+        // random offset, with sensor noise, predicted up to ±2.5 fine
+        // pixels off (inside step 2's reach); the coarse-to-fine position
+        // equals the best ZNCC over every position of the reference, with
+        // its parabola, to 0.1 px (and lands within 0.1 px of the cut).
+        let mut rng = ChaCha8Rng::seed_from_u64(12);
+        let (side, t_side) = (112, 80);
+        let mut checked = 0;
+        for k in 0..12 {
+            let reference = atlanta_frame(side, -60.0 + 10.0 * k as f64, 25.0 - 4.0 * k as f64);
+            let (u0, v0) = (
+                rng.random_range(0..=side - t_side),
+                rng.random_range(0..=side - t_side),
+            );
+            let sd = {
+                let px = reference.pixels();
+                let m = px.iter().map(|&v| f64::from(v)).sum::<f64>() / px.len() as f64;
+                (px.iter().map(|&v| (f64::from(v) - m).powi(2)).sum::<f64>() / px.len() as f64)
+                    .sqrt()
+            };
+            let mut t = Vec::with_capacity(t_side * t_side);
+            for y in 0..t_side {
+                for x in 0..t_side {
+                    let noise: f64 = rng.random_range(-1.0..=1.0) * 0.05 * sd;
+                    t.push((f64::from(reference.get(u0 + x, v0 + y)) + noise) as f32);
+                }
+            }
+            let template = GrayImage::new(t_side, t_side, t).unwrap();
+            let centre = (side - t_side) as f64 / 2.0;
+            let predicted = (
+                u0 as f64 - centre + rng.random_range(-2.5..=2.5),
+                v0 as f64 - centre + rng.random_range(-2.5..=2.5),
+            );
+            let (u, v) = coarse_to_fine(&template, &reference, predicted);
+            let (eu, ev) = refine_zncc(&template, &reference, (centre, centre), side as i64);
+            assert!(
+                (u - eu).abs() <= 0.1 && (v - ev).abs() <= 0.1,
+                "window {k}: coarse to fine ({u:.3}, {v:.3}), exhaustive ({eu:.3}, {ev:.3})"
+            );
+            assert!(
+                (u - u0 as f64).abs() <= 0.1 && (v - v0 as f64).abs() <= 0.1,
+                "window {k}: ({u:.3}, {v:.3}) against the cut at ({u0}, {v0})"
+            );
+            checked += 1;
+        }
+        assert_eq!(checked, 12);
+    }
 }
