@@ -37,6 +37,37 @@ fn brute_and_pruned(
     )
 }
 
+/// Six seeded queries of `rec`: frames at random checkpoints of `base`,
+/// shifted by `shift` metres, at random headings (reported exactly).
+fn seeded_queries(
+    map: &terranav::io::map::Map,
+    base: &terranav::io::base::ReferenceBase,
+    rec: &Recognizer,
+    seed: u64,
+    shift: (f64, f64),
+) -> Vec<terranav::localization::Query> {
+    let p = &base.params;
+    let camera = Camera::new(p.hfov_deg, p.frame_width_px, p.frame_height_px).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    (0..6)
+        .map(|_| {
+            let c = &base.checkpoints[rng.random_range(0..base.checkpoints.len())].checkpoint;
+            let heading = rng.random_range(0.0..360.0);
+            let frame = map
+                .camera_view(
+                    &camera,
+                    c.x_m + shift.0,
+                    c.y_m + shift.1,
+                    p.altitude_m,
+                    heading,
+                )
+                .unwrap();
+            let view = ViewGeometry::level(heading, p.altitude_m, p.hfov_deg);
+            rec.query(&frame, &view).unwrap()
+        })
+        .collect()
+}
+
 #[test]
 fn pruned_search_returns_the_brute_force_top_k_on_seeded_random_bases() {
     // Within the same search (the same shortlist of stage 1, or none), the
@@ -151,17 +182,7 @@ fn where_one_member_carries_the_weight_only_the_top_k_get_the_others() {
         ..SearchOptions::default()
     };
     let (brute, pruned) = brute_and_pruned(&base, &options);
-    let p = base.params.clone();
-    let camera = Camera::new(p.hfov_deg, p.frame_width_px, p.frame_height_px).unwrap();
-    let mut rng = ChaCha8Rng::seed_from_u64(12);
-    for _ in 0..6 {
-        let c = &base.checkpoints[rng.random_range(0..base.checkpoints.len())].checkpoint;
-        let heading = rng.random_range(0.0..360.0);
-        let frame = map
-            .camera_view(&camera, c.x_m + 3.0, c.y_m - 2.0, p.altitude_m, heading)
-            .unwrap();
-        let view = ViewGeometry::level(heading, p.altitude_m, p.hfov_deg);
-        let q = brute.query(&frame, &view).unwrap();
+    for q in seeded_queries(&map, &base, &brute, 12, (3.0, -2.0)) {
         let (a, b) = (brute.recognize(&q), pruned.recognize(&q));
         assert_eq!(answer(&a.candidates), answer(&b.candidates));
         for (x, y) in a.candidates.iter().zip(&b.candidates) {
@@ -375,22 +396,12 @@ fn pruned_search_with_zero_weight_members_returns_the_brute_force_top_k() {
         if on { 0.5 } else { 0.0 }
     });
     let (map, base) = common::small_base(21);
-    let p = base.params.clone();
-    let camera = Camera::new(p.hfov_deg, p.frame_width_px, p.frame_height_px).unwrap();
     let options = SearchOptions {
         weights: Some(weights),
         ..SearchOptions::default()
     };
     let (brute, pruned) = brute_and_pruned(&base, &options);
-    let mut rng = ChaCha8Rng::seed_from_u64(21);
-    for _ in 0..6 {
-        let c = &base.checkpoints[rng.random_range(0..base.checkpoints.len())].checkpoint;
-        let heading = rng.random_range(0.0..360.0);
-        let frame = map
-            .camera_view(&camera, c.x_m + 2.0, c.y_m - 3.0, p.altitude_m, heading)
-            .unwrap();
-        let view = ViewGeometry::level(heading, p.altitude_m, p.hfov_deg);
-        let q = brute.query(&frame, &view).unwrap();
+    for q in seeded_queries(&map, &base, &brute, 21, (2.0, -3.0)) {
         let (a, b) = (brute.recognize(&q), pruned.recognize(&q));
         assert!(!a.candidates.is_empty());
         // The same answer; the pruned search leaves the zero-weight

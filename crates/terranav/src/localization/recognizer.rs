@@ -172,33 +172,16 @@ impl Recognizer {
             .filter(move |&(x, y)| x.abs() <= r && y.abs() <= r)
             .filter_map(move |(x, y)| {
                 let (u, v) = ((x + r) as usize, (y + r) as usize);
-                // One representation's window: made, or only checked for
-                // flatness; `Err` when a member needs it and it is flat.
-                let one =
-                    |image: Option<&GrayImage>, channels: usize, rep: Representation, need| {
-                        let Some(image) = image else {
-                            return if need { Err(()) } else { Ok(None) };
-                        };
-                        if made(rep) {
-                            match window_channels(image, channels, u, v, n) {
-                                Some(w) => Ok(Some(w)),
-                                None if need => Err(()),
-                                None => Ok(None),
-                            }
-                        } else if need && window_is_flat(image, channels, u, v, n) {
-                            Err(())
-                        } else {
-                            Ok(None)
-                        }
-                    };
-                let b = one(Some(&c.structural), 1, Representation::Brightness, need_b).ok()?;
-                let o = one(
+                let window = |image, channels, rep, need| {
+                    representation_window(image, channels, (u, v, n), need, made(rep))
+                };
+                let b = window(Some(&c.structural), 1, Representation::Brightness, need_b)?;
+                let o = window(
                     c.orientation.as_ref(),
                     3,
                     Representation::Orientation,
                     need_o,
-                )
-                .ok()?;
+                )?;
                 Some((b, o))
             })
     }
@@ -545,6 +528,28 @@ impl Recognizer {
 /// One window's structural images: brightness (N×N) and orientation
 /// (N × 3N), each where the base has it.
 pub(super) type WindowImages = (Option<GrayImage>, Option<GrayImage>);
+
+/// One representation's window of [`Recognizer::window_images`] at
+/// (u, v), side n: `None` when a member `need`s it and it is missing or
+/// flat (the window is skipped); else the z-scored window if `made`
+/// (`None` inside where it is flat), or only the flatness checked.
+fn representation_window(
+    image: Option<&GrayImage>,
+    channels: usize,
+    (u, v, n): (usize, usize, usize),
+    need: bool,
+    made: bool,
+) -> Option<Option<GrayImage>> {
+    let Some(image) = image else {
+        return (!need).then_some(None);
+    };
+    if made {
+        let w = window_channels(image, channels, u, v, n);
+        (w.is_some() || !need).then_some(w)
+    } else {
+        (!(need && window_is_flat(image, channels, u, v, n))).then_some(None)
+    }
+}
 
 /// The outcome of the consistency check ([`Recognizer::consistency`]).
 #[derive(Clone, Debug, PartialEq)]
