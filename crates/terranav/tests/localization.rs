@@ -464,3 +464,69 @@ fn a_base_large_enough_for_stage_zero_finds_the_frame_under_pose_error_as_brute_
         );
     }
 }
+
+#[test]
+fn ft_is_compared_at_the_guides_offset_only_the_other_methods_at_nine_windows() {
+    // FT members are compared at the guide's offset itself, every other
+    // member at the 3×3 windows around it (their minimum). The query: a
+    // checkpoint's window at a known offset with noise, so the guide lands
+    // there and the nine windows differ. Expected values from the public
+    // pieces: the z-scored window, its linearisation, the method.
+    use terranav::imagery::{GrayImage, window};
+    use terranav::method::{Methods, RecognitionMethod};
+    use terranav::signal::Signal;
+    // A brightness-only base: the query is a brightness window.
+    let map = common::synthetic_map(300, 31);
+    let mut params = common::small_params();
+    params.representations = vec![Representation::Brightness];
+    let cps = common::checkpoints(&map, 12.0, 30.0);
+    let base = terranav::io::base::ReferenceBase::build(&map, &cps, &params, |_, _| {}).unwrap();
+    let rec = Recognizer::new(base.clone(), SearchOptions::default()).unwrap();
+    let p = &base.params;
+    let (n, r) = (p.window_px(), p.search_radius_px() as i32);
+    let methods = Methods::new(&p.method_config).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(31);
+    let mut ft_below_centre = 0;
+    for index in 0..base.checkpoints.len() {
+        let image = &base.checkpoints[index].structural;
+        let at = |(x, y): (i32, i32)| window(image, (x + r) as usize, (y + r) as usize, n);
+        // Between two windows (a sub-pixel shift) with noise: the nine
+        // windows' distances differ, and the best is not always the same.
+        let truth = (2, -1);
+        let (a, b) = (at(truth).unwrap(), at((truth.0 + 1, truth.1)).unwrap());
+        let blend: Vec<f32> = a
+            .pixels()
+            .iter()
+            .zip(b.pixels())
+            .map(|(u, v)| 0.6 * u + 0.4 * v + rng.random_range(-0.2..0.2))
+            .collect();
+        // The query's structural image, z-scored as the base's windows are.
+        let qz = window(&GrayImage::new(n, n, blend).unwrap(), 0, 0, n).unwrap();
+        let q = rec.query_from_structural(qz.clone()).unwrap();
+        let row = rec.checkpoint_distances(&q, index);
+        let guide = row.offset_px;
+        assert!((guide.0 - truth.0).abs() <= 1 && (guide.1 - truth.1).abs() <= 1);
+        for method in [Method::Amplitude, Method::Derivative, Method::Fourier] {
+            let m = methods.get(method);
+            let op = *p.signal.linearization.get(method);
+            let f = |img: &GrayImage| m.prepare(&Signal::linearize(img, op));
+            let fq = f(&qz);
+            let d = |off: (i32, i32)| m.distance(&fq, &f(&at(off).unwrap()));
+            let nine = (-1..=1)
+                .flat_map(|dy| (-1..=1).map(move |dx| (guide.0 + dx, guide.1 + dy)))
+                .map(d)
+                .fold(f64::INFINITY, f64::min);
+            let got = *row.distances.get(method);
+            let want = if method == Method::Fourier { d(guide) } else { nine };
+            assert!(
+                (got - want).abs() <= 1e-9 * want.max(1.0),
+                "{method:?} at #{index}: {got} vs {want} (nine windows {nine})"
+            );
+            if method == Method::Fourier && nine < d(guide) {
+                ft_below_centre += 1;
+            }
+        }
+    }
+    // The rule is visible: somewhere a neighbour's FT distance is smaller.
+    assert!(ft_below_centre > 0);
+}

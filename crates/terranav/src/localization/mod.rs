@@ -26,7 +26,9 @@
 //!    climb with step 1 from the stage-1 offset.
 //! 4. **All methods** on the 3×3 neighbourhood (step 1) of the guide's best
 //!    offset: a method's distance D_k to the checkpoint is its minimum over
-//!    these nine windows.
+//!    these nine windows; FT members, whose magnitude spectra a one-pixel
+//!    shift moves little, at the guide's offset only
+//!    ([`Recognizer::compared_at`]).
 //! 5. D̃_k = D_k / scale_k, D_A = Σ_k w_k D̃_k (eq. 5, weights global or per
 //!    checkpoint, normalised to sum 1), P* = argmin_i D_A (eq. 7),
 //!    κ = (D_(2) − D_(1)) / D_(2).
@@ -226,7 +228,7 @@ pub struct Candidate {
     /// The pose hypothesis of its best match.
     pub pose: PoseHypothesis,
     /// Each member's D_k at that offset and pose (the minimum over the
-    /// nine windows); NaN for a member the search did not compare (one of
+    /// nine windows, FT's at the offset itself); NaN for a member the search did not compare (one of
     /// zero weight).
     pub distances: PerMember<f64>,
 }

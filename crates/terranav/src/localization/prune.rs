@@ -102,13 +102,15 @@ impl Recognizer {
                 Representation::Brightness => b_read,
                 Representation::Orientation => o_read,
             };
-            for (b, o) in self.window_images(index, offset, made) {
-                let Some(win) = self.features_of(b.as_ref(), o.as_ref(), |mi| lead.contains(&mi))
-                else {
+            for (at, b, o) in self.window_images(index, offset, made) {
+                let compared = |mi: usize| lead.contains(&mi) && self.compared_at(mi, at);
+                let Some(win) = self.features_of(b.as_ref(), o.as_ref(), compared) else {
                     continue;
                 };
                 for (d, &mi) in d.iter_mut().zip(&lead) {
-                    *d = d.min(self.distance(mi, &prepared.0, &win));
+                    if compared(mi) {
+                        *d = d.min(self.distance(mi, &prepared.0, &win));
+                    }
                 }
             }
             let mut c = Pending {
@@ -160,9 +162,14 @@ impl Recognizer {
             // The members that count in D_A and are not compared yet (a
             // member of zero weight is never compared here).
             let rest = |mi: usize| self.coefficient(i, mi) > 0.0 && !self.leads(i, mi);
-            let windows: Vec<Vec<Features>> = self
+            let windows: Vec<(bool, Vec<Features>)> = self
                 .window_images(i, c.offset, |_| true)
-                .filter_map(|(b, o)| self.features_of(b.as_ref(), o.as_ref(), rest))
+                .filter_map(|(at, b, o)| {
+                    self.features_of(b.as_ref(), o.as_ref(), |mi| {
+                        rest(mi) && self.compared_at(mi, at)
+                    })
+                    .map(|f| (at, f))
+                })
                 .collect();
             // Cheap members exactly; DTW-type bounded.
             let envelopes = &c.prepared.1;
@@ -173,7 +180,7 @@ impl Recognizer {
                         let qf = c.prepared.0[mi].as_slice();
                         let lb = windows
                             .iter()
-                            .map(|win| {
+                            .map(|(_, win)| {
                                 lb_kim(qf, win[mi].as_slice())
                                     .max(lb_keogh(win[mi].as_slice(), env))
                             })
@@ -181,10 +188,7 @@ impl Recognizer {
                         costly.push((mi, self.members[mi], self.coefficient(i, mi), lb));
                     }
                     None => {
-                        let d = windows
-                            .iter()
-                            .map(|win| self.distance(mi, &c.prepared.0, win))
-                            .fold(f64::INFINITY, f64::min);
+                        let d = self.member_distance(mi, &c.prepared.0, &windows);
                         c.add(self, mi, d);
                     }
                 }
@@ -200,7 +204,7 @@ impl Recognizer {
                 rest -= coef * lb;
                 let budget = ((tau - c.partial - rest) / coef) * (1.0 + 1e-9) + 1e-12;
                 let mut d_min = f64::INFINITY;
-                for win in &windows {
+                for (_, win) in &windows {
                     let cutoff = d_min.min(budget);
                     stats.dtw_evaluations += 1;
                     let d = dtw.distance_with_cutoff(

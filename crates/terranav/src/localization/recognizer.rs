@@ -15,7 +15,7 @@ use super::{
 use crate::error::{Error, Result};
 use crate::imagery::{GrayImage, PoseHypothesis, Representation, window_channels, window_is_flat};
 use crate::io::base::{Profile, ReferenceBase};
-use crate::method::{Features, Member, Methods, PerMember};
+use crate::method::{Features, Member, Method, Methods, PerMember};
 
 impl Recognizer {
     /// A recognizer over `base`.
@@ -126,32 +126,56 @@ impl Recognizer {
     }
 
     /// The nine windows' features around `offset` (clamped), per base
-    /// member (a window is skipped where one of its representations is
-    /// flat).
-    pub(super) fn neighbourhood(&self, index: usize, offset: (i32, i32)) -> Vec<Vec<Features>> {
-        self.neighbourhood_of(index, offset, |_| true)
-    }
-
-    /// [`Recognizer::neighbourhood`] with the features of the members
-    /// `used(member index)` selects only (the others empty): the same
-    /// windows, the same values where used.
-    pub(super) fn neighbourhood_of(
+    /// member, each with whether it is the window at `offset` (a window is
+    /// skipped where one of its representations is flat; a member
+    /// [`Recognizer::compared_at`] excludes has empty features there).
+    pub(super) fn neighbourhood(
         &self,
         index: usize,
         offset: (i32, i32),
-        used: impl Fn(usize) -> bool + Copy,
-    ) -> Vec<Vec<Features>> {
+    ) -> Vec<(bool, Vec<Features>)> {
         self.window_images(index, offset, |_| true)
-            .filter_map(|(b, o)| self.features_of(b.as_ref(), o.as_ref(), used))
+            .filter_map(|(at, b, o)| {
+                self.features_of(b.as_ref(), o.as_ref(), |mi| self.compared_at(mi, at))
+                    .map(|f| (at, f))
+            })
             .collect()
+    }
+
+    /// Whether member `mi` is compared at a window of the nine: FT
+    /// members only at the guide's offset itself (`at_guide`). Their
+    /// magnitude spectra are blind to a circular shift of the signal
+    /// (method/fourier.rs), so a one-pixel shift moves them little, and
+    /// each window costs an FFT of the whole signal (3N² samples on
+    /// orientation); every other member at all nine.
+    pub(super) fn compared_at(&self, mi: usize, at_guide: bool) -> bool {
+        at_guide || self.members[mi].method != Method::Fourier
+    }
+
+    /// Member `mi`'s D_k over `windows` (those of
+    /// [`Recognizer::neighbourhood`]): the minimum of its distances at the
+    /// windows it is compared at, ∞ if none.
+    pub(super) fn member_distance(
+        &self,
+        mi: usize,
+        query: &[Features],
+        windows: &[(bool, Vec<Features>)],
+    ) -> f64 {
+        let method = self.methods.get(self.members[mi].method);
+        windows
+            .iter()
+            .filter(|(at, _)| self.compared_at(mi, *at))
+            .map(|(_, w)| method.distance(&query[mi], &w[mi]))
+            .fold(f64::INFINITY, f64::min)
     }
 
     /// The z-scored structural windows (brightness, orientation) of the
     /// nine offsets around `offset` (clamped to the search), in row order,
-    /// made one at a time, keeping those where every member's
-    /// representation is not flat: exactly the windows
-    /// [`Recognizer::features_of`] prepares. A representation `made`
-    /// rejects is only checked for flatness (its image `None`).
+    /// each with whether it is the window at `offset`, made one at a time,
+    /// keeping those where every member's representation is not flat:
+    /// exactly the windows [`Recognizer::features_of`] prepares. A
+    /// representation `made` rejects is only checked for flatness (its
+    /// image `None`).
     pub(super) fn window_images(
         &self,
         index: usize,
@@ -182,7 +206,7 @@ impl Recognizer {
                     Representation::Orientation,
                     need_o,
                 )?;
-                Some((b, o))
+                Some(((x, y) == offset, b, o))
             })
     }
 
@@ -237,7 +261,8 @@ impl Recognizer {
     }
 
     /// Every method's distance to checkpoint `index` over the nine windows
-    /// around the guide's `offset`, under hypothesis `h`.
+    /// around the guide's `offset` ([`Recognizer::member_distance`]), under
+    /// hypothesis `h`.
     fn distances_at(
         &self,
         q: &Query,
@@ -251,12 +276,7 @@ impl Recognizer {
         {
             let windows = self.neighbourhood(index, offset);
             for (mi, &m) in self.members.iter().enumerate() {
-                let method = self.methods.get(m.method);
-                let d = windows
-                    .iter()
-                    .map(|w| method.distance(&features[mi], &w[mi]))
-                    .fold(f64::INFINITY, f64::min);
-                *distances.get_mut(m) = d;
+                *distances.get_mut(m) = self.member_distance(mi, features, &windows);
             }
         }
         CheckpointDistances {
@@ -525,9 +545,10 @@ impl Recognizer {
     }
 }
 
-/// One window's structural images: brightness (N×N) and orientation
-/// (N × 3N), each where the base has it.
-pub(super) type WindowImages = (Option<GrayImage>, Option<GrayImage>);
+/// One window of the nine: whether it is at the guide's offset, and its
+/// structural images, brightness (N×N) and orientation (N × 3N), each
+/// where the base has it.
+pub(super) type WindowImages = (bool, Option<GrayImage>, Option<GrayImage>);
 
 /// One representation's window of [`Recognizer::window_images`] at
 /// (u, v), side n: `None` when a member `need`s it and it is missing or
