@@ -473,7 +473,7 @@ fn ft_is_compared_at_the_guides_offset_only_the_other_methods_at_nine_windows() 
     // there and the nine windows differ. Expected values from the public
     // pieces: the z-scored window, its linearisation, the method.
     use terranav::imagery::{GrayImage, window};
-    use terranav::method::{Methods, RecognitionMethod};
+    use terranav::method::Methods;
     use terranav::signal::Signal;
     // A brightness-only base: the query is a brightness window.
     let map = common::synthetic_map(300, 31);
@@ -517,7 +517,11 @@ fn ft_is_compared_at_the_guides_offset_only_the_other_methods_at_nine_windows() 
                 .map(d)
                 .fold(f64::INFINITY, f64::min);
             let got = *row.distances.get(method);
-            let want = if method == Method::Fourier { d(guide) } else { nine };
+            let want = if method == Method::Fourier {
+                d(guide)
+            } else {
+                nine
+            };
             assert!(
                 (got - want).abs() <= 1e-9 * want.max(1.0),
                 "{method:?} at #{index}: {got} vs {want} (nine windows {nine})"
