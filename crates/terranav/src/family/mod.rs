@@ -154,6 +154,37 @@ pub enum Perturbation {
         /// The quantile of the image's values folded about, in (0, 1).
         quantile: f64,
     },
+    /// Haze thickening across the scene: the atmospheric scattering model
+    /// I = t·J + (1 − t)·A (Koschmieder; He et al., IEEE TPAMI 2011,
+    /// doi:10.1109/TPAMI.2010.168) with the airlight A the image's
+    /// brightest value and the transmission t falling linearly from 1 at
+    /// one edge to `transmission` at the opposite one, towards
+    /// `azimuth_deg` (clockwise from up). A uniform t would be a gain and
+    /// an offset, which the z-score undoes; the gradient of t is what
+    /// survives it: contrast fades across the frame.
+    Haze {
+        /// Transmission at the hazy edge, in (0, 1] (1: none).
+        transmission: f64,
+        /// Direction the haze thickens towards, degrees clockwise from up.
+        azimuth_deg: f64,
+    },
+    /// A low sun: long shadows cast away from it. The values are read as
+    /// heights (bright is high, the image's range normalised to 0..1); a
+    /// pixel is in shadow when some point towards the sun, t pixels away
+    /// (t = 1, 2, … ≤ `shadow_px`), stands higher than it by more than
+    /// t / `shadow_px`, so the highest point casts a shadow `shadow_px`
+    /// long onto the lowest ground. A shadowed value keeps only the diffuse
+    /// light: v' = (1 − `darkening`)·v. Edges facing away from the sun
+    /// darken, those facing it do not: what the sun's direction does to
+    /// the gradients, which no curve of grey levels undoes.
+    LowSun {
+        /// Direction of the sun, degrees clockwise from up.
+        azimuth_deg: f64,
+        /// Length of the highest point's shadow, pixels (> 0).
+        shadow_px: f64,
+        /// Share of the light lost in shadow, in [0, 1].
+        darkening: f64,
+    },
 }
 
 impl Perturbation {
@@ -233,6 +264,75 @@ impl Perturbation {
                     (x + k * fx[i], y + k * fy[i])
                 }))
             }
+            Perturbation::Haze {
+                transmission,
+                azimuth_deg,
+            } => {
+                let airlight = image.pixels().iter().copied().fold(f32::MIN, f32::max);
+                let (ux, uy) = direction(azimuth_deg);
+                // The position along the direction, 0 at the clear edge and
+                // 1 at the hazy one (the image's extreme corners).
+                let along = |x: f64, y: f64| (x - cx) * ux + (y - cy) * uy;
+                let reach = cx * ux.abs() + cy * uy.abs();
+                let data = image
+                    .pixels()
+                    .iter()
+                    .enumerate()
+                    .map(|(i, &v)| {
+                        let (x, y) = ((i % w) as f64, (i / w) as f64);
+                        let u = if reach > 0.0 {
+                            0.5 + 0.5 * along(x, y) / reach
+                        } else {
+                            0.0
+                        };
+                        let t = 1.0 - (1.0 - transmission) * u;
+                        (t * f64::from(v) + (1.0 - t) * f64::from(airlight)) as f32
+                    })
+                    .collect();
+                GrayImage::new(w, h, data)
+            }
+            Perturbation::LowSun {
+                azimuth_deg,
+                shadow_px,
+                darkening,
+            } => {
+                let p = image.pixels();
+                let lo = p.iter().copied().fold(f32::MAX, f32::min);
+                let hi = p.iter().copied().fold(f32::MIN, f32::max);
+                let range = f64::from(hi - lo);
+                let (ux, uy) = direction(azimuth_deg);
+                let steps = shadow_px.ceil() as usize;
+                let height = |v: f32| {
+                    if range > 0.0 {
+                        f64::from(v - lo) / range
+                    } else {
+                        0.0
+                    }
+                };
+                let data = p
+                    .iter()
+                    .enumerate()
+                    .map(|(i, &v)| {
+                        let (x, y) = ((i % w) as f64, (i / w) as f64);
+                        let own = height(v);
+                        let shadowed = (1..=steps).any(|t| {
+                            let t = t as f64;
+                            let (sx, sy) = (x + t * ux, y + t * uy);
+                            let inside = sx >= 0.0
+                                && sy >= 0.0
+                                && sx <= (w - 1) as f64
+                                && sy <= (h - 1) as f64;
+                            inside && height(bilinear(image, sx, sy)) - own > t / shadow_px
+                        });
+                        if shadowed {
+                            ((1.0 - darkening) * f64::from(v)) as f32
+                        } else {
+                            v
+                        }
+                    })
+                    .collect();
+                GrayImage::new(w, h, data)
+            }
             Perturbation::Fold { quantile } => {
                 let mut sorted: Vec<f32> = image.pixels().to_vec();
                 sorted.sort_by(f32::total_cmp);
@@ -294,15 +394,49 @@ impl Perturbation {
                 quantile > 0.0 && quantile < 1.0,
                 "must be in (0, 1)",
             ),
+            Perturbation::Haze {
+                transmission,
+                azimuth_deg,
+            } => {
+                check(
+                    "transmission",
+                    transmission,
+                    transmission > 0.0 && transmission <= 1.0,
+                    "must be in (0, 1]",
+                )?;
+                check("azimuth_deg", azimuth_deg, true, "must be finite")
+            }
+            Perturbation::LowSun {
+                azimuth_deg,
+                shadow_px,
+                darkening,
+            } => {
+                check("azimuth_deg", azimuth_deg, true, "must be finite")?;
+                check(
+                    "shadow_px",
+                    shadow_px,
+                    shadow_px > 0.0 && shadow_px <= 1e4,
+                    "must be in (0, 10000] pixels",
+                )?;
+                check(
+                    "darkening",
+                    darkening,
+                    (0.0..=1.0).contains(&darkening),
+                    "must be in [0, 1]",
+                )
+            }
         }
     }
 
     /// A set of moderate perturbations of every kind the paper lists, for
     /// C5 discrimination and for query sets: rotation ±4°, scale ×0.95 and
     /// ×1.05, gamma 0.8 and 1.25, noise σ = 0.03, blur σ = 1 px, elastic
-    /// distortion of 1.5 px, and the appearance change of a band or season
-    /// (the darkest 30 % and 50 % of the values folded, [`Perturbation::Fold`]);
-    /// seeds derived from `seed`.
+    /// distortion of 1.5 px, the appearance change of a band or season
+    /// (the darkest 30 % and 50 % of the values folded, [`Perturbation::Fold`]),
+    /// haze thickening to a transmission of 0.5 across the image
+    /// ([`Perturbation::Haze`]) and a low sun from the south-east casting
+    /// shadows up to 6 px long that take half the light
+    /// ([`Perturbation::LowSun`]); seeds derived from `seed`.
     pub fn standard_set(seed: u64) -> Vec<Perturbation> {
         vec![
             Perturbation::Rotation { angle_deg: 4.0 },
@@ -331,6 +465,15 @@ impl Perturbation {
             },
             Perturbation::Fold { quantile: 0.3 },
             Perturbation::Fold { quantile: 0.5 },
+            Perturbation::Haze {
+                transmission: 0.5,
+                azimuth_deg: 45.0,
+            },
+            Perturbation::LowSun {
+                azimuth_deg: 135.0,
+                shadow_px: 6.0,
+                darkening: 0.5,
+            },
         ]
     }
 }
@@ -664,6 +807,13 @@ pub fn resize_area(image: &GrayImage, w: usize, h: usize) -> Result<GrayImage> {
         }
     }
     GrayImage::new(w, h, data)
+}
+
+/// The unit vector (x right, y down) of a direction `azimuth_deg`
+/// clockwise from up.
+fn direction(azimuth_deg: f64) -> (f64, f64) {
+    let (s, c) = azimuth_deg.to_radians().sin_cos();
+    (s, -c)
 }
 
 /// A standard normal sample (Box–Muller).

@@ -134,3 +134,108 @@ fn a_fold_inverts_the_dark_class_about_its_quantile_and_keeps_the_rest() {
         assert!(Perturbation::Fold { quantile: bad }.apply(&img).is_err());
     }
 }
+
+#[test]
+fn haze_fades_the_contrast_towards_its_azimuth_and_leaves_the_clear_edge() {
+    // Haze thickening towards the east: the west column is untouched, the
+    // east column is t·v + (1 − t)·A with t the stated transmission and A
+    // the brightest value, and the contrast between neighbours in between
+    // falls by t.
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let (w, h) = (21, 15);
+    let img = GrayImage::new(w, h, (0..w * h).map(|_| rng.random::<f32>()).collect()).unwrap();
+    let a = img.pixels().iter().copied().fold(f32::MIN, f32::max);
+    let out = Perturbation::Haze {
+        transmission: 0.4,
+        azimuth_deg: 90.0,
+    }
+    .apply(&img)
+    .unwrap();
+    for y in 0..h {
+        assert!((out.get(0, y) - img.get(0, y)).abs() < 1e-6);
+        let east = 0.4 * img.get(w - 1, y) + 0.6 * a;
+        assert!((out.get(w - 1, y) - east).abs() < 1e-6);
+        if y > 0 {
+            // Column x = 15: t = 1 − 0.6 · 15/20 = 0.55.
+            let (d_in, d_out) = (
+                img.get(15, y) - img.get(15, y - 1),
+                out.get(15, y) - out.get(15, y - 1),
+            );
+            assert!((d_out - 0.55 * d_in).abs() < 1e-5, "{d_out} vs {d_in}");
+        }
+    }
+    for bad in [0.0, 1.5, f64::NAN] {
+        let e = Perturbation::Haze {
+            transmission: bad,
+            azimuth_deg: 0.0,
+        }
+        .apply(&img)
+        .unwrap_err();
+        assert!(e.to_string().contains("transmission"), "{e}");
+    }
+}
+
+#[test]
+fn a_low_sun_darkens_the_ground_behind_a_high_block_and_nothing_else() {
+    // Ground at 0.4, a block at 0.9 (x 20..25, y 5..15), the sun in the
+    // east: the highest point's shadow is 6 px long, so the ground 1–5 px
+    // west of the block loses half its light; the block, the ground east
+    // of it, beyond the shadow and beside it keep theirs.
+    let (w, h) = (40, 20);
+    let mut v = vec![0.4_f32; w * h];
+    for y in 5..15 {
+        for x in 20..25 {
+            v[y * w + x] = 0.9;
+        }
+    }
+    let img = GrayImage::new(w, h, v).unwrap();
+    let out = Perturbation::LowSun {
+        azimuth_deg: 90.0,
+        shadow_px: 6.0,
+        darkening: 0.5,
+    }
+    .apply(&img)
+    .unwrap();
+    for y in 0..h {
+        for x in 0..w {
+            let inside = (5..15).contains(&y);
+            let want = if inside && (15..20).contains(&x) {
+                0.2
+            } else {
+                img.get(x, y)
+            };
+            assert!((out.get(x, y) - want).abs() < 1e-6, "({x}, {y})");
+        }
+    }
+    // The sun in the west casts the shadow east instead.
+    let west = Perturbation::LowSun {
+        azimuth_deg: 270.0,
+        shadow_px: 6.0,
+        darkening: 0.5,
+    }
+    .apply(&img)
+    .unwrap();
+    assert!((west.get(27, 10) - 0.2).abs() < 1e-6);
+    assert!((west.get(17, 10) - 0.4).abs() < 1e-6);
+    for (field, p) in [
+        (
+            "shadow_px",
+            Perturbation::LowSun {
+                azimuth_deg: 0.0,
+                shadow_px: 0.0,
+                darkening: 0.5,
+            },
+        ),
+        (
+            "darkening",
+            Perturbation::LowSun {
+                azimuth_deg: 0.0,
+                shadow_px: 3.0,
+                darkening: 1.5,
+            },
+        ),
+    ] {
+        let e = p.apply(&img).unwrap_err();
+        assert!(e.to_string().contains(field), "{e}");
+    }
+}
