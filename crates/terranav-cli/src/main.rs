@@ -44,6 +44,7 @@ enum Command {
 }
 
 fn main() -> ExitCode {
+    keep_freed_heap();
     let cli = Cli::parse();
     cli.limits.apply();
     let result = match cli.command {
@@ -69,3 +70,27 @@ fn main() -> ExitCode {
         }
     }
 }
+
+/// Keeps the heap that a frame frees for the next frame. glibc's malloc
+/// gives the top of the heap back to the system as soon as 128 kB of it are
+/// free, so the few megabytes of windows and features a frame allocates and
+/// frees were page-faulted in anew for every frame: 13 `brk` calls a frame
+/// and about a sixth of a small frame's time (docs/speed.md, "Against
+/// OpenCV matchTemplate"). Freed memory is kept up to 64 MiB, and blocks of
+/// up to 32 MiB come from the heap rather than from a fresh `mmap` each
+/// time (fixing one parameter turns off glibc's adaptive thresholds, so
+/// both are set). The peak memory is unchanged: what is kept was in use.
+#[cfg(all(target_os = "linux", target_env = "gnu"))]
+fn keep_freed_heap() {
+    // SAFETY: `mallopt` only sets two of glibc's allocator parameters; it
+    // is called once, first thing in `main`, before any other thread runs.
+    #[allow(unsafe_code)]
+    unsafe {
+        libc::mallopt(libc::M_TRIM_THRESHOLD, 64 << 20);
+        libc::mallopt(libc::M_MMAP_THRESHOLD, 32 << 20);
+    }
+}
+
+/// Other allocators keep their own policy.
+#[cfg(not(all(target_os = "linux", target_env = "gnu")))]
+fn keep_freed_heap() {}
