@@ -35,7 +35,9 @@ values at pixel centres as in terranav::io::map. gsd from data/aerial's
 README and the GeoTIFF tags: Atlanta 0.5 m (UTM metres; the point scale
 factor, ~1.0003 here, is ignored: <= 6 cm over the area used), Las Vegas
 2.7e-6 deg at latitude 36.1406 deg with the WGS-84 radii of curvature
-(0.2432 m E-W x 0.2998 m N-S). terranav's median error_m checks it.
+(0.2432 m E-W x 0.2998 m N-S); the coarse Landsat 7 map as a plain
+PNG at 23.7 m/px (MAPS["landsat"] says why), the same for both sides.
+terranav's median error_m checks it.
 """
 
 import argparse
@@ -80,19 +82,38 @@ MAPS = {
         "altitude_m": 64.0,
         "spacing_m": 34.0,
     },
+    "landsat": {
+        # A coarse map: the false-colour composite (NIR, red, green), 30 m
+        # Web Mercator pixels, about 23.7 m on the ground. Its GeoTIFF marks
+        # value 0 nodata, which the reservoirs of the hills are in all three
+        # bands, and a base refuses any footprint holding nodata; so both
+        # sides read the luma of its three bands written as a plain PNG at
+        # 23.7 m/px (`base build --gsd-m`), the reservoirs as black ground.
+        # Footprint 2 * 1500 * tan 30 deg = 1732 m: 73 px frames. The grid
+        # is centred on the hills east of the bay (the map centre is the
+        # bay): the 7 x 7 placement with the least open water (0.15 % of the
+        # reference footprints black in near-infrared).
+        "path": "data/aerial/landsat7_sfbay_30m.tif",
+        "png_gsd_m": 23.7,
+        "gsd_m": (23.7, 23.7),
+        "altitude_m": 1500.0,
+        "spacing_m": 1200.0,
+        "centre_m": (13250.0, 5500.0),
+    },
 }
 
 ROWS, COLS = 7, 7  # checkpoint grid; plus one step north: K = 50
 
 
-def grid_checkpoints(spacing):
+def grid_checkpoints(spacing, centre=(0.0, 0.0)):
     """The checkpoints in route order: a serpentine over a ROWS x COLS grid
-    (rows west-east, then east-west, ...) centred on the map, then one step
+    (rows west-east, then east-west, ...) centred on `centre` (local
+    metres; the map centre by default), then one step
     north. Each leg is a whole number of spacings, so terranav's
     checkpoints every `spacing` along the route are exactly these points."""
     pts = []
-    y0 = -(ROWS / 2.0) * spacing
-    x0 = -((COLS - 1) / 2.0) * spacing
+    y0 = centre[1] - (ROWS / 2.0) * spacing
+    x0 = centre[0] - ((COLS - 1) / 2.0) * spacing
     for r in range(ROWS):
         cols = range(COLS) if r % 2 == 0 else range(COLS - 1, -1, -1)
         for c in cols:
@@ -117,7 +138,11 @@ def write_route(path, pts, altitude):
 
 
 def run(cmd, **kw):
-    return subprocess.run(cmd, check=True, capture_output=True, text=True, **kw)
+    """Runs a command; on failure exits with its stderr, not a traceback."""
+    done = subprocess.run(cmd, capture_output=True, text=True, **kw)
+    if done.returncode != 0:
+        sys.exit(f"{' '.join(map(str, cmd))}: exit {done.returncode}\n{done.stderr.strip()}")
+    return done
 
 
 def base_info(bin_, base):
@@ -206,12 +231,20 @@ def bench_map(name, spec, args, rng):
     frames_dir.mkdir(parents=True, exist_ok=True)
     for old in frames_dir.iterdir():
         old.unlink()
-    pts = grid_checkpoints(spec["spacing_m"])
+    pts = grid_checkpoints(spec["spacing_m"], spec.get("centre_m", (0.0, 0.0)))
     route = work / "route.csv"
     write_route(route, pts, spec["altitude_m"])
     base = work / "base.tnav"
+    map_path, gsd_args = spec["path"], []
+    if "png_gsd_m" in spec:
+        img = cv2.imread(spec["path"], cv2.IMREAD_COLOR)
+        if img is None:
+            sys.exit(f"cannot read {spec['path']}")
+        map_path = str(work / "map.png")
+        cv2.imwrite(map_path, cv2.cvtColor(img, cv2.COLOR_BGR2GRAY))
+        gsd_args = ["--gsd-m", str(spec["png_gsd_m"])]
     print(f"{name}: building the base ...", file=sys.stderr)
-    built = run([args.bin, "base", "build", "--map", spec["path"], "--route", str(route),
+    built = run([args.bin, "base", "build", "--map", map_path, *gsd_args, "--route", str(route),
                  "--spacing-m", str(spec["spacing_m"]), "--altitude-m", str(spec["altitude_m"]),
                  "--out", str(base)]).stdout.strip()
     print(f"  {built}", file=sys.stderr)
@@ -228,7 +261,7 @@ def bench_map(name, spec, args, rng):
     footprint = min(fw, fh) * gsd
     ref_px = reference_px(cfg)
     tmpl_px = max(round(cfg["signal"]["working_area"]["fraction"] * min(fw, fh)), 1)
-    cutter = MapCutter(spec["path"], spec["gsd_m"])
+    cutter = MapCutter(map_path, spec["gsd_m"])
 
     # Frames near the checkpoints, north-up, with their poses.
     n_frames = args.quick_frames if args.quick else k * args.frames_per_checkpoint
@@ -346,7 +379,8 @@ def main():
     p.add_argument("--quick-frames", type=int, default=5, help=argparse.SUPPRESS)
     p.add_argument("--frames-per-checkpoint", type=int, default=2)
     p.add_argument("--seed", type=int, default=1)
-    p.add_argument("--maps", default="atlanta,vegas", help="comma-separated: atlanta, vegas")
+    p.add_argument("--maps", default="atlanta,vegas,landsat",
+                   help="comma-separated: atlanta, vegas, landsat")
     args = p.parse_args()
     sys.stdout.reconfigure(line_buffering=True)
     cv2.setNumThreads(1)

@@ -6,7 +6,11 @@
 # map (times, ratio terranav/OpenCV against its target, top-1 of each,
 # terranav's accepted share), terranav with its pose search and without. Not part of scripts/test.sh (minutes).
 #
-# Usage: scripts/bench/vs_opencv.sh [--quick] [--frames-per-checkpoint N] [--seed S]
+# Maps: Atlanta (0.5 m/px, 116 px frames), Las Vegas (0.24 m/px, 304 px)
+# and the coarse Landsat 7 scene (23.7 m/px, 73 px).
+#
+# Usage: scripts/bench/vs_opencv.sh [--quick] [--maps atlanta,vegas,landsat]
+#                                   [--frames-per-checkpoint N] [--seed S]
 #   --quick   5 frames on one map (Atlanta): a smoke test of the script
 # The work files (route, base, frames, references, CSVs) stay in
 # target/bench/vs_opencv/. $TERRANAV overrides the binary (default: a
