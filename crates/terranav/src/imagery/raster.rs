@@ -33,7 +33,10 @@ impl GrayImage {
                 len: data.len(),
             });
         }
-        if let Some(i) = data.iter().position(|v| !v.is_finite()) {
+        // The check without an early exit vectorises (every window of a
+        // frame is wrapped here); the position is looked for only on failure.
+        if !data.iter().fold(true, |ok, v| ok & v.is_finite()) {
+            let i = data.iter().position(|v| !v.is_finite()).unwrap_or(0);
             return Err(Error::NonFinitePixel {
                 x: i % width,
                 y: i / width,
