@@ -44,9 +44,8 @@ pub struct QueryPatch {
     brightness: Vec<[f32; 1]>,
     n: usize,
     /// The 2×2 box means of the patch's orientation channels, interleaved
-    /// per pixel (r, r·cos 2φ, r·sin 2φ, 0: one 16-byte load per corner),
-    /// made on first use.
-    channels: std::sync::OnceLock<Vec<[f32; 4]>>,
+    /// per pixel (r, r·cos 2φ, r·sin 2φ), made on first use.
+    channels: std::sync::OnceLock<Vec<[f32; 3]>>,
 }
 
 impl QueryPatch {
@@ -110,7 +109,8 @@ impl QueryPatch {
     /// [`Error::FlatTerrain`] for a flat result; [`Error::InvalidParameter`]
     /// for a non-positive scale.
     pub fn brightness(&self, h: PoseHypothesis) -> Result<GrayImage> {
-        let [mut v] = self.sample(&self.brightness, h);
+        let mut v = vec![0.0; self.n * self.n];
+        self.sample(&self.brightness, h, &mut v);
         zscore(&mut v)?;
         GrayImage::new(self.n, self.n, v)
     }
@@ -127,25 +127,29 @@ impl QueryPatch {
         let px = self.channels.get_or_init(|| {
             let [m, c, s] = orientation_channels(&self.patch);
             let [m, c, s] = [m.pixels(), c.pixels(), s.pixels()];
-            let px: Vec<[f32; 4]> = (0..m.len()).map(|k| [m[k], c[k], s[k], 0.0]).collect();
+            let px: Vec<[f32; 3]> = (0..m.len()).map(|k| [m[k], c[k], s[k]]).collect();
             box2(&px, self.patch.width(), self.patch.height())
         });
-        let [m, c, s, _] = self.sample(px, h);
+        let nn = self.n * self.n;
+        let mut v = vec![0.0; 3 * nn];
+        self.sample(px, h, &mut v);
         let (sin2, cos2) = (2.0 * h.rotation_deg.to_radians()).sin_cos();
         let (sin2, cos2) = (sin2 as f32, cos2 as f32);
-        let mut v = m;
-        v.extend(c.iter().zip(&s).map(|(&c, &s)| cos2 * c - sin2 * s));
-        v.extend(c.iter().zip(&s).map(|(&c, &s)| sin2 * c + cos2 * s));
+        let (_, cs) = v.split_at_mut(nn);
+        let (c, s) = cs.split_at_mut(nn);
+        for (c, s) in c.iter_mut().zip(s.iter_mut()) {
+            (*c, *s) = (cos2 * *c - sin2 * *s, sin2 * *c + cos2 * *s);
+        }
         zscore(&mut v)?;
         GrayImage::new(self.n, 3 * self.n, v)
     }
 
     /// The N×N samples of each channel of `px` (the patch's 2×2 box
-    /// means, [`box2`], `C` channels interleaved) under `h`, in one pass:
-    /// each structural pixel one bilinear sample of the box means at its
-    /// rotated and scaled centre; the positions and weights are the same
-    /// for every channel.
-    fn sample<const C: usize>(&self, px: &[[f32; C]], h: PoseHypothesis) -> [Vec<f32>; C] {
+    /// means, [`box2`], `C` channels interleaved) under `h`, in one pass,
+    /// into `values` (C·N², channel after channel): each structural pixel
+    /// one bilinear sample of the box means at its rotated and scaled
+    /// centre; the positions and weights are the same for every channel.
+    fn sample<const C: usize>(&self, px: &[[f32; C]], h: PoseHypothesis, values: &mut [f32]) {
         // The map from output coordinates to the patch is affine:
         // (x, y) = c + k·R·((u + ½ − out/2)·f, (v + ½ − out/2)·f), stepped
         // per row and column; the box mean at (x, y) of the patch is the
@@ -161,7 +165,8 @@ impl QueryPatch {
         let (xv, yv) = (k * sin * f, k * cos * f);
         let corner = 0.5 - out as f64 / 2.0;
         let (xmax, ymax) = ((w - 1) as f64, (hh - 1) as f64);
-        let mut values: [Vec<f32>; C] = std::array::from_fn(|_| Vec::with_capacity(out * out));
+        let nn = out * out;
+        debug_assert_eq!(values.len(), C * nn);
         for v in 0..out {
             let b = v as f64 + corner;
             let (x0, y0) = (c + corner * xu + b * xv, c + corner * yu + b * yv);
@@ -173,18 +178,13 @@ impl QueryPatch {
                 let (fx, fy) = ((x - ix as f64) as f32, (y - iy as f64) as f32);
                 let (p00, p01) = (&px[iy * w + ix], &px[iy * w + jx]);
                 let (p10, p11) = (&px[jy * w + ix], &px[jy * w + jx]);
-                let mut s = [0.0f32; C];
                 for k in 0..C {
                     let top = p00[k] * (1.0 - fx) + p01[k] * fx;
                     let bottom = p10[k] * (1.0 - fx) + p11[k] * fx;
-                    s[k] = top * (1.0 - fy) + bottom * fy;
-                }
-                for (vals, v) in values.iter_mut().zip(s) {
-                    vals.push(v);
+                    values[k * nn + v * out + u] = top * (1.0 - fy) + bottom * fy;
                 }
             }
         }
-        values
     }
 }
 
