@@ -75,8 +75,8 @@ fn main() -> ExitCode {
 /// gives the top of the heap back to the system as soon as 128 kB of it are
 /// free, so the few megabytes of windows and features a frame allocates and
 /// frees were page-faulted in anew for every frame: 13 `brk` calls a frame
-/// and about a sixth of a small frame's time (docs/speed.md, "Against
-/// OpenCV matchTemplate"). Freed memory is kept up to 64 MiB, and blocks of
+/// and about a fifth of a small frame's time (2.5 → 2.0 ms on 73 px frames,
+/// docs/speed.md, "A coarse map: small frames"). Freed memory is kept up to 64 MiB, and blocks of
 /// up to 32 MiB come from the heap rather than from a fresh `mmap` each
 /// time (fixing one parameter turns off glibc's adaptive thresholds, so
 /// both are set). The peak memory is unchanged: what is kept was in use.

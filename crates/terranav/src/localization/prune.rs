@@ -255,14 +255,6 @@ impl Recognizer {
             crate::method::Method::Dtw | crate::method::Method::Ddtw
         ) && (m == INVARIANT_MEMBER || *self.weights[index].get(m) >= LEAD_WEIGHT)
     }
-
-    /// Member `mi`'s distance between the query's features and one
-    /// window's.
-    fn distance(&self, mi: usize, query: &[Features], window: &[Features]) -> f64 {
-        self.methods
-            .get(self.members[mi].method)
-            .distance(&query[mi], &window[mi])
-    }
 }
 
 impl Pending<'_> {

@@ -161,12 +161,19 @@ impl Recognizer {
         query: &[Features],
         windows: &[(bool, Vec<Features>)],
     ) -> f64 {
-        let method = self.methods.get(self.members[mi].method);
         windows
             .iter()
             .filter(|(at, _)| self.compared_at(mi, *at))
-            .map(|(_, w)| method.distance(&query[mi], &w[mi]))
+            .map(|(_, w)| self.distance(mi, query, w))
             .fold(f64::INFINITY, f64::min)
+    }
+
+    /// Member `mi`'s distance between the query's features and one
+    /// window's.
+    pub(super) fn distance(&self, mi: usize, query: &[Features], window: &[Features]) -> f64 {
+        self.methods
+            .get(self.members[mi].method)
+            .distance(&query[mi], &window[mi])
     }
 
     /// The z-scored structural windows (brightness, orientation) of the
