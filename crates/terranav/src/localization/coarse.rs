@@ -247,7 +247,7 @@ impl CoarseLevel {
 
 /// The row kernel for window side `nc`: fixed-size for 8, 16 and 32, AVX2
 /// builds where the CPU has AVX2.
-fn row_kernel(nc: usize) -> RowFn {
+pub(super) fn row_kernel(nc: usize) -> RowFn {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") {
         return match nc {
@@ -307,7 +307,7 @@ fn downsample(px: &[f32], w: usize, start: usize, f: usize, side: usize, out: &m
 
 /// A row of window dot products: (image, stride, y0, query, n, out) →
 /// out[x0] = Σ q·w of the n×n window at (x0, y0), for x0 in 0..out.len().
-type RowFn = fn(&[f32], usize, usize, &[f32], usize, &mut [f32]);
+pub(super) type RowFn = fn(&[f32], usize, usize, &[f32], usize, &mut [f32]);
 
 /// [`RowFn`] for a window side known at compile time: four neighbouring
 /// windows at a time share each query row's loads and run 4·N independent

@@ -12,6 +12,7 @@
 //! The work is bounded by the fine image's size, not by the map's
 //! resolution: about 0.35 M multiply-adds per fix at the defaults.
 
+use super::coarse::{RowFn, row_kernel};
 use super::pose::Hyp;
 use super::{Fix, Query, Recognizer};
 use crate::error::{Error, Result};
@@ -209,30 +210,114 @@ pub(super) fn parabola(l: f64, c: f64, r: f64) -> f64 {
     (0.5 * (l - r) / den).clamp(-0.5, 0.5)
 }
 
-/// ZNCC of template `t` against the window of `r` at top-left (u, v).
-pub(super) fn zncc_at(t: &GrayImage, r: &GrayImage, u: usize, v: usize) -> f64 {
-    let lf = t.width();
-    let (mut st, mut sr, mut stt, mut srr, mut str_) = (0.0, 0.0, 0.0, 0.0, 0.0);
-    for y in 0..lf {
-        let row = &r.pixels()[(v + y) * r.width() + u..(v + y) * r.width() + u + lf];
-        let trow = &t.pixels()[y * lf..(y + 1) * lf];
-        for (&a, &b) in trow.iter().zip(row) {
-            let (a, b) = (f64::from(a), f64::from(b));
-            st += a;
-            sr += b;
-            stt += a * a;
-            srr += b * b;
-            str_ += a * b;
+/// A ZNCC template: its samples less their mean, the norm of those, and
+/// the dot-product row kernel of its side (stage 1's, AVX2 where the CPU
+/// has it).
+pub(super) struct Template {
+    side: usize,
+    centred: Vec<f32>,
+    /// Σ of the centred samples (≈ 0; kept so the covariance is exact).
+    sum: f64,
+    norm: f64,
+    row: RowFn,
+}
+
+impl Template {
+    pub(super) fn new(image: &GrayImage) -> Self {
+        let px = image.pixels();
+        let mean = px.iter().map(|&v| f64::from(v)).sum::<f64>() / px.len() as f64;
+        let centred: Vec<f32> = px.iter().map(|&v| (f64::from(v) - mean) as f32).collect();
+        let sum = centred.iter().map(|&v| f64::from(v)).sum();
+        let norm = centred
+            .iter()
+            .map(|&v| f64::from(v) * f64::from(v))
+            .sum::<f64>()
+            .sqrt();
+        Template {
+            side: image.width(),
+            centred,
+            sum,
+            norm,
+            row: row_kernel(image.width()),
         }
     }
-    let n = (lf * lf) as f64;
-    let cov = str_ - st * sr / n;
-    let den = ((stt - st * st / n) * (srr - sr * sr / n)).sqrt();
-    if den > 1e-12 {
-        cov / den
-    } else {
-        f64::NEG_INFINITY
+}
+
+/// A reference searched by ZNCC: its samples and the summed-area tables of
+/// r and r² (f64, zero border), so a window's Σr and Σr² take four lookups.
+pub(super) struct Searched<'a> {
+    image: &'a GrayImage,
+    sat: Vec<f64>,
+    sat2: Vec<f64>,
+}
+
+impl<'a> Searched<'a> {
+    pub(super) fn new(image: &'a GrayImage) -> Self {
+        let (w, h) = (image.width(), image.height());
+        let stride = w + 1;
+        let (mut sat, mut sat2) = (
+            vec![0.0f64; stride * (h + 1)],
+            vec![0.0f64; stride * (h + 1)],
+        );
+        for (y, row) in image.pixels().chunks_exact(w).enumerate() {
+            let (mut s, mut s2) = (0.0f64, 0.0f64);
+            for (x, &v) in row.iter().enumerate() {
+                let v = f64::from(v);
+                s += v;
+                s2 += v * v;
+                sat[(y + 1) * stride + x + 1] = sat[y * stride + x + 1] + s;
+                sat2[(y + 1) * stride + x + 1] = sat2[y * stride + x + 1] + s2;
+            }
+        }
+        Searched { image, sat, sat2 }
     }
+
+    /// (Σr, Σr²) of the `side` × `side` window at (u, v).
+    fn sums(&self, u: usize, v: usize, side: usize) -> (f64, f64) {
+        let stride = self.image.width() + 1;
+        let rect = |t: &[f64]| {
+            t[(v + side) * stride + u + side]
+                - t[v * stride + u + side]
+                - t[(v + side) * stride + u]
+                + t[v * stride + u]
+        };
+        (rect(&self.sat), rect(&self.sat2))
+    }
+
+    fn max_offset(&self, t: &Template) -> i64 {
+        self.image.width().min(self.image.height()) as i64 - t.side as i64
+    }
+}
+
+/// ZNCC of template `t` against the windows of `r` at (u0 + i, v) for i
+/// in 0..out.len(), into `out`: Σ t'·r / (‖t'‖ · √(Σr² − (Σr)²/n)) with
+/// t' the centred template (the covariance corrected by Σt', which
+/// rounding leaves ≈ 0); −∞ for a flat window. Σ t'·r by the row kernel in
+/// f32 lanes (the images are structural images, z-scored, so the sums are
+/// of order n), Σr and Σr² from the tables. The windows must lie inside
+/// `r`.
+fn zncc_row(t: &Template, r: &Searched, u0: usize, v: usize, out: &mut [f64]) {
+    let mut dots = vec![0.0f32; out.len()];
+    let px = &r.image.pixels()[u0..];
+    (t.row)(px, r.image.width(), v, &t.centred, t.side, &mut dots);
+    let n = (t.side * t.side) as f64;
+    for (i, (o, &dot)) in out.iter_mut().zip(&dots).enumerate() {
+        let (sr, srr) = r.sums(u0 + i, v, t.side);
+        let cov = f64::from(dot) - t.sum * sr / n;
+        let den = t.norm * (srr - sr * sr / n).max(0.0).sqrt();
+        *o = if den > 1e-12 {
+            cov / den
+        } else {
+            f64::NEG_INFINITY
+        };
+    }
+}
+
+/// [`zncc_row`] at one window.
+pub(super) fn zncc_at(t: &Template, r: &Searched, u: usize, v: usize) -> f64 {
+    let mut out = [0.0];
+    zncc_row(t, r, u, v, &mut out);
+    out[0]
 }
 
 /// Steps 2 and 3 of the module docs: the position of `fine` in
@@ -244,21 +329,36 @@ fn coarse_to_fine(fine: &GrayImage, reference: &GrayImage, predicted: (f64, f64)
     let (t2, r2) = (halve(fine), halve(reference));
     let c2 = (r2.width() as f64 - t2.width() as f64) / 2.0;
     let guess = (c2 + predicted.0 / 2.0, c2 + predicted.1 / 2.0);
-    let (u2, v2) = best_zncc(&t2, &r2, guess, COARSE_RADIUS_PX);
-    refine_zncc(fine, reference, (2.0 * u2, 2.0 * v2), 1)
+    let (u2, v2) = best_zncc(
+        &Template::new(&t2),
+        &Searched::new(&r2),
+        guess,
+        COARSE_RADIUS_PX,
+    );
+    refine_zncc(
+        &Template::new(fine),
+        &Searched::new(reference),
+        (2.0 * u2, 2.0 * v2),
+        1,
+    )
 }
 
 /// Best integer ZNCC position of `t` in `r` within `radius` of `guess`
 /// (ties: the first in row-major order).
-fn best_zncc(t: &GrayImage, r: &GrayImage, guess: (f64, f64), radius: i64) -> (f64, f64) {
-    let max = (r.width() - t.width()) as i64;
+fn best_zncc(t: &Template, r: &Searched, guess: (f64, f64), radius: i64) -> (f64, f64) {
+    let max = r.max_offset(t);
     let (gx, gy) = (guess.0.round() as i64, guess.1.round() as i64);
     let mut best = (f64::NEG_INFINITY, gx.clamp(0, max), gy.clamp(0, max));
+    let (u0, u1) = ((gx - radius).max(0), (gx + radius).min(max));
+    if u1 < u0 {
+        return (best.1 as f64, best.2 as f64);
+    }
+    let mut row = vec![0.0; (u1 - u0 + 1) as usize];
     for v in (gy - radius).max(0)..=(gy + radius).min(max) {
-        for u in (gx - radius).max(0)..=(gx + radius).min(max) {
-            let s = zncc_at(t, r, u as usize, v as usize);
+        zncc_row(t, r, u0 as usize, v as usize, &mut row);
+        for (i, &s) in row.iter().enumerate() {
             if s > best.0 {
-                best = (s, u, v);
+                best = (s, u0 + i as i64, v);
             }
         }
     }
@@ -267,12 +367,12 @@ fn best_zncc(t: &GrayImage, r: &GrayImage, guess: (f64, f64), radius: i64) -> (f
 
 /// Best ZNCC position of `t` in `r` within `radius` of `guess`, sub-pixel.
 pub(super) fn refine_zncc(
-    t: &GrayImage,
-    r: &GrayImage,
+    t: &Template,
+    r: &Searched,
     guess: (f64, f64),
     radius: i64,
 ) -> (f64, f64) {
-    let max = (r.width() - t.width()) as i64;
+    let max = r.max_offset(t);
     let (u, v) = best_zncc(t, r, guess, radius);
     let (u, v) = (u as i64, v as i64);
     let c = zncc_at(t, r, u as usize, v as usize);
@@ -311,6 +411,79 @@ mod tests {
         map.camera_view(&camera, x, y, 40.0, 0.0).unwrap()
     }
 
+    /// ZNCC in f64, the textbook way: both windows centred, then
+    /// Σab / √(Σa² Σb²).
+    fn naive_zncc(t: &GrayImage, r: &GrayImage, u: usize, v: usize) -> f64 {
+        let s = t.width();
+        let tv: Vec<f64> = t.pixels().iter().map(|&x| f64::from(x)).collect();
+        let rv: Vec<f64> = (0..s * s)
+            .map(|i| f64::from(r.get(u + i % s, v + i / s)))
+            .collect();
+        let mean = |x: &[f64]| x.iter().sum::<f64>() / x.len() as f64;
+        let (mt, mr) = (mean(&tv), mean(&rv));
+        let (mut ab, mut aa, mut bb) = (0.0, 0.0, 0.0);
+        for (a, b) in tv.iter().zip(&rv) {
+            ab += (a - mt) * (b - mr);
+            aa += (a - mt) * (a - mt);
+            bb += (b - mr) * (b - mr);
+        }
+        ab / (aa * bb).sqrt()
+    }
+
+    #[test]
+    fn zncc_is_the_naive_one() {
+        // Real windows (a structural image of the Atlanta orthophoto), the
+        // template cut elsewhere and of a side that leaves a tail of the
+        // eight lanes; also with the reference shifted by +3 (σ ≈ 1).
+        let z = |img: GrayImage| {
+            let px = img.pixels();
+            let n = px.len() as f64;
+            let m = px.iter().map(|&v| f64::from(v)).sum::<f64>() / n;
+            let sd = (px.iter().map(|&v| (f64::from(v) - m).powi(2)).sum::<f64>() / n).sqrt();
+            let v = px
+                .iter()
+                .map(|&v| ((f64::from(v) - m) / sd) as f32)
+                .collect();
+            GrayImage::new(img.width(), img.height(), v).unwrap()
+        };
+        let reference = z(atlanta_frame(96, 10.0, -20.0));
+        let template = {
+            let other = z(atlanta_frame(96, 12.0, -17.0));
+            let s = 61;
+            let px = (0..s * s)
+                .map(|i| other.get(7 + i % s, 5 + i / s))
+                .collect();
+            GrayImage::new(s, s, px).unwrap()
+        };
+        let shifted = GrayImage::new(
+            96,
+            96,
+            reference.pixels().iter().map(|&v| v + 3.0).collect(),
+        )
+        .unwrap();
+        let t = Template::new(&template);
+        for r in [&reference, &shifted] {
+            let searched = Searched::new(r);
+            for (u, v) in [(0, 0), (3, 17), (35, 35), (20, 4)] {
+                let (got, want) = (zncc_at(&t, &searched, u, v), naive_zncc(&template, r, u, v));
+                assert!(
+                    (got - want).abs() < 1e-6,
+                    "({u}, {v}): {got} against {want}"
+                );
+            }
+        }
+        // A flat window has no correlation.
+        let flat = GrayImage::new(96, 96, vec![0.25; 96 * 96]).unwrap();
+        assert_eq!(zncc_at(&t, &Searched::new(&flat), 0, 0), f64::NEG_INFINITY);
+        // A row of windows is those windows one at a time.
+        let searched = Searched::new(&reference);
+        let mut row = [0.0; 9];
+        zncc_row(&t, &searched, 26, 30, &mut row);
+        for (i, &z) in row.iter().enumerate() {
+            assert_eq!(z, zncc_at(&t, &searched, 26 + i, 30));
+        }
+    }
+
     #[test]
     fn the_coarse_to_fine_search_finds_what_an_exhaustive_fine_search_finds() {
         // Seeded real windows: a template cut from a real reference at a
@@ -347,7 +520,12 @@ mod tests {
                 v0 as f64 - centre + rng.random_range(-2.5..=2.5),
             );
             let (u, v) = coarse_to_fine(&template, &reference, predicted);
-            let (eu, ev) = refine_zncc(&template, &reference, (centre, centre), side as i64);
+            let (eu, ev) = refine_zncc(
+                &Template::new(&template),
+                &Searched::new(&reference),
+                (centre, centre),
+                side as i64,
+            );
             assert!(
                 (u - eu).abs() <= 0.1 && (v - ev).abs() <= 0.1,
                 "window {k}: coarse to fine ({u:.3}, {v:.3}), exhaustive ({eu:.3}, {ev:.3})"
