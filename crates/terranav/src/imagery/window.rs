@@ -53,6 +53,125 @@ fn crop_channels(image: &GrayImage, channels: usize, x0: usize, y0: usize, n: us
     vals
 }
 
+/// The N×N windows of a stacked structural image (`channels` channels,
+/// each `image.height() / channels` rows) whose top-left corners lie in a
+/// `cols` × `rows` block from (x0, y0): each window's mean and variance over
+/// all channels from summed-area tables (f64) of the region they cover,
+/// and the window z-scored in one pass. The search's nine windows around a
+/// guide offset overlap almost entirely; this reads each pixel of them
+/// once for the statistics instead of twice per window. A window is the
+/// [`window_channels`] of the same crop up to the rounding of its mean and
+/// σ (`windows_are_window_channels` checks them).
+pub struct Windows<'a> {
+    image: &'a GrayImage,
+    channels: usize,
+    n: usize,
+    corner: (usize, usize),
+    /// Region width + 1: the tables' row stride.
+    stride: usize,
+    /// Region height + 1: each channel's rows in the tables.
+    rows: usize,
+    sat: Vec<f64>,
+    sat2: Vec<f64>,
+}
+
+impl<'a> Windows<'a> {
+    /// The windows of side `n` at corners (x0 + i, y0 + j), i < `cols`,
+    /// j < `rows`; `None` when any of them leaves a channel's image.
+    pub fn new(
+        image: &'a GrayImage,
+        channels: usize,
+        (x0, y0): (usize, usize),
+        (cols, rows): (usize, usize),
+        n: usize,
+    ) -> Option<Self> {
+        let channels = channels.max(1);
+        let (w, side) = (image.width(), image.height() / channels);
+        let (rw, rh) = ((cols + n).checked_sub(1)?, (rows + n).checked_sub(1)?);
+        if n == 0 || x0 + rw > w || y0 + rh > side {
+            return None;
+        }
+        let stride = rw + 1;
+        let len = stride * (rh + 1) * channels;
+        let (mut sat, mut sat2) = (vec![0.0f64; len], vec![0.0f64; len]);
+        let px = image.pixels();
+        for c in 0..channels {
+            let base = c * (rh + 1) * stride;
+            for y in 0..rh {
+                let src = (c * side + y0 + y) * w + x0;
+                let (mut s, mut s2) = (0.0f64, 0.0f64);
+                for (x, &v) in px[src..src + rw].iter().enumerate() {
+                    let v = f64::from(v);
+                    s += v;
+                    s2 += v * v;
+                    let at = base + (y + 1) * stride + x + 1;
+                    sat[at] = sat[at - stride] + s;
+                    sat2[at] = sat2[at - stride] + s2;
+                }
+            }
+        }
+        Some(Windows {
+            image,
+            channels,
+            n,
+            corner: (x0, y0),
+            stride,
+            rows: rh + 1,
+            sat,
+            sat2,
+        })
+    }
+
+    /// The mean and the (population) variance of the window at corner
+    /// (x0 + i, y0 + j) over every channel.
+    fn stats(&self, i: usize, j: usize) -> (f64, f64) {
+        let (n, st) = (self.n, self.stride);
+        let rect = |t: &[f64]| {
+            (0..self.channels)
+                .map(|c| {
+                    let b = c * self.rows * st;
+                    t[b + (j + n) * st + i + n] - t[b + j * st + i + n] - t[b + (j + n) * st + i]
+                        + t[b + j * st + i]
+                })
+                .sum::<f64>()
+        };
+        let len = (self.channels * n * n) as f64;
+        let mean = rect(&self.sat) / len;
+        (mean, (rect(&self.sat2) / len - mean * mean).max(0.0))
+    }
+
+    /// Whether the window at (x0 + i, y0 + j) is flat (σ ≤ 1e-6).
+    pub fn is_flat(&self, i: usize, j: usize) -> bool {
+        flat(self.stats(i, j).1)
+    }
+
+    /// The window at (x0 + i, y0 + j), every channel's N×N crop stacked
+    /// (N × N·channels) and z-scored over all of them; `None` when flat.
+    pub fn window(&self, i: usize, j: usize) -> Option<GrayImage> {
+        let (mean, var) = self.stats(i, j);
+        if flat(var) {
+            return None;
+        }
+        let inv = 1.0 / var.sqrt();
+        let (n, w) = (self.n, self.image.width());
+        let side = self.image.height() / self.channels;
+        let (x, y) = (self.corner.0 + i, self.corner.1 + j);
+        let px = self.image.pixels();
+        let mut vals = Vec::with_capacity(self.channels * n * n);
+        for c in 0..self.channels {
+            for row in y..y + n {
+                let start = (c * side + row) * w + x;
+                vals.extend(
+                    px[start..start + n]
+                        .iter()
+                        .map(|&v| ((f64::from(v) - mean) * inv) as f32),
+                );
+            }
+        }
+        GrayImage::new(n, self.channels * n, vals).ok()
+    }
+}
+
 /// A crop of variance `var` is flat: σ ≤ 1e-6 (or no samples).
 fn flat(var: f64) -> bool {
     var.is_nan() || var.sqrt() <= 1e-6
@@ -121,6 +240,43 @@ mod tests {
         let three = GrayImage::new(4, 12, three).unwrap();
         assert!(!window_is_flat(&three, 3, 0, 0, 4));
         assert!(window_channels(&three, 3, 0, 0, 4).is_some());
+    }
+
+    #[test]
+    fn windows_are_window_channels() {
+        // One and three stacked channels; every corner of a 3×3 block, and
+        // a block touching the image's far edge.
+        let px = |i: usize| ((i * 7919 % 257) as f32 / 64.0 - 1.5).sin() * 2.0 + 0.3;
+        let one = GrayImage::new(12, 12, (0..144).map(px).collect()).unwrap();
+        let three = GrayImage::new(12, 36, (0..432).map(px).collect()).unwrap();
+        for (image, channels) in [(&one, 1), (&three, 3)] {
+            for corner in [(0, 0), (2, 1), (5, 5)] {
+                let ws = Windows::new(image, channels, corner, (3, 3), 5).unwrap();
+                for j in 0..3 {
+                    for i in 0..3 {
+                        let want = window_channels(image, channels, corner.0 + i, corner.1 + j, 5)
+                            .unwrap();
+                        let got = ws.window(i, j).unwrap();
+                        assert_eq!((got.width(), got.height()), (want.width(), want.height()));
+                        for (a, b) in got.pixels().iter().zip(want.pixels()) {
+                            assert!((a - b).abs() <= 1e-6, "{channels} {corner:?} {i} {j}");
+                        }
+                        assert!(!ws.is_flat(i, j));
+                    }
+                }
+            }
+            // Past the edge: refused.
+            assert!(Windows::new(image, channels, (6, 5), (3, 3), 5).is_none());
+            assert!(Windows::new(image, channels, (5, 6), (3, 3), 5).is_none());
+        }
+        // A flat window is flat, and has no z-scored window.
+        let mut v = vec![0.5f32; 144];
+        v[143] = 2.0;
+        let image = GrayImage::new(12, 12, v).unwrap();
+        let ws = Windows::new(&image, 1, (0, 0), (3, 3), 5).unwrap();
+        assert!(ws.is_flat(0, 0) && ws.window(0, 0).is_none());
+        let ws = Windows::new(&image, 1, (7, 7), (1, 1), 5).unwrap();
+        assert!(!ws.is_flat(0, 0) && ws.window(0, 0).is_some());
     }
 
     #[test]

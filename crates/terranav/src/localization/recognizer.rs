@@ -13,7 +13,7 @@ use super::{
     Recognizer, SearchOptions, SearchStats, Weighting,
 };
 use crate::error::{Error, Result};
-use crate::imagery::{GrayImage, PoseHypothesis, Representation, window_channels, window_is_flat};
+use crate::imagery::{GrayImage, PoseHypothesis, Representation, Windows};
 use crate::io::base::{Profile, ReferenceBase};
 use crate::method::{Features, Member, Method, Methods, PerMember};
 
@@ -183,12 +183,12 @@ impl Recognizer {
     /// exactly the windows [`Recognizer::features_of`] prepares. A
     /// representation `made` rejects is only checked for flatness (its
     /// image `None`).
-    pub(super) fn window_images(
-        &self,
+    pub(super) fn window_images<'a>(
+        &'a self,
         index: usize,
         offset: (i32, i32),
         made: impl Fn(Representation) -> bool + Copy + 'static,
-    ) -> impl Iterator<Item = WindowImages> + '_ {
+    ) -> impl Iterator<Item = WindowImages> + 'a {
         let p = &self.base.params;
         let r = p.search_radius_px() as i32;
         let n = p.window_px();
@@ -198,20 +198,39 @@ impl Recognizer {
             needed(Representation::Brightness),
             needed(Representation::Orientation),
         );
-        (-1..=1)
-            .flat_map(move |dy| (-1..=1).map(move |dx| (offset.0 + dx, offset.1 + dy)))
-            .filter(move |&(x, y)| x.abs() <= r && y.abs() <= r)
+        // The offsets of the nine inside the search, a block from (x0, y0).
+        let span = |o: i32| ((o - 1).max(-r), (o + 1).min(r));
+        let ((x0, x1), (y0, y1)) = (span(offset.0), span(offset.1));
+        let block = |image: Option<&'a GrayImage>, channels| {
+            image.map(|img| {
+                Windows::new(
+                    img,
+                    channels,
+                    ((x0 + r) as usize, (y0 + r) as usize),
+                    ((x1 - x0 + 1).max(0) as usize, (y1 - y0 + 1).max(0) as usize),
+                    n,
+                )
+            })
+        };
+        let (wb, wo) = (
+            block(Some(&c.structural), 1),
+            block(c.orientation.as_ref(), 3),
+        );
+        (y0..=y1)
+            .flat_map(move |y| (x0..=x1).map(move |x| (x, y)))
             .filter_map(move |(x, y)| {
-                let (u, v) = ((x + r) as usize, (y + r) as usize);
-                let window = |image, channels, rep, need| {
-                    representation_window(image, channels, (u, v, n), need, made(rep))
-                };
-                let b = window(Some(&c.structural), 1, Representation::Brightness, need_b)?;
-                let o = window(
-                    c.orientation.as_ref(),
-                    3,
-                    Representation::Orientation,
+                let at = ((x - x0) as usize, (y - y0) as usize);
+                let b = representation_window(
+                    wb.as_ref(),
+                    at,
+                    need_b,
+                    made(Representation::Brightness),
+                )?;
+                let o = representation_window(
+                    wo.as_ref(),
+                    at,
                     need_o,
+                    made(Representation::Orientation),
                 )?;
                 Some(((x, y) == offset, b, o))
             })
@@ -557,25 +576,26 @@ impl Recognizer {
 /// where the base has it.
 pub(super) type WindowImages = (bool, Option<GrayImage>, Option<GrayImage>);
 
-/// One representation's window of [`Recognizer::window_images`] at
-/// (u, v), side n: `None` when a member `need`s it and it is missing or
-/// flat (the window is skipped); else the z-scored window if `made`
-/// (`None` inside where it is flat), or only the flatness checked.
+/// One representation's window of [`Recognizer::window_images`], at
+/// `at` in the block `windows` (`None`: the base has no such image;
+/// `Some(None)`: the block leaves it, never for the search's offsets): `None`
+/// when a member `need`s it and it is missing or flat (the window is
+/// skipped); else the z-scored window if `made` (`None` inside where it is
+/// flat), or only the flatness checked.
 fn representation_window(
-    image: Option<&GrayImage>,
-    channels: usize,
-    (u, v, n): (usize, usize, usize),
+    windows: Option<&Option<Windows>>,
+    (i, j): (usize, usize),
     need: bool,
     made: bool,
 ) -> Option<Option<GrayImage>> {
-    let Some(image) = image else {
+    let Some(Some(ws)) = windows else {
         return (!need).then_some(None);
     };
     if made {
-        let w = window_channels(image, channels, u, v, n);
+        let w = ws.window(i, j);
         (w.is_some() || !need).then_some(w)
     } else {
-        (!(need && window_is_flat(image, channels, u, v, n))).then_some(None)
+        (!(need && ws.is_flat(i, j))).then_some(None)
     }
 }
 
