@@ -522,8 +522,11 @@ fn ft_is_compared_at_the_guides_offset_only_the_other_methods_at_nine_windows() 
             } else {
                 nine
             };
+            // To a relative 1e-6: the search z-scores its windows in f32
+            // (imagery::Windows), the public `window` in f64; the query is
+            // made so that the nine windows' distances differ.
             assert!(
-                (got - want).abs() <= 1e-9 * want.max(1.0),
+                (got - want).abs() <= 1e-6 * want.max(1.0),
                 "{method:?} at #{index}: {got} vs {want} (nine windows {nine})"
             );
             if method == Method::Fourier && nine < d(guide) {

@@ -38,6 +38,11 @@ fn mean_std(values: &[f32], mask: &[bool]) -> (f64, f64) {
 /// z-score over the mask, 0 outside.
 fn z_score(values: &mut [f32], mask: &[bool]) {
     let (mean, std) = mean_std(values, mask);
+    z_score_with(values, mask, mean, std);
+}
+
+/// [`z_score`] with the mean and σ of `values` over the mask given.
+fn z_score_with(values: &mut [f32], mask: &[bool], mean: f64, std: f64) {
     for (v, &m) in values.iter_mut().zip(mask) {
         *v = if m {
             ((f64::from(*v) - mean) / std) as f32
@@ -53,7 +58,7 @@ pub(super) fn normalize(
     mask: &[bool],
     normalization: Normalization,
 ) -> Result<()> {
-    let (_, std) = mean_std(values, mask);
+    let (mean, std) = mean_std(values, mask);
     let scale = values
         .iter()
         .zip(mask)
@@ -65,8 +70,10 @@ pub(super) fn normalize(
     }
     if normalization == Normalization::HistogramEqualization {
         equalize(values, mask);
+        z_score(values, mask);
+    } else {
+        z_score_with(values, mask, mean, std);
     }
-    z_score(values, mask);
     Ok(())
 }
 

@@ -152,7 +152,10 @@ impl<'a> Windows<'a> {
         if flat(var) {
             return None;
         }
-        let inv = 1.0 / var.sqrt();
+        // In f32, so it vectorises: each value to a relative 1e-7, plus one
+        // offset common to the window from rounding the mean to f32
+        // (≤ 6e-8·|μ|/σ, μ and σ of order 1 on a z-scored image).
+        let (mean, inv) = (mean as f32, (1.0 / var.sqrt()) as f32);
         let (n, w) = (self.n, self.image.width());
         let side = self.image.height() / self.channels;
         let (x, y) = (self.corner.0 + i, self.corner.1 + j);
@@ -161,11 +164,7 @@ impl<'a> Windows<'a> {
         for c in 0..self.channels {
             for row in y..y + n {
                 let start = (c * side + row) * w + x;
-                vals.extend(
-                    px[start..start + n]
-                        .iter()
-                        .map(|&v| ((f64::from(v) - mean) * inv) as f32),
-                );
+                vals.extend(px[start..start + n].iter().map(|&v| (v - mean) * inv));
             }
         }
         GrayImage::new(n, self.channels * n, vals).ok()
