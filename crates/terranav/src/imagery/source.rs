@@ -132,6 +132,41 @@ impl SourceMap {
         mask: &[bool],
     ) -> f64 {
         let (w, h) = (width as f64, height as f64);
+        // The four corner centres inside (by a margin of 1e-6 px) put every
+        // centre inside: the map's denominator is affine in (u, v), so
+        // positive at the corners it is positive on the square, and there
+        // the map takes each centre into the convex hull of the corners'
+        // images, which lies in the frame's (convex) rectangle.
+        let nf = n as f64;
+        let well_inside = |(x, y): (f64, f64)| {
+            const M: f64 = 1e-6;
+            x >= -0.5 + M && x <= w - 0.5 - M && y >= -0.5 + M && y <= h - 0.5 - M
+        };
+        let corners = [
+            (0.5, 0.5),
+            (nf - 0.5, 0.5),
+            (0.5, nf - 0.5),
+            (nf - 0.5, nf - 0.5),
+        ];
+        if n > 0
+            && corners
+                .iter()
+                .all(|&(u, v)| self.apply(u, v).is_some_and(well_inside))
+        {
+            return 0.0;
+        }
+        self.counted_outside_fraction(width, height, n, mask)
+    }
+
+    /// [`SourceMap::outside_fraction`] by mapping every centre.
+    fn counted_outside_fraction(
+        &self,
+        width: usize,
+        height: usize,
+        n: usize,
+        mask: &[bool],
+    ) -> f64 {
+        let (w, h) = (width as f64, height as f64);
         let mut inside_area = 0usize;
         let mut outside = 0usize;
         for v in 0..n {
@@ -311,6 +346,46 @@ fn bilinear(raster: &Raster<'_>, x: f64, y: f64) -> f32 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_corner_check_agrees_with_mapping_every_centre() {
+        // Views turned, tilted and low, working areas from a third of the
+        // frame to all of it: wherever the corners say "all inside", every
+        // centre is (and the check is taken often enough to matter).
+        let mut fast = 0;
+        for fraction in [0.3, 0.7, 0.9, 1.0] {
+            for heading in [0.0, 17.0, 45.0, 133.0] {
+                for (roll, pitch) in [(0.0, 0.0), (6.0, -4.0), (-12.0, 9.0)] {
+                    let config = ImageryConfig {
+                        size: 24,
+                        working_area: super::super::WorkingArea {
+                            fraction,
+                            ..Default::default()
+                        },
+                        ..ImageryConfig::default()
+                    };
+                    let view = ViewGeometry {
+                        roll_deg: roll,
+                        pitch_deg: pitch,
+                        ..ViewGeometry::level(heading, 50.0, 60.0)
+                    };
+                    let map = SourceMap::new(120, 90, &config, Some(&view));
+                    let mask = vec![true; 24 * 24];
+                    let (quick, counted) = (
+                        map.outside_fraction(120, 90, 24, &mask),
+                        map.counted_outside_fraction(120, 90, 24, &mask),
+                    );
+                    if quick == 0.0 {
+                        fast += 1;
+                        assert_eq!(counted, 0.0, "{fraction} {heading} {roll} {pitch}");
+                    } else {
+                        assert_eq!(quick, counted);
+                    }
+                }
+            }
+        }
+        assert!(fast >= 10, "{fast} of 48 by the corners");
+    }
     use crate::imagery::scale::{Axis, separable_area_average};
     use crate::imagery::testing::{image, pattern, raw_config};
 
