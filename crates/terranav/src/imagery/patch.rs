@@ -275,8 +275,10 @@ fn zscore(v: &mut [f32]) -> Result<()> {
     if sd.is_nan() || sd <= 1e-9 {
         return Err(Error::FlatTerrain { std_dev: sd });
     }
+    // In f32, so it vectorises (as the search's windows, imagery::Windows).
+    let (mean, inv) = (mean as f32, (1.0 / sd) as f32);
     for x in v.iter_mut() {
-        *x = ((f64::from(*x) - mean) / sd) as f32;
+        *x = (*x - mean) * inv;
     }
     Ok(())
 }
