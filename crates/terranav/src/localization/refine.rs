@@ -243,49 +243,89 @@ impl Template {
     }
 }
 
-/// A reference searched by ZNCC: its samples and the summed-area tables of
-/// r and r² (f64, zero border), so a window's Σr and Σr² take four lookups.
+/// A reference searched by ZNCC for a template of side `side`, at the
+/// window corners (u, v) of `u_range` × `v_range` (clamped to the
+/// reference): its samples and the summed-area tables of r and r² (f64,
+/// zero border) of the region those windows cover, so a window's Σr and
+/// Σr² take four lookups.
 pub(super) struct Searched<'a> {
     image: &'a GrayImage,
+    side: usize,
+    /// The corners searched, inclusive; empty when `hi < lo`.
+    lo: (i64, i64),
+    hi: (i64, i64),
+    /// The tables' row stride (region width + 1).
+    stride: usize,
     sat: Vec<f64>,
     sat2: Vec<f64>,
 }
 
 impl<'a> Searched<'a> {
-    pub(super) fn new(image: &'a GrayImage) -> Self {
-        let (w, h) = (image.width(), image.height());
-        let stride = w + 1;
-        let (mut sat, mut sat2) = (
-            vec![0.0f64; stride * (h + 1)],
-            vec![0.0f64; stride * (h + 1)],
+    pub(super) fn new(
+        image: &'a GrayImage,
+        side: usize,
+        u_range: (i64, i64),
+        v_range: (i64, i64),
+    ) -> Self {
+        let max = (
+            image.width() as i64 - side as i64,
+            image.height() as i64 - side as i64,
         );
-        for (y, row) in image.pixels().chunks_exact(w).enumerate() {
+        let lo = (u_range.0.max(0), v_range.0.max(0));
+        let hi = (u_range.1.min(max.0), v_range.1.min(max.1));
+        let (rw, rh) = if hi.0 >= lo.0 && hi.1 >= lo.1 {
+            ((hi.0 - lo.0) as usize + side, (hi.1 - lo.1) as usize + side)
+        } else {
+            (0, 0)
+        };
+        let stride = rw + 1;
+        let (mut sat, mut sat2) = (
+            vec![0.0f64; stride * (rh + 1)],
+            vec![0.0f64; stride * (rh + 1)],
+        );
+        let w = image.width();
+        for y in 0..rh {
+            let start = (lo.1 as usize + y) * w + lo.0 as usize;
             let (mut s, mut s2) = (0.0f64, 0.0f64);
-            for (x, &v) in row.iter().enumerate() {
+            for (x, &v) in image.pixels()[start..start + rw].iter().enumerate() {
                 let v = f64::from(v);
                 s += v;
                 s2 += v * v;
-                sat[(y + 1) * stride + x + 1] = sat[y * stride + x + 1] + s;
-                sat2[(y + 1) * stride + x + 1] = sat2[y * stride + x + 1] + s2;
+                let at = (y + 1) * stride + x + 1;
+                sat[at] = sat[at - stride] + s;
+                sat2[at] = sat2[at - stride] + s2;
             }
         }
-        Searched { image, sat, sat2 }
+        Searched {
+            image,
+            side,
+            lo,
+            hi,
+            stride,
+            sat,
+            sat2,
+        }
     }
 
-    /// (Σr, Σr²) of the `side` × `side` window at (u, v).
-    fn sums(&self, u: usize, v: usize, side: usize) -> (f64, f64) {
-        let stride = self.image.width() + 1;
+    /// Every corner of `image` for a template of side `side`.
+    #[cfg(test)]
+    fn whole(image: &'a GrayImage, side: usize) -> Self {
+        Searched::new(image, side, (0, i64::MAX), (0, i64::MAX))
+    }
+
+    /// Whether the window at corner (u, v) is one searched.
+    fn contains(&self, u: i64, v: i64) -> bool {
+        (self.lo.0..=self.hi.0).contains(&u) && (self.lo.1..=self.hi.1).contains(&v)
+    }
+
+    /// (Σr, Σr²) of the window at corner (u, v) (one searched).
+    fn sums(&self, u: usize, v: usize) -> (f64, f64) {
+        let (u, v) = (u - self.lo.0 as usize, v - self.lo.1 as usize);
+        let (st, n) = (self.stride, self.side);
         let rect = |t: &[f64]| {
-            t[(v + side) * stride + u + side]
-                - t[v * stride + u + side]
-                - t[(v + side) * stride + u]
-                + t[v * stride + u]
+            t[(v + n) * st + u + n] - t[v * st + u + n] - t[(v + n) * st + u] + t[v * st + u]
         };
         (rect(&self.sat), rect(&self.sat2))
-    }
-
-    fn max_offset(&self, t: &Template) -> i64 {
-        self.image.width().min(self.image.height()) as i64 - t.side as i64
     }
 }
 
@@ -294,15 +334,15 @@ impl<'a> Searched<'a> {
 /// t' the centred template (the covariance corrected by Σt', which
 /// rounding leaves ≈ 0); −∞ for a flat window. Σ t'·r by the row kernel in
 /// f32 lanes (the images are structural images, z-scored, so the sums are
-/// of order n), Σr and Σr² from the tables. The windows must lie inside
-/// `r`.
+/// of order n), Σr and Σr² from the tables. The windows must be ones `r`
+/// searches, and `t` of its side.
 fn zncc_row(t: &Template, r: &Searched, u0: usize, v: usize, out: &mut [f64]) {
     let mut dots = vec![0.0f32; out.len()];
     let px = &r.image.pixels()[u0..];
     (t.row)(px, r.image.width(), v, &t.centred, t.side, &mut dots);
     let n = (t.side * t.side) as f64;
     for (i, (o, &dot)) in out.iter_mut().zip(&dots).enumerate() {
-        let (sr, srr) = r.sums(u0 + i, v, t.side);
+        let (sr, srr) = r.sums(u0 + i, v);
         let cov = f64::from(dot) - t.sum * sr / n;
         let den = t.norm * (srr - sr * sr / n).max(0.0).sqrt();
         *o = if den > 1e-12 {
@@ -331,30 +371,48 @@ fn coarse_to_fine(fine: &GrayImage, reference: &GrayImage, predicted: (f64, f64)
     let guess = (c2 + predicted.0 / 2.0, c2 + predicted.1 / 2.0);
     let (u2, v2) = best_zncc(
         &Template::new(&t2),
-        &Searched::new(&r2),
+        &around(&r2, t2.width(), guess, COARSE_RADIUS_PX),
         guess,
         COARSE_RADIUS_PX,
     );
+    let guess = (2.0 * u2, 2.0 * v2);
+    // ±1 around the best for its parabola.
     refine_zncc(
         &Template::new(fine),
-        &Searched::new(reference),
-        (2.0 * u2, 2.0 * v2),
+        &around(reference, fine.width(), guess, 2),
+        guess,
         1,
     )
 }
 
-/// Best integer ZNCC position of `t` in `r` within `radius` of `guess`
-/// (ties: the first in row-major order).
-fn best_zncc(t: &Template, r: &Searched, guess: (f64, f64), radius: i64) -> (f64, f64) {
-    let max = r.max_offset(t);
+/// The corners within `radius` of `guess` (rounded) of `image`, searched
+/// for a template of side `side`.
+fn around(image: &GrayImage, side: usize, guess: (f64, f64), radius: i64) -> Searched<'_> {
     let (gx, gy) = (guess.0.round() as i64, guess.1.round() as i64);
-    let mut best = (f64::NEG_INFINITY, gx.clamp(0, max), gy.clamp(0, max));
-    let (u0, u1) = ((gx - radius).max(0), (gx + radius).min(max));
-    if u1 < u0 {
+    Searched::new(
+        image,
+        side,
+        (gx - radius, gx + radius),
+        (gy - radius, gy + radius),
+    )
+}
+
+/// Best integer ZNCC position of `t` among the corners of `r` within
+/// `radius` of `guess` (ties: the first in row-major order).
+fn best_zncc(t: &Template, r: &Searched, guess: (f64, f64), radius: i64) -> (f64, f64) {
+    let (gx, gy) = (guess.0.round() as i64, guess.1.round() as i64);
+    let mut best = (
+        f64::NEG_INFINITY,
+        gx.clamp(r.lo.0, r.hi.0.max(r.lo.0)),
+        gy.clamp(r.lo.1, r.hi.1.max(r.lo.1)),
+    );
+    let (u0, u1) = ((gx - radius).max(r.lo.0), (gx + radius).min(r.hi.0));
+    let (v0, v1) = ((gy - radius).max(r.lo.1), (gy + radius).min(r.hi.1));
+    if u1 < u0 || v1 < v0 {
         return (best.1 as f64, best.2 as f64);
     }
     let mut row = vec![0.0; (u1 - u0 + 1) as usize];
-    for v in (gy - radius).max(0)..=(gy + radius).min(max) {
+    for v in v0..=v1 {
         zncc_row(t, r, u0 as usize, v as usize, &mut row);
         for (i, &s) in row.iter().enumerate() {
             if s > best.0 {
@@ -365,24 +423,25 @@ fn best_zncc(t: &Template, r: &Searched, guess: (f64, f64), radius: i64) -> (f64
     (best.1 as f64, best.2 as f64)
 }
 
-/// Best ZNCC position of `t` in `r` within `radius` of `guess`, sub-pixel.
+/// Best ZNCC position of `t` in `r` within `radius` of `guess`, sub-pixel
+/// (a parabola through the best and its neighbours where `r` searches
+/// them).
 pub(super) fn refine_zncc(
     t: &Template,
     r: &Searched,
     guess: (f64, f64),
     radius: i64,
 ) -> (f64, f64) {
-    let max = r.max_offset(t);
     let (u, v) = best_zncc(t, r, guess, radius);
     let (u, v) = (u as i64, v as i64);
-    let c = zncc_at(t, r, u as usize, v as usize);
     let at = |x: i64, y: i64| {
-        if (0..=max).contains(&x) && (0..=max).contains(&y) {
+        if r.contains(x, y) {
             zncc_at(t, r, x as usize, y as usize)
         } else {
             f64::NAN
         }
     };
+    let c = at(u, v);
     let sub = |l: f64, rr: f64| {
         if l.is_finite() && rr.is_finite() {
             parabola(l, c, rr)
@@ -463,7 +522,7 @@ mod tests {
         .unwrap();
         let t = Template::new(&template);
         for r in [&reference, &shifted] {
-            let searched = Searched::new(r);
+            let searched = Searched::whole(r, template.width());
             for (u, v) in [(0, 0), (3, 17), (35, 35), (20, 4)] {
                 let (got, want) = (zncc_at(&t, &searched, u, v), naive_zncc(&template, r, u, v));
                 assert!(
@@ -474,13 +533,23 @@ mod tests {
         }
         // A flat window has no correlation.
         let flat = GrayImage::new(96, 96, vec![0.25; 96 * 96]).unwrap();
-        assert_eq!(zncc_at(&t, &Searched::new(&flat), 0, 0), f64::NEG_INFINITY);
+        assert_eq!(
+            zncc_at(&t, &Searched::whole(&flat, 61), 0, 0),
+            f64::NEG_INFINITY
+        );
         // A row of windows is those windows one at a time.
-        let searched = Searched::new(&reference);
+        let searched = Searched::whole(&reference, 61);
         let mut row = [0.0; 9];
         zncc_row(&t, &searched, 26, 30, &mut row);
         for (i, &z) in row.iter().enumerate() {
             assert_eq!(z, zncc_at(&t, &searched, 26 + i, 30));
+        }
+        // Tables of a part of the reference give the same window sums.
+        let part = Searched::new(&reference, 61, (20, 34), (25, 33));
+        assert!(!part.contains(19, 30) && !part.contains(26, 34) && part.contains(34, 25));
+        for (u, v) in [(20, 25), (26, 30), (34, 33)] {
+            let (a, b) = (zncc_at(&t, &part, u, v), zncc_at(&t, &searched, u, v));
+            assert!((a - b).abs() < 1e-9, "({u}, {v}): {a} against {b}");
         }
     }
 
@@ -522,7 +591,7 @@ mod tests {
             let (u, v) = coarse_to_fine(&template, &reference, predicted);
             let (eu, ev) = refine_zncc(
                 &Template::new(&template),
-                &Searched::new(&reference),
+                &Searched::whole(&reference, t_side),
                 (centre, centre),
                 side as i64,
             );
