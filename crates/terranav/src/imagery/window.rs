@@ -73,9 +73,48 @@ pub struct Windows<'a> {
     rows: usize,
     sat: Vec<f64>,
     sat2: Vec<f64>,
+    /// The windows' (mean, variance), row-major over the corners, when
+    /// the caller has them (then there are no tables).
+    given: Option<(usize, Vec<(f64, f64)>)>,
 }
 
 impl<'a> Windows<'a> {
+    /// [`Windows::new`] with each window's (mean, variance) given, `stats`
+    /// row-major over the `cols` × `rows` corners (a pyramid level of the
+    /// search keeps them for every offset); `None` as there, or when
+    /// `stats` has another length.
+    pub fn with_stats(
+        image: &'a GrayImage,
+        channels: usize,
+        (x0, y0): (usize, usize),
+        (cols, rows): (usize, usize),
+        n: usize,
+        stats: Vec<(f64, f64)>,
+    ) -> Option<Self> {
+        let channels = channels.max(1);
+        let (w, side) = (image.width(), image.height() / channels);
+        if n == 0
+            || cols == 0
+            || rows == 0
+            || stats.len() != cols * rows
+            || x0 + cols + n - 1 > w
+            || y0 + rows + n - 1 > side
+        {
+            return None;
+        }
+        Some(Windows {
+            image,
+            channels,
+            n,
+            corner: (x0, y0),
+            stride: 0,
+            rows: 0,
+            sat: Vec::new(),
+            sat2: Vec::new(),
+            given: Some((cols, stats)),
+        })
+    }
+
     /// The windows of side `n` at corners (x0 + i, y0 + j), i < `cols`,
     /// j < `rows`; `None` when any of them leaves a channel's image.
     pub fn new(
@@ -119,12 +158,16 @@ impl<'a> Windows<'a> {
             rows: rh + 1,
             sat,
             sat2,
+            given: None,
         })
     }
 
     /// The mean and the (population) variance of the window at corner
     /// (x0 + i, y0 + j) over every channel.
     fn stats(&self, i: usize, j: usize) -> (f64, f64) {
+        if let Some((cols, stats)) = &self.given {
+            return stats[j * cols + i];
+        }
         let (n, st) = (self.n, self.stride);
         let rect = |t: &[f64]| {
             (0..self.channels)
@@ -268,6 +311,19 @@ mod tests {
             assert!(Windows::new(image, channels, (6, 5), (3, 3), 5).is_none());
             assert!(Windows::new(image, channels, (5, 6), (3, 3), 5).is_none());
         }
+        // Given statistics are used as given.
+        let ws = Windows::with_stats(&three, 3, (2, 1), (2, 1), 5, vec![(0.5, 4.0), (0.0, 0.0)])
+            .unwrap();
+        let want: Vec<f32> = (0..3)
+            .flat_map(|c| (1..6).flat_map(move |y| (2..7).map(move |x| (c, x, y))))
+            .map(|(c, x, y)| (three.get(x, c * 12 + y) - 0.5) / 2.0)
+            .collect();
+        for (a, b) in ws.window(0, 0).unwrap().pixels().iter().zip(&want) {
+            assert!((a - b).abs() <= 1e-6);
+        }
+        assert!(ws.is_flat(1, 0) && ws.window(1, 0).is_none());
+        assert!(Windows::with_stats(&three, 3, (2, 1), (2, 1), 5, vec![(0.0, 1.0)]).is_none());
+        assert!(Windows::with_stats(&three, 3, (7, 1), (2, 1), 5, vec![(0.0, 1.0); 2]).is_none());
         // A flat window is flat, and has no z-scored window.
         let mut v = vec![0.5f32; 144];
         v[143] = 2.0;

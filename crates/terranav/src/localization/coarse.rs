@@ -155,6 +155,18 @@ impl CoarseLevel {
         ((q_sq - 2.0 * (d - mean * q_sum) * inv + len).max(0.0) / len).sqrt()
     }
 
+    /// The (mean, variance) of checkpoint `index`'s window at `offset`
+    /// (level pixels, within ±h) from the tables; variance 0 for a flat one.
+    pub(super) fn window_stats(&self, index: usize, offset: (i32, i32)) -> (f64, f64) {
+        let span = 2 * self.h + 1;
+        let (ox, oy) = (
+            (offset.0 + self.h as i32) as usize,
+            (offset.1 + self.h as i32) as usize,
+        );
+        let (mean, inv) = self.stats[index][oy * span + ox];
+        (mean, if inv == 0.0 { 0.0 } else { 1.0 / (inv * inv) })
+    }
+
     /// Σ q·w over every channel's window at (ox, oy) (level pixels from the
     /// image's corner): the row kernel on a row of one offset.
     fn dot_all(&self, img: &[f32], ox: usize, oy: usize, q: &[f32]) -> f32 {

@@ -201,20 +201,26 @@ impl Recognizer {
         // The offsets of the nine inside the search, a block from (x0, y0).
         let span = |o: i32| ((o - 1).max(-r), (o + 1).min(r));
         let ((x0, x1), (y0, y1)) = (span(offset.0), span(offset.1));
-        let block = |image: Option<&'a GrayImage>, channels| {
+        // The guide's representation has every window's statistics in its
+        // full-resolution level already; the other's from tables of the block.
+        let block = |image: Option<&'a GrayImage>, rep: Representation| {
             image.map(|img| {
-                Windows::new(
-                    img,
-                    channels,
-                    ((x0 + r) as usize, (y0 + r) as usize),
-                    ((x1 - x0 + 1).max(0) as usize, (y1 - y0 + 1).max(0) as usize),
-                    n,
-                )
+                let corner = ((x0 + r) as usize, (y0 + r) as usize);
+                let dims = ((x1 - x0 + 1).max(0) as usize, (y1 - y0 + 1).max(0) as usize);
+                if rep == self.guide {
+                    let stats = (y0..=y1)
+                        .flat_map(|y| (x0..=x1).map(move |x| (x, y)))
+                        .map(|o| self.full.window_stats(index, o))
+                        .collect();
+                    Windows::with_stats(img, rep.channels(), corner, dims, n, stats)
+                } else {
+                    Windows::new(img, rep.channels(), corner, dims, n)
+                }
             })
         };
         let (wb, wo) = (
-            block(Some(&c.structural), 1),
-            block(c.orientation.as_ref(), 3),
+            block(Some(&c.structural), Representation::Brightness),
+            block(c.orientation.as_ref(), Representation::Orientation),
         );
         (y0..=y1)
             .flat_map(move |y| (x0..=x1).map(move |x| (x, y)))
