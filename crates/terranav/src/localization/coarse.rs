@@ -661,7 +661,7 @@ mod tests {
             let (ox, oy) = (rng.random_range(0..=2 * r), rng.random_range(0..=2 * r));
             let q = window(&base.checkpoints[from].structural, ox, oy, n).unwrap();
             let query = rec.query_from_structural(q.clone()).unwrap();
-            let c = &rec.hyp(&query, query.lattice.identity()).unwrap().coarse;
+            let c = rec.coarse_window(rec.hyp(&query, query.lattice.identity()).unwrap());
             for i in 0..base.checkpoints.len() {
                 let (off, d) = rec.coarse.best(i, &c.0, c.1, c.2);
                 let (off_n, d_n) = naive_stage1(base, i, &q);
@@ -691,7 +691,7 @@ mod tests {
             )
             .unwrap();
             let query = rec.query_from_structural(q).unwrap();
-            let c = &rec.hyp(&query, query.lattice.identity()).unwrap().coarse;
+            let c = rec.coarse_window(rec.hyp(&query, query.lattice.identity()).unwrap());
             let (off, d) = rec.coarse.best(2, &c.0, c.1, c.2);
             assert_eq!(off, (dx, dy));
             assert!(d < 1e-3, "{d}");

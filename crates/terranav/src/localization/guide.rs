@@ -138,7 +138,8 @@ impl Recognizer {
                 if only.is_some_and(|o| o[k] != h) {
                     continue;
                 }
-                let (cq, c_sum, c_sq) = (&x.coarse.0, x.coarse.1, x.coarse.2);
+                let c = self.coarse_window(x);
+                let (cq, c_sum, c_sq) = (&c.0, c.1, c.2);
                 let (o, am) = self.coarse.best(i, cq, c_sum, c_sq);
                 if best.is_none_or(|b| am < b.1) {
                     best = Some((o, am, h));
@@ -170,7 +171,10 @@ impl Recognizer {
             .lattice
             .coarse()
             .into_iter()
-            .filter_map(|h| self.hyp(q, h).and_then(|x| x.tiny.as_ref().map(|t| (h, t))))
+            .filter_map(|h| {
+                self.hyp(q, h)
+                    .and_then(|x| self.tiny_window(x).map(|t| (h, t)))
+            })
             .collect();
         let run = |&i: &usize| {
             windows

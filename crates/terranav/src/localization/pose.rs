@@ -225,9 +225,13 @@ pub(super) type Prepared = (Vec<Features>, Vec<Option<Envelope>>);
 pub(super) struct Hyp {
     pub structural: GrayImage,
     pub sums: (f64, f64),
-    pub coarse: (Vec<f32>, f64, f64),
-    /// The stage-0 window (f = 4), when the recognizer has that level.
-    pub tiny: Option<(Vec<f32>, f64, f64)>,
+    /// Stage 1's window (f = 2) with Σq, Σq², made on first use
+    /// ([`super::Recognizer::coarse_window`]): the hypotheses of the pose
+    /// climb never need it.
+    pub coarse: OnceLock<(Vec<f32>, f64, f64)>,
+    /// The stage-0 window (f = 4), when the recognizer has that level,
+    /// likewise ([`super::Recognizer::tiny_window`]).
+    pub tiny: OnceLock<Option<(Vec<f32>, f64, f64)>>,
     /// The pose it is sampled under (its representations not made yet are
     /// sampled from the query's patch under it).
     pub pose: PoseHypothesis,

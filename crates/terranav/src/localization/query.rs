@@ -197,24 +197,40 @@ impl Recognizer {
         } else if !self.base.params.uses_orientation() {
             let _ = made_o.set(None);
         }
-        let cq = self.coarse.query(&structural);
-        let (c_sum, c_sq) = sum_and_squares(&cq);
         let sums = sum_and_squares(structural.pixels());
-        let tiny = self.tiny.as_ref().map(|t| {
-            let v = t.query(&structural);
-            let (s, s2) = sum_and_squares(&v);
-            (v, s, s2)
-        });
         Some(Hyp {
             structural,
             sums,
-            coarse: (cq, c_sum, c_sq),
-            tiny,
+            coarse: OnceLock::new(),
+            tiny: OnceLock::new(),
             pose,
             brightness: made_b,
             orientation: made_o,
             prepared: OnceLock::new(),
         })
+    }
+
+    /// Stage 1's window of `hyp` (f = 2) with Σq, Σq².
+    pub(super) fn coarse_window<'h>(&self, hyp: &'h Hyp) -> &'h (Vec<f32>, f64, f64) {
+        hyp.coarse.get_or_init(|| {
+            let v = self.coarse.query(&hyp.structural);
+            let (s, s2) = sum_and_squares(&v);
+            (v, s, s2)
+        })
+    }
+
+    /// Stage 0's window of `hyp` (f = 4) with Σq, Σq², when the recognizer
+    /// has that level.
+    pub(super) fn tiny_window<'h>(&self, hyp: &'h Hyp) -> Option<&'h (Vec<f32>, f64, f64)> {
+        hyp.tiny
+            .get_or_init(|| {
+                self.tiny.as_ref().map(|t| {
+                    let v = t.query(&hyp.structural);
+                    let (s, s2) = sum_and_squares(&v);
+                    (v, s, s2)
+                })
+            })
+            .as_ref()
     }
 
     /// The features and DTW envelopes of every member for `hyp` (`None`
