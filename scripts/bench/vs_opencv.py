@@ -27,7 +27,14 @@ Per map, in one run:
    default sigma (target ratio <= 0.4) and with the reported heading and
    altitude trusted, `--heading-sigma-deg 0 --altitude-sigma 0` (target
    <= 0.2, the issue's 1/5).
-5. Prints a markdown table per map, one row per terranav run.
+   Steps 3 (8-bit) and 4 run --rounds times in turn (default 3): on a
+   shared machine the speed drifts over seconds, so each round's ratio is
+   of runs made moments apart.
+5. Prints a markdown table per map, one row per terranav run: the median
+   of the rounds' per-frame medians, and the median of the rounds' ratios
+   with their range (accuracy from the first round; the runs are
+   deterministic). Each map draws its frames from its own random stream
+   (seed, map), so they do not depend on the other maps listed.
 
 Georeference of the cuts (the maps are north-up): map pixel (col, row) of a
 local point (x, y) is ((W-1)/2 + x/gsd_x, (H-1)/2 - y/gsd_y), integer
@@ -290,73 +297,88 @@ def bench_map(name, spec, args, rng):
     lo = (fw - tmpl_px) // 2
     templates = [np.ascontiguousarray(t["frame"][lo:lo + tmpl_px, lo:lo + tmpl_px]) for t in truth]
     seqs = [t["seq"] for t in truth]
-    cv_ms, cv_top1 = match_all([cutter.to_u8(r) for r in refs],
-                               [cutter.to_u8(t) for t in templates], seqs)
+    refs_u8, templates_u8 = [cutter.to_u8(r) for r in refs], [cutter.to_u8(t) for t in templates]
     cv_f32_ms, cv_f32_top1 = match_all(refs, templates, seqs)
 
-    # terranav on the same frames, with its pose search and without.
-    modes = []
-    for label, extra, target, csv_name in MODES:
-        out_csv = work / csv_name
-        env = dict(os.environ, RAYON_NUM_THREADS="1")
-        start = time.perf_counter()
-        run([args.bin, "locate", str(base), "--frames", str(frames_dir), "--poses", str(poses_csv),
-             "--csv", str(out_csv), "--single-thread", *extra], env=env)
-        wall_s = time.perf_counter() - start
-        with open(out_csv, newline="") as f:
-            rows = list(csv.DictReader(f))
-        by_name = {Path(r["image"]).name: r for r in rows}
-        tn_ms, tn_top1, accepted, errors, failed = [], 0, 0, [], 0
-        for t in truth:
-            r = by_name[t["image"]]
-            if r["status"] != "ok":
-                failed += 1
-                continue
-            tn_ms.append(float(r["time_ms"]))
-            tn_top1 += int(r["seq"]) == t["seq"]
-            accepted += r["accepted"] == "true"
-            errors.append(float(r["error_m"]))
-        modes.append({"label": label, "target": target, "tn_ms": tn_ms, "tn_top1": tn_top1,
-                      "accepted": accepted, "failed": failed, "errors": errors, "wall_s": wall_s})
+    # Rounds, each OpenCV (8-bit) then terranav on the same frames with its
+    # pose search and without: the machine's speed drifts over seconds on
+    # a shared host, so each round's ratio compares runs made moments
+    # apart, and the table reports the median over the rounds.
+    rounds = []
+    for _ in range(args.rounds):
+        cv_ms, cv_top1 = match_all(refs_u8, templates_u8, seqs)
+        modes = []
+        for label, extra, target, csv_name in MODES:
+            out_csv = work / csv_name
+            env = dict(os.environ, RAYON_NUM_THREADS="1")
+            start = time.perf_counter()
+            run([args.bin, "locate", str(base), "--frames", str(frames_dir), "--poses",
+                 str(poses_csv), "--csv", str(out_csv), "--single-thread", *extra], env=env)
+            wall_s = time.perf_counter() - start
+            with open(out_csv, newline="") as f:
+                rows = list(csv.DictReader(f))
+            by_name = {Path(r["image"]).name: r for r in rows}
+            tn_ms, tn_top1, accepted, errors, failed = [], 0, 0, [], 0
+            for t in truth:
+                r = by_name[t["image"]]
+                if r["status"] != "ok":
+                    failed += 1
+                    continue
+                tn_ms.append(float(r["time_ms"]))
+                tn_top1 += int(r["seq"]) == t["seq"]
+                accepted += r["accepted"] == "true"
+                errors.append(float(r["error_m"]))
+            modes.append({"label": label, "target": target, "tn_ms": tn_ms, "tn_top1": tn_top1,
+                          "accepted": accepted, "failed": failed, "errors": errors,
+                          "wall_s": wall_s})
+        rounds.append({"cv_ms": cv_ms, "cv_top1": cv_top1, "modes": modes})
     return {
         "name": name, "k": k, "frames": n_frames, "frame_px": f"{fw}×{fh}",
         "ref_px": ref_px, "tmpl_px": tmpl_px, "gsd": gsd,
-        "cv_ms": cv_ms, "cv_top1": cv_top1, "cv_f32_ms": cv_f32_ms, "cv_f32_top1": cv_f32_top1,
-        "modes": modes,
+        "cv_f32_ms": cv_f32_ms, "cv_f32_top1": cv_f32_top1, "rounds": rounds,
     }
 
 
 def table(r):
     n = r["frames"]
-    cv_med, cv_mean = statistics.median(r["cv_ms"]), statistics.fmean(r["cv_ms"])
-    cv_f32 = statistics.median(r["cv_f32_ms"])
+    rounds = r["rounds"]
+    med = statistics.median
+    cv_meds = [med(x["cv_ms"]) for x in rounds]
+    cv_f32 = med(r["cv_f32_ms"])
     pct = lambda c: f"{c}/{n} ({100.0 * c / n:.0f} %)"
+    span = lambda v, f: f"{f(min(v))}–{f(max(v))}" if len(v) > 1 else f(v[0])
+    ms = lambda v: f"{v:.1f}"
     lines = [
         f"**{r['name']}**: frames {r['frame_px']} px at {r['gsd']:.3f} m/px; "
         f"OpenCV template {r['tmpl_px']} px (central 70 %) in references of {r['ref_px']} px; "
-        f"OpenCV {cv_med:.1f} ms/frame median ({cv_mean:.1f} mean), top-1 {pct(r['cv_top1'])}",
+        f"{len(rounds)} rounds; OpenCV {med(cv_meds):.1f} ms/frame (rounds' medians "
+        f"{span(cv_meds, ms)}), top-1 {pct(rounds[0]['cv_top1'])}",
         "",
-        "| K | frames | terranav | terranav ms/frame (median / mean) "
-        "| ratio terranav/OpenCV (median / mean) | target | terranav top-1 | terranav accepted "
-        "| median error_m |",
+        "| K | frames | terranav | terranav ms/frame (rounds' medians) "
+        "| ratio terranav/OpenCV (median of the rounds; range) | target | terranav top-1 "
+        "| terranav accepted | median error_m |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
-    for m in r["modes"]:
-        med = statistics.median(m["tn_ms"]) if m["tn_ms"] else float("nan")
-        mean = statistics.fmean(m["tn_ms"]) if m["tn_ms"] else float("nan")
-        err = statistics.median(m["errors"]) if m["errors"] else float("nan")
-        verdict = "met" if med / cv_med <= m["target"] else "not met"
+    for j, first in enumerate(rounds[0]["modes"]):
+        tn = [med(x["modes"][j]["tn_ms"]) if x["modes"][j]["tn_ms"] else float("nan")
+              for x in rounds]
+        ratios = [t / c for t, c in zip(tn, cv_meds)]
+        ratio = med(ratios)
+        err = med(first["errors"]) if first["errors"] else float("nan")
+        verdict = "met" if ratio <= first["target"] else "not met"
         lines.append(
-            f"| {r['k']} | {n} | {m['label']} | {med:.1f} / {mean:.1f} "
-            f"| {med / cv_med:.2f} / {mean / cv_mean:.2f} | ≤ {m['target']} ({verdict}) "
-            f"| {pct(m['tn_top1'])} | {pct(m['accepted'])} | {err:.2f} |")
-    first = r["modes"][0]
+            f"| {r['k']} | {n} | {first['label']} | {med(tn):.1f} ({span(tn, ms)}) "
+            f"| {ratio:.2f} ({span(ratios, lambda v: f'{v:.2f}')}) "
+            f"| ≤ {first['target']} ({verdict}) "
+            f"| {pct(first['tn_top1'])} | {pct(first['accepted'])} | {err:.2f} |")
+    first = rounds[0]["modes"][0]
+    failed = sum(m["failed"] for x in rounds for m in x["modes"])
     lines += [
         "",
-        f"{sum(m['failed'] for m in r['modes'])} frames failed. OpenCV on the float32 cuts "
+        f"{failed} frames failed. OpenCV on the float32 cuts "
         f"instead of 8-bit: {cv_f32:.1f} ms/frame median, top-1 {pct(r['cv_f32_top1'])}. "
         f"The whole `locate` run with the pose search (base opened once, {n} frames decoded "
-        f"and located) took {first['wall_s']:.2f} s wall.",
+        f"and located) took {first['wall_s']:.2f} s wall (first round).",
     ]
     return "\n".join(lines)
 
@@ -379,12 +401,15 @@ def main():
     p.add_argument("--quick-frames", type=int, default=5, help=argparse.SUPPRESS)
     p.add_argument("--frames-per-checkpoint", type=int, default=2)
     p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--rounds", type=int, default=3,
+                   help="OpenCV then terranav, this many times (default 3)")
     p.add_argument("--maps", default="atlanta,vegas,landsat",
                    help="comma-separated: atlanta, vegas, landsat")
     args = p.parse_args()
     sys.stdout.reconfigure(line_buffering=True)
     cv2.setNumThreads(1)
-    rng = np.random.default_rng(args.seed)
+    if args.rounds < 1:
+        sys.exit(f"--rounds {args.rounds}: must be at least 1")
     names = ["atlanta"] if args.quick else args.maps.split(",")
     commit = run(["git", "rev-parse", "--short", "HEAD"]).stdout.strip()
     print(f"commit {commit}; OpenCV {cv2.__version__} (threads {cv2.getNumThreads()}), "
@@ -393,7 +418,9 @@ def main():
     print()
     for name in names:
         if name not in MAPS:
-            sys.exit(f"unknown map {name!r} (atlanta, vegas)")
+            sys.exit(f"unknown map {name!r} ({', '.join(MAPS)})")
+        # Each map's own stream: its frames do not depend on the others listed.
+        rng = np.random.default_rng([args.seed, list(MAPS).index(name)])
         print(table(bench_map(name, MAPS[name], args, rng)))
         print()
     print(f"load average at the end {os.getloadavg()[0]:.1f}")

@@ -11,7 +11,10 @@
 #
 # Usage: scripts/bench/vs_opencv.sh [--quick] [--maps atlanta,vegas,landsat]
 #                                   [--frames-per-checkpoint N] [--seed S]
+#                                   [--rounds R]
 #   --quick   5 frames on one map (Atlanta): a smoke test of the script
+#   --rounds  OpenCV then terranav R times (default 3); the table gives the
+#             median of the rounds' ratios and their range
 # The work files (route, base, frames, references, CSVs) stay in
 # target/bench/vs_opencv/. $TERRANAV overrides the binary (default: a
 # release build of this tree).
