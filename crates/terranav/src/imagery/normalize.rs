@@ -22,6 +22,11 @@ pub const FLAT_RELATIVE_STD: f64 = 1e-6;
 
 /// Mean and population standard deviation over the mask (f64).
 fn mean_std(values: &[f32], mask: &[bool]) -> (f64, f64) {
+    if !values.is_empty() && mask.iter().all(|&m| m) {
+        // The square working area: every value, in four lanes.
+        let (mean, var) = super::mean_and_variance(values);
+        return (mean, var.sqrt());
+    }
     let inside = || {
         values
             .iter()
@@ -59,12 +64,13 @@ pub(super) fn normalize(
     normalization: Normalization,
 ) -> Result<()> {
     let (mean, std) = mean_std(values, mask);
-    let scale = values
-        .iter()
-        .zip(mask)
-        .filter(|(_, m)| **m)
-        .map(|(v, _)| f64::from(v.abs()))
-        .fold(0.0, f64::max);
+    // The largest |v| inside (values outside count as 0).
+    let scale = f64::from(
+        values
+            .iter()
+            .zip(mask)
+            .fold(0.0f32, |a, (&v, &m)| if m { a.max(v.abs()) } else { a }),
+    );
     if !(std.is_finite() && std > FLAT_RELATIVE_STD * scale && std > 0.0) {
         return Err(Error::FlatTerrain { std_dev: std });
     }

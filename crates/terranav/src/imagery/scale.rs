@@ -133,13 +133,13 @@ pub(super) fn separable_area_average(
 /// 2×2 block means (the odd last row/column dropped).
 pub fn halve(img: &GrayImage) -> GrayImage {
     let (w, h) = (img.width() / 2, img.height() / 2);
+    let stride = img.width();
     let mut out = Vec::with_capacity(w * h);
     for y in 0..h {
+        let top = &img.pixels()[2 * y * stride..(2 * y + 1) * stride];
+        let bottom = &img.pixels()[(2 * y + 1) * stride..(2 * y + 2) * stride];
         for x in 0..w {
-            let s = img.get(2 * x, 2 * y)
-                + img.get(2 * x + 1, 2 * y)
-                + img.get(2 * x, 2 * y + 1)
-                + img.get(2 * x + 1, 2 * y + 1);
+            let s = top[2 * x] + top[2 * x + 1] + bottom[2 * x] + bottom[2 * x + 1];
             out.push(s / 4.0);
         }
     }

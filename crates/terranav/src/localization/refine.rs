@@ -16,7 +16,7 @@ use super::coarse::{RowFn, row_kernel};
 use super::pose::Hyp;
 use super::{Fix, Query, Recognizer};
 use crate::error::{Error, Result};
-use crate::imagery::{GrayImage, PoseHypothesis, ViewGeometry, halve, structural_image};
+use crate::imagery::{GrayImage, PoseHypothesis, ViewGeometry, halve, lane_sum, structural_image};
 
 /// Search radius of step 2, pixels at half the fine sampling (±1.5
 /// structural pixels around the structural-level prediction).
@@ -225,14 +225,10 @@ pub(super) struct Template {
 impl Template {
     pub(super) fn new(image: &GrayImage) -> Self {
         let px = image.pixels();
-        let mean = px.iter().map(|&v| f64::from(v)).sum::<f64>() / px.len() as f64;
+        let mean = lane_sum(px, f64::from) / px.len() as f64;
         let centred: Vec<f32> = px.iter().map(|&v| (f64::from(v) - mean) as f32).collect();
-        let sum = centred.iter().map(|&v| f64::from(v)).sum();
-        let norm = centred
-            .iter()
-            .map(|&v| f64::from(v) * f64::from(v))
-            .sum::<f64>()
-            .sqrt();
+        let sum = lane_sum(&centred, f64::from);
+        let norm = lane_sum(&centred, |v| f64::from(v) * f64::from(v)).sqrt();
         Template {
             side: image.width(),
             centred,
