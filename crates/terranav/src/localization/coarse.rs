@@ -155,6 +155,59 @@ impl CoarseLevel {
         ((q_sq - 2.0 * (d - mean * q_sum) * inv + len).max(0.0) / len).sqrt()
     }
 
+    /// [`CoarseLevel::am`] with Σ q·w in f64 (four lanes per row): AM of
+    /// the z-scored windows to a relative 1e-12 or so, so that it can stand
+    /// for AM on the z-scored window's signal (eq. 2 on a permutation of the
+    /// same samples) as a member's distance; ∞ for a flat window.
+    pub(super) fn am_exact(
+        &self,
+        index: usize,
+        offset: (i32, i32),
+        q: &[f32],
+        q_sum: f64,
+        q_sq: f64,
+    ) -> f64 {
+        let span = 2 * self.h + 1;
+        let (ox, oy) = (
+            (offset.0 + self.h as i32) as usize,
+            (offset.1 + self.h as i32) as usize,
+        );
+        let (mean, inv) = self.stats[index][oy * span + ox];
+        if inv == 0.0 {
+            return f64::INFINITY;
+        }
+        let (nc, mc) = (self.nc, self.mc);
+        let img = &self.images[index];
+        let mut d = 0.0f64;
+        for c in 0..self.channels {
+            for y in 0..nc {
+                let start = (c * mc + oy + y) * mc + ox;
+                let (Some(row), Some(qr)) = (
+                    img.get(start..start + nc),
+                    q.get((c * nc + y) * nc..(c * nc + y + 1) * nc),
+                ) else {
+                    return f64::NAN;
+                };
+                let mut acc = [0.0f64; 4];
+                let (rc, qc) = (row.chunks_exact(4), qr.chunks_exact(4));
+                let tail: f64 = rc
+                    .remainder()
+                    .iter()
+                    .zip(qc.remainder())
+                    .map(|(&a, &b)| f64::from(a) * f64::from(b))
+                    .sum();
+                for (a, b) in rc.zip(qc) {
+                    for k in 0..4 {
+                        acc[k] += f64::from(a[k]) * f64::from(b[k]);
+                    }
+                }
+                d += (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail;
+            }
+        }
+        let len = (self.channels * nc * nc) as f64;
+        ((q_sq - 2.0 * (d - mean * q_sum) * inv + len).max(0.0) / len).sqrt()
+    }
+
     /// The (mean, variance) of checkpoint `index`'s window at `offset`
     /// (level pixels, within ±h) from the tables; variance 0 for a flat one.
     pub(super) fn window_stats(&self, index: usize, offset: (i32, i32)) -> (f64, f64) {

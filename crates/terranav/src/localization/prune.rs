@@ -16,11 +16,11 @@
 //! profile of eq. 6 often gives the rest ~1e-8), most checkpoints stop
 //! after pass 1.
 
-use super::recognizer::{InvariantRanking, cmp_candidates, finish};
+use super::recognizer::{InvariantRanking, Neighbour, cmp_candidates, finish};
 use super::{Candidate, Guided, INVARIANT_MEMBER, Query, Recognition, Recognizer, SearchStats};
 use crate::imagery::Representation;
 use crate::method::dtw::{DtwScratch, lb_keogh, lb_kim};
-use crate::method::{Features, Member, PerMember};
+use crate::method::{Member, PerMember};
 
 /// A cheap member of normalised weight w_k at least this is compared at
 /// every shortlisted checkpoint in the first pass (the others only where
@@ -35,7 +35,8 @@ struct Pending<'q> {
     index: usize,
     hypothesis: usize,
     offset: (i32, i32),
-    /// The query's features and DTW envelopes under its hypothesis.
+    /// The query under its hypothesis, and its features and DTW envelopes.
+    hyp: &'q super::pose::Hyp,
     prepared: &'q super::pose::Prepared,
     /// Σ coef_k · D_k over the members compared so far.
     partial: f64,
@@ -78,9 +79,9 @@ impl Recognizer {
         let mut pending: Vec<Pending> = Vec::with_capacity(order.len());
         for (slot, &k) in order.iter().enumerate() {
             let (index, (offset, _), hypothesis) = list[k];
-            let Some(prepared) = self
+            let Some((hyp, prepared)) = self
                 .hyp(q, hypothesis)
-                .and_then(|x| self.prepared(patch, x))
+                .and_then(|x| self.prepared(patch, x).map(|p| (x, p)))
             else {
                 continue;
             };
@@ -90,26 +91,25 @@ impl Recognizer {
                 .filter(|&mi| self.coefficient(index, mi) > 0.0 && self.leads(index, mi))
                 .collect();
             let mut d = vec![f64::INFINITY; lead.len()];
-            // A representation no leading member reads is only checked for
-            // flatness (the window is skipped where it is flat, as in pass 2).
-            let reads =
-                |r: Representation| lead.iter().any(|&mi| self.members[mi].representation == r);
-            let (b_read, o_read) = (
-                reads(Representation::Brightness),
-                reads(Representation::Orientation),
-            );
-            let made = move |r: Representation| match r {
-                Representation::Brightness => b_read,
-                Representation::Orientation => o_read,
-            };
-            for (at, b, o) in self.window_images(index, offset, made) {
+            // A window of a representation no leading member reads there
+            // (the guide's AM reads none: Recognizer::by_guide) is only
+            // checked for flatness (the window is skipped where it is flat,
+            // as in pass 2).
+            let made = self.made_for(|mi| lead.contains(&mi));
+            for (at, off, b, o) in self.window_images(index, offset, made) {
                 let compared = |mi: usize| lead.contains(&mi) && self.compared_at(mi, at);
-                let Some(win) = self.features_of(b.as_ref(), o.as_ref(), compared) else {
+                let featured = |mi: usize| compared(mi) && !self.by_guide(mi);
+                let Some(win) = self.features_of(b.as_ref(), o.as_ref(), featured) else {
                     continue;
                 };
                 for (d, &mi) in d.iter_mut().zip(&lead) {
                     if compared(mi) {
-                        *d = d.min(self.distance(mi, &prepared.0, &win));
+                        let here = if self.by_guide(mi) {
+                            self.guide_am(hyp, index, off)
+                        } else {
+                            self.distance(mi, &prepared.0, &win)
+                        };
+                        *d = d.min(here);
                     }
                 }
             }
@@ -118,6 +118,7 @@ impl Recognizer {
                 index,
                 hypothesis,
                 offset,
+                hyp,
                 prepared,
                 partial: 0.0,
                 row: PerMember::from_fn(|_| f64::NAN),
@@ -162,13 +163,14 @@ impl Recognizer {
             // The members that count in D_A and are not compared yet (a
             // member of zero weight is never compared here).
             let rest = |mi: usize| self.coefficient(i, mi) > 0.0 && !self.leads(i, mi);
-            let windows: Vec<(bool, Vec<Features>)> = self
-                .window_images(i, c.offset, |_| true)
-                .filter_map(|(at, b, o)| {
+            let made = self.made_for(rest);
+            let windows: Vec<Neighbour> = self
+                .window_images(i, c.offset, made)
+                .filter_map(|(at, off, b, o)| {
                     self.features_of(b.as_ref(), o.as_ref(), |mi| {
-                        rest(mi) && self.compared_at(mi, at)
+                        rest(mi) && self.compared_at(mi, at) && !self.by_guide(mi)
                     })
-                    .map(|f| (at, f))
+                    .map(|f| (at, off, f))
                 })
                 .collect();
             // Cheap members exactly; DTW-type bounded.
@@ -180,7 +182,7 @@ impl Recognizer {
                         let qf = c.prepared.0[mi].as_slice();
                         let lb = windows
                             .iter()
-                            .map(|(_, win)| {
+                            .map(|(_, _, win)| {
                                 lb_kim(qf, win[mi].as_slice())
                                     .max(lb_keogh(win[mi].as_slice(), env))
                             })
@@ -188,7 +190,7 @@ impl Recognizer {
                         costly.push((mi, self.members[mi], self.coefficient(i, mi), lb));
                     }
                     None => {
-                        let d = self.member_distance(mi, &c.prepared.0, &windows);
+                        let d = self.member_distance(mi, (i, c.hyp), &c.prepared.0, &windows);
                         c.add(self, mi, d);
                     }
                 }
@@ -204,7 +206,7 @@ impl Recognizer {
                 rest -= coef * lb;
                 let budget = ((tau - c.partial - rest) / coef) * (1.0 + 1e-9) + 1e-12;
                 let mut d_min = f64::INFINITY;
-                for (_, win) in &windows {
+                for (_, _, win) in &windows {
                     let cutoff = d_min.min(budget);
                     stats.dtw_evaluations += 1;
                     let d = dtw.distance_with_cutoff(
@@ -236,6 +238,36 @@ impl Recognizer {
             best.truncate(top_k);
         }
         finish(&mut best, top_k, stats, invariant.finish())
+    }
+
+    /// `made` of [`Recognizer::window_images`] for the members `of`
+    /// selects: a representation's window is made where one of them that
+    /// reads it is compared (and is not [`Recognizer::by_guide`]).
+    fn made_for(
+        &self,
+        of: impl Fn(usize) -> bool,
+    ) -> impl Fn(Representation, bool) -> bool + Copy + 'static {
+        let reads = |r: Representation, at: bool| {
+            (0..self.members.len()).any(|mi| {
+                of(mi)
+                    && self.members[mi].representation == r
+                    && self.compared_at(mi, at)
+                    && !self.by_guide(mi)
+            })
+        };
+        let flags = [
+            reads(Representation::Brightness, false),
+            reads(Representation::Brightness, true),
+            reads(Representation::Orientation, false),
+            reads(Representation::Orientation, true),
+        ];
+        move |r, at| {
+            let k = match r {
+                Representation::Brightness => 0,
+                Representation::Orientation => 2,
+            };
+            flags[k + usize::from(at)]
+        }
     }
 
     /// coef_k = w_k / scale_k of member `mi` at checkpoint `index`: its

@@ -8,6 +8,7 @@ use std::sync::OnceLock;
 use rayon::prelude::*;
 
 use super::coarse::CoarseLevel;
+use super::pose::Hyp;
 use super::{
     Candidate, CheckpointDistances, Fix, Guided, INVARIANT_MEMBER, Invariant, Query, Recognition,
     Recognizer, SearchOptions, SearchStats, Weighting,
@@ -129,17 +130,37 @@ impl Recognizer {
     /// member, each with whether it is the window at `offset` (a window is
     /// skipped where one of its representations is flat; a member
     /// [`Recognizer::compared_at`] excludes has empty features there).
-    pub(super) fn neighbourhood(
-        &self,
-        index: usize,
-        offset: (i32, i32),
-    ) -> Vec<(bool, Vec<Features>)> {
-        self.window_images(index, offset, |_| true)
-            .filter_map(|(at, b, o)| {
-                self.features_of(b.as_ref(), o.as_ref(), |mi| self.compared_at(mi, at))
-                    .map(|f| (at, f))
+    pub(super) fn neighbourhood(&self, index: usize, offset: (i32, i32)) -> Vec<Neighbour> {
+        self.window_images(index, offset, |_, _| true)
+            .filter_map(|(at, off, b, o)| {
+                self.features_of(b.as_ref(), o.as_ref(), |mi| {
+                    self.compared_at(mi, at) && !self.by_guide(mi)
+                })
+                .map(|f| (at, off, f))
             })
             .collect()
+    }
+
+    /// Whether member `mi` is the guide representation's AM, whose D_k the
+    /// guide's full-resolution level gives from the raw window
+    /// ([`super::coarse::CoarseLevel::am_exact`]: Σ q·w and the window's
+    /// mean and σ; the same value as AM of the z-scored window's signal up
+    /// to rounding) without the window being z-scored or linearised.
+    pub(super) fn by_guide(&self, mi: usize) -> bool {
+        let m = self.members[mi];
+        m.method == Method::Amplitude && m.representation == self.guide
+    }
+
+    /// [`Recognizer::by_guide`]'s AM of `hyp` at checkpoint `index`'s window
+    /// at `offset`.
+    pub(super) fn guide_am(&self, hyp: &Hyp, index: usize, offset: (i32, i32)) -> f64 {
+        self.full.am_exact(
+            index,
+            offset,
+            hyp.structural.pixels(),
+            hyp.sums.0,
+            hyp.sums.1,
+        )
     }
 
     /// Whether member `mi` is compared at a window of the nine: FT
@@ -158,13 +179,20 @@ impl Recognizer {
     pub(super) fn member_distance(
         &self,
         mi: usize,
+        (index, hyp): (usize, &Hyp),
         query: &[Features],
-        windows: &[(bool, Vec<Features>)],
+        windows: &[Neighbour],
     ) -> f64 {
         windows
             .iter()
-            .filter(|(at, _)| self.compared_at(mi, *at))
-            .map(|(_, w)| self.distance(mi, query, w))
+            .filter(|(at, _, _)| self.compared_at(mi, *at))
+            .map(|(_, off, w)| {
+                if self.by_guide(mi) {
+                    self.guide_am(hyp, index, *off)
+                } else {
+                    self.distance(mi, query, w)
+                }
+            })
             .fold(f64::INFINITY, f64::min)
     }
 
@@ -178,16 +206,16 @@ impl Recognizer {
 
     /// The z-scored structural windows (brightness, orientation) of the
     /// nine offsets around `offset` (clamped to the search), in row order,
-    /// each with whether it is the window at `offset`, made one at a time,
-    /// keeping those where every member's representation is not flat:
-    /// exactly the windows [`Recognizer::features_of`] prepares. A
-    /// representation `made` rejects is only checked for flatness (its
-    /// image `None`).
+    /// each with whether it is the window at `offset` and its offset, made
+    /// one at a time, keeping those where every member's representation is
+    /// not flat: exactly the windows [`Recognizer::features_of`] prepares.
+    /// A representation `made(representation, at the offset)` rejects is
+    /// only checked for flatness (its image `None`).
     pub(super) fn window_images<'a>(
         &'a self,
         index: usize,
         offset: (i32, i32),
-        made: impl Fn(Representation) -> bool + Copy + 'static,
+        made: impl Fn(Representation, bool) -> bool + Copy + 'static,
     ) -> impl Iterator<Item = WindowImages> + 'a {
         let p = &self.base.params;
         let r = p.search_radius_px() as i32;
@@ -226,19 +254,20 @@ impl Recognizer {
             .flat_map(move |y| (x0..=x1).map(move |x| (x, y)))
             .filter_map(move |(x, y)| {
                 let at = ((x - x0) as usize, (y - y0) as usize);
+                let here = (x, y) == offset;
                 let b = representation_window(
                     wb.as_ref(),
                     at,
                     need_b,
-                    made(Representation::Brightness),
+                    made(Representation::Brightness, here),
                 )?;
                 let o = representation_window(
                     wo.as_ref(),
                     at,
                     need_o,
-                    made(Representation::Orientation),
+                    made(Representation::Orientation, here),
                 )?;
-                Some(((x, y) == offset, b, o))
+                Some((here, (x, y), b, o))
             })
     }
 
@@ -308,7 +337,7 @@ impl Recognizer {
         {
             let windows = self.neighbourhood(index, offset);
             for (mi, &m) in self.members.iter().enumerate() {
-                *distances.get_mut(m) = self.member_distance(mi, features, &windows);
+                *distances.get_mut(m) = self.member_distance(mi, (index, hyp), features, &windows);
             }
         }
         CheckpointDistances {
@@ -577,10 +606,15 @@ impl Recognizer {
     }
 }
 
-/// One window of the nine: whether it is at the guide's offset, and its
-/// structural images, brightness (N×N) and orientation (N × 3N), each
-/// where the base has it.
-pub(super) type WindowImages = (bool, Option<GrayImage>, Option<GrayImage>);
+/// One window of the nine: whether it is at the guide's offset, its
+/// offset, and its structural images, brightness (N×N) and orientation
+/// (N × 3N), each where the base has it.
+pub(super) type WindowImages = (bool, (i32, i32), Option<GrayImage>, Option<GrayImage>);
+
+/// One window of [`Recognizer::neighbourhood`]: whether it is at the
+/// guide's offset, its offset, and every member's features there (empty
+/// for a member not compared there or [`Recognizer::by_guide`]).
+pub(super) type Neighbour = (bool, (i32, i32), Vec<Features>);
 
 /// One representation's window of [`Recognizer::window_images`], at
 /// `at` in the block `windows` (`None`: the base has no such image;
