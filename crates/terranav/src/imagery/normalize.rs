@@ -48,9 +48,10 @@ fn z_score(values: &mut [f32], mask: &[bool]) {
 
 /// [`z_score`] with the mean and σ of `values` over the mask given.
 fn z_score_with(values: &mut [f32], mask: &[bool], mean: f64, std: f64) {
+    let inv = 1.0 / std;
     for (v, &m) in values.iter_mut().zip(mask) {
         *v = if m {
-            ((f64::from(*v) - mean) / std) as f32
+            ((f64::from(*v) - mean) * inv) as f32
         } else {
             0.0
         };

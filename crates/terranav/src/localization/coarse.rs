@@ -33,6 +33,8 @@ pub(super) struct CoarseLevel {
     stats: Vec<Vec<(f64, f64)>>,
     /// The row kernel for N_c (AVX2 where the CPU has it), chosen once.
     row: RowFn,
+    /// [`dot_f64`], likewise.
+    dot64: DotF64,
 }
 
 impl CoarseLevel {
@@ -127,6 +129,7 @@ impl CoarseLevel {
             images,
             stats,
             row: row_kernel(nc),
+            dot64: dot_f64_kernel(),
         }
     }
 
@@ -155,7 +158,7 @@ impl CoarseLevel {
         ((q_sq - 2.0 * (d - mean * q_sum) * inv + len).max(0.0) / len).sqrt()
     }
 
-    /// [`CoarseLevel::am`] with Σ q·w in f64 (four lanes per row): AM of
+    /// [`CoarseLevel::am`] with Σ q·w in f64 ([`dot_f64`] per row): AM of
     /// the z-scored windows to a relative 1e-12 or so, so that it can stand
     /// for AM on the z-scored window's signal (eq. 2 on a permutation of the
     /// same samples) as a member's distance; ∞ for a flat window.
@@ -188,20 +191,7 @@ impl CoarseLevel {
                 ) else {
                     return f64::NAN;
                 };
-                let mut acc = [0.0f64; 4];
-                let (rc, qc) = (row.chunks_exact(4), qr.chunks_exact(4));
-                let tail: f64 = rc
-                    .remainder()
-                    .iter()
-                    .zip(qc.remainder())
-                    .map(|(&a, &b)| f64::from(a) * f64::from(b))
-                    .sum();
-                for (a, b) in rc.zip(qc) {
-                    for k in 0..4 {
-                        acc[k] += f64::from(a[k]) * f64::from(b[k]);
-                    }
-                }
-                d += (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail;
+                d += (self.dot64)(row, qr);
             }
         }
         let len = (self.channels * nc * nc) as f64;
@@ -328,6 +318,38 @@ pub(super) fn row_kernel(nc: usize) -> RowFn {
         8 => dot_row_fixed::<8>,
         _ => dot_row,
     }
+}
+
+/// Σ a·b in f64 of two rows of one length: four lanes, added pairwise,
+/// then the tail.
+#[inline(always)]
+fn dot_f64(a: &[f32], b: &[f32]) -> f64 {
+    let mut acc = [0.0f64; 4];
+    let (ac, bc) = (a.chunks_exact(4), b.chunks_exact(4));
+    let tail: f64 = ac
+        .remainder()
+        .iter()
+        .zip(bc.remainder())
+        .map(|(&x, &y)| f64::from(x) * f64::from(y))
+        .sum();
+    for (x, y) in ac.zip(bc) {
+        for k in 0..4 {
+            acc[k] += f64::from(x[k]) * f64::from(y[k]);
+        }
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
+}
+
+/// A [`dot_f64`] kernel.
+type DotF64 = fn(&[f32], &[f32]) -> f64;
+
+/// [`dot_f64`], compiled for AVX2 where the CPU has it (the same sums).
+fn dot_f64_kernel() -> DotF64 {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        return avx2::dot_f64;
+    }
+    dot_f64
 }
 
 /// [`downsample`] of each of the `channels` channels of a stacked image
@@ -532,6 +554,21 @@ mod avx2 {
         }
     }
 
+    #[target_feature(enable = "avx2")]
+    fn dot_f64_any(a: &[f32], b: &[f32]) -> f64 {
+        super::dot_f64(a, b)
+    }
+
+    /// [`super::dot_f64`] on AVX2; only handed out by
+    /// [`super::dot_f64_kernel`] after `is_x86_feature_detected!("avx2")`.
+    pub(super) fn dot_f64(a: &[f32], b: &[f32]) -> f64 {
+        #[allow(unsafe_code)]
+        // SAFETY: as for `dot_row_fixed`.
+        unsafe {
+            dot_f64_any(a, b)
+        }
+    }
+
     /// [`super::dot_row`] on AVX2, selected as above.
     pub(super) fn dot_row(
         img: &[f32],
@@ -643,6 +680,32 @@ mod tests {
     }
 
     #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn the_avx2_f64_dot_gives_the_baseline_sums_bit_for_bit() {
+        if !std::arch::is_x86_feature_detected!("avx2") {
+            return;
+        }
+        for len in [1usize, 3, 4, 31, 32, 96, 130] {
+            let a: Vec<f32> = (0..len)
+                .map(|i| ((i * 7919 % 257) as f32 - 128.0) / 37.0)
+                .collect();
+            let b: Vec<f32> = (0..len)
+                .map(|i| ((i * 104729 % 211) as f32 - 99.0) / 13.0)
+                .collect();
+            let naive: f64 = a
+                .iter()
+                .zip(&b)
+                .map(|(&x, &y)| f64::from(x) * f64::from(y))
+                .sum();
+            let (base, fast) = (dot_f64(&a, &b), avx2::dot_f64(&a, &b));
+            assert_eq!(base.to_bits(), fast.to_bits(), "{len}");
+            assert!(
+                (base - naive).abs() <= 1e-12 * naive.abs().max(1.0),
+                "{len}"
+            );
+        }
+    }
+
     #[test]
     fn the_avx2_row_kernels_give_the_baseline_kernels_sums_bit_for_bit() {
         if !std::arch::is_x86_feature_detected!("avx2") {
