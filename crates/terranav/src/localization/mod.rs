@@ -28,7 +28,11 @@
 //!    offset: a method's distance D_k to the checkpoint is its minimum over
 //!    these nine windows; FT members, whose magnitude spectra a one-pixel
 //!    shift moves little, at the guide's offset only
-//!    (`Recognizer::compared_at`).
+//!    (`Recognizer::compared_at`). The guide representation's AM is read
+//!    off the guide's full-resolution level (Σ q·w in f64 with the
+//!    window's mean and σ: AM of the z-scored window up to rounding,
+//!    `Recognizer::by_guide`), so a window no other member reads is never
+//!    z-scored.
 //! 5. D̃_k = D_k / scale_k, D_A = Σ_k w_k D̃_k (eq. 5, weights global or per
 //!    checkpoint, normalised to sum 1), P* = argmin_i D_A (eq. 7),
 //!    κ = (D_(2) − D_(1)) / D_(2).
