@@ -144,18 +144,9 @@ impl CoarseLevel {
         q_sum: f64,
         q_sq: f64,
     ) -> f64 {
-        let span = 2 * self.h + 1;
-        let (ox, oy) = (
-            (offset.0 + self.h as i32) as usize,
-            (offset.1 + self.h as i32) as usize,
-        );
-        let (mean, inv) = self.stats[index][oy * span + ox];
-        if inv == 0.0 {
-            return f64::INFINITY;
-        }
-        let len = (self.channels * self.nc * self.nc) as f64;
-        let d = f64::from(self.dot_all(&self.images[index], ox, oy, q));
-        ((q_sq - 2.0 * (d - mean * q_sum) * inv + len).max(0.0) / len).sqrt()
+        self.am_by(index, offset, (q_sum, q_sq), |ox, oy| {
+            f64::from(self.dot_all(&self.images[index], ox, oy, q))
+        })
     }
 
     /// [`CoarseLevel::am`] with Σ q·w in f64 ([`dot_f64`] per row): AM of
@@ -170,6 +161,36 @@ impl CoarseLevel {
         q_sum: f64,
         q_sq: f64,
     ) -> f64 {
+        let (nc, mc) = (self.nc, self.mc);
+        let img = &self.images[index];
+        self.am_by(index, offset, (q_sum, q_sq), |ox, oy| {
+            let mut d = 0.0f64;
+            for c in 0..self.channels {
+                for y in 0..nc {
+                    let start = (c * mc + oy + y) * mc + ox;
+                    let (Some(row), Some(qr)) = (
+                        img.get(start..start + nc),
+                        q.get((c * nc + y) * nc..(c * nc + y + 1) * nc),
+                    ) else {
+                        return f64::NAN;
+                    };
+                    d += (self.dot64)(row, qr);
+                }
+            }
+            d
+        })
+    }
+
+    /// AM from Σ q·w (`dot` of the window at level pixels (ox, oy) from the
+    /// image's corner), the window's mean and 1/σ and the query's Σq, Σq²:
+    /// √((Σq² − 2(Σ q·w − μΣq)/σ + n)/n); ∞ for a flat window.
+    fn am_by(
+        &self,
+        index: usize,
+        offset: (i32, i32),
+        (q_sum, q_sq): (f64, f64),
+        dot: impl FnOnce(usize, usize) -> f64,
+    ) -> f64 {
         let span = 2 * self.h + 1;
         let (ox, oy) = (
             (offset.0 + self.h as i32) as usize,
@@ -179,22 +200,8 @@ impl CoarseLevel {
         if inv == 0.0 {
             return f64::INFINITY;
         }
-        let (nc, mc) = (self.nc, self.mc);
-        let img = &self.images[index];
-        let mut d = 0.0f64;
-        for c in 0..self.channels {
-            for y in 0..nc {
-                let start = (c * mc + oy + y) * mc + ox;
-                let (Some(row), Some(qr)) = (
-                    img.get(start..start + nc),
-                    q.get((c * nc + y) * nc..(c * nc + y + 1) * nc),
-                ) else {
-                    return f64::NAN;
-                };
-                d += (self.dot64)(row, qr);
-            }
-        }
-        let len = (self.channels * nc * nc) as f64;
+        let len = (self.channels * self.nc * self.nc) as f64;
+        let d = dot(ox, oy);
         ((q_sq - 2.0 * (d - mean * q_sum) * inv + len).max(0.0) / len).sqrt()
     }
 
