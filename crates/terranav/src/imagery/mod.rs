@@ -91,8 +91,8 @@ pub use raster::GrayImage;
 pub use represent::{Representation, orientation_image};
 pub use scale::halve;
 pub use view::{MAX_TILT_DEG, ViewGeometry};
+pub(crate) use window::{SummedArea, lane_sum, mean_and_variance};
 pub use window::{Windows, window, window_channels, window_is_flat};
-pub(crate) use window::{lane_sum, mean_and_variance};
 
 use crate::error::{Error, Result};
 use area::area_mask;

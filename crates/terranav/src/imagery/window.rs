@@ -53,6 +53,51 @@ fn crop_channels(image: &GrayImage, channels: usize, x0: usize, y0: usize, n: us
     vals
 }
 
+/// Summed-area tables of v and v² (f64, zero border) of a `w`×`h` region
+/// of an image: a rectangle's Σv and Σv² in four lookups each. The
+/// search's windows and the metric fix's ZNCC take their statistics from
+/// these.
+pub(crate) struct SummedArea {
+    /// Region width + 1.
+    stride: usize,
+    sat: Vec<f64>,
+    sat2: Vec<f64>,
+}
+
+impl SummedArea {
+    /// The tables of the `w`×`h` region of `px` (row stride `stride`) that
+    /// starts at its first sample.
+    pub(crate) fn new(px: &[f32], stride: usize, (w, h): (usize, usize)) -> Self {
+        let st = w + 1;
+        let (mut sat, mut sat2) = (vec![0.0f64; st * (h + 1)], vec![0.0f64; st * (h + 1)]);
+        for y in 0..h {
+            let (mut s, mut s2) = (0.0f64, 0.0f64);
+            for (x, &v) in px[y * stride..y * stride + w].iter().enumerate() {
+                let v = f64::from(v);
+                s += v;
+                s2 += v * v;
+                let at = (y + 1) * st + x + 1;
+                sat[at] = sat[at - st] + s;
+                sat2[at] = sat2[at - st] + s2;
+            }
+        }
+        SummedArea {
+            stride: st,
+            sat,
+            sat2,
+        }
+    }
+
+    /// (Σv, Σv²) of the `w`×`h` rectangle at (x, y) of the region.
+    pub(crate) fn sums(&self, (x, y): (usize, usize), (w, h): (usize, usize)) -> (f64, f64) {
+        let st = self.stride;
+        let rect = |t: &[f64]| {
+            t[(y + h) * st + x + w] - t[y * st + x + w] - t[(y + h) * st + x] + t[y * st + x]
+        };
+        (rect(&self.sat), rect(&self.sat2))
+    }
+}
+
 /// The N×N windows of a stacked structural image (`channels` channels,
 /// each `image.height() / channels` rows) whose top-left corners lie in a
 /// `cols` × `rows` block from (x0, y0): each window's mean and variance over
@@ -67,39 +112,33 @@ pub struct Windows<'a> {
     channels: usize,
     n: usize,
     corner: (usize, usize),
-    /// Region width + 1: the tables' row stride.
-    stride: usize,
-    /// Region height + 1: each channel's rows in the tables.
-    rows: usize,
-    sat: Vec<f64>,
-    sat2: Vec<f64>,
-    /// The windows' (mean, variance), row-major over the corners, when
-    /// the caller has them (then there are no tables).
-    given: Option<(usize, Vec<(f64, f64)>)>,
+    stats: Stats,
+}
+
+/// Where [`Windows`] takes its windows' statistics from.
+enum Stats {
+    /// Each channel's tables of the region.
+    Tables(Vec<SummedArea>),
+    /// Given: per corner, row-major over `cols` of them, (mean, 1/σ), 1/σ
+    /// 0 for a flat window.
+    Given { cols: usize, z: Vec<(f64, f64)> },
 }
 
 impl<'a> Windows<'a> {
-    /// [`Windows::new`] with each window's (mean, variance) given, `stats`
-    /// row-major over the `cols` × `rows` corners (a pyramid level of the
-    /// search keeps them for every offset); `None` as there, or when
-    /// `stats` has another length.
+    /// [`Windows::new`] with each window's mean and 1/σ given (1/σ = 0:
+    /// flat), row-major over the `cols` × `rows` corners (a pyramid level
+    /// of the search keeps them for every offset); `None` as there, or when
+    /// `z` has another length.
     pub fn with_stats(
         image: &'a GrayImage,
         channels: usize,
         (x0, y0): (usize, usize),
         (cols, rows): (usize, usize),
         n: usize,
-        stats: Vec<(f64, f64)>,
+        z: Vec<(f64, f64)>,
     ) -> Option<Self> {
         let channels = channels.max(1);
-        let (w, side) = (image.width(), image.height() / channels);
-        if n == 0
-            || cols == 0
-            || rows == 0
-            || stats.len() != cols * rows
-            || x0 + cols + n - 1 > w
-            || y0 + rows + n - 1 > side
-        {
+        if z.len() != cols * rows || !fits(image, channels, (x0, y0), (cols, rows), n) {
             return None;
         }
         Some(Windows {
@@ -107,11 +146,7 @@ impl<'a> Windows<'a> {
             channels,
             n,
             corner: (x0, y0),
-            stride: 0,
-            rows: 0,
-            sat: Vec::new(),
-            sat2: Vec::new(),
-            given: Some((cols, stats)),
+            stats: Stats::Given { cols, z },
         })
     }
 
@@ -125,80 +160,58 @@ impl<'a> Windows<'a> {
         n: usize,
     ) -> Option<Self> {
         let channels = channels.max(1);
-        let (w, side) = (image.width(), image.height() / channels);
-        let (rw, rh) = ((cols + n).checked_sub(1)?, (rows + n).checked_sub(1)?);
-        if n == 0 || x0 + rw > w || y0 + rh > side {
+        if !fits(image, channels, (x0, y0), (cols, rows), n) {
             return None;
         }
-        let stride = rw + 1;
-        let len = stride * (rh + 1) * channels;
-        let (mut sat, mut sat2) = (vec![0.0f64; len], vec![0.0f64; len]);
-        let px = image.pixels();
-        for c in 0..channels {
-            let base = c * (rh + 1) * stride;
-            for y in 0..rh {
-                let src = (c * side + y0 + y) * w + x0;
-                let (mut s, mut s2) = (0.0f64, 0.0f64);
-                for (x, &v) in px[src..src + rw].iter().enumerate() {
-                    let v = f64::from(v);
-                    s += v;
-                    s2 += v * v;
-                    let at = base + (y + 1) * stride + x + 1;
-                    sat[at] = sat[at - stride] + s;
-                    sat2[at] = sat2[at - stride] + s2;
-                }
-            }
-        }
+        let (w, side) = (image.width(), image.height() / channels);
+        let region = (cols + n - 1, rows + n - 1);
+        let tables = (0..channels)
+            .map(|c| SummedArea::new(&image.pixels()[(c * side + y0) * w + x0..], w, region))
+            .collect();
         Some(Windows {
             image,
             channels,
             n,
             corner: (x0, y0),
-            stride,
-            rows: rh + 1,
-            sat,
-            sat2,
-            given: None,
+            stats: Stats::Tables(tables),
         })
     }
 
-    /// The mean and the (population) variance of the window at corner
-    /// (x0 + i, y0 + j) over every channel.
-    fn stats(&self, i: usize, j: usize) -> (f64, f64) {
-        if let Some((cols, stats)) = &self.given {
-            return stats[j * cols + i];
+    /// The mean and 1/σ over every channel of the window at corner
+    /// (x0 + i, y0 + j); `None` when it is flat.
+    fn z(&self, i: usize, j: usize) -> Option<(f64, f64)> {
+        match &self.stats {
+            Stats::Given { cols, z } => {
+                let (mean, inv) = z[j * cols + i];
+                (inv != 0.0).then_some((mean, inv))
+            }
+            Stats::Tables(tables) => {
+                let n = self.n;
+                let (s, s2) = tables
+                    .iter()
+                    .map(|t| t.sums((i, j), (n, n)))
+                    .fold((0.0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1));
+                let len = (self.channels * n * n) as f64;
+                let mean = s / len;
+                let var = (s2 / len - mean * mean).max(0.0);
+                (!flat(var)).then(|| (mean, 1.0 / var.sqrt()))
+            }
         }
-        let (n, st) = (self.n, self.stride);
-        let rect = |t: &[f64]| {
-            (0..self.channels)
-                .map(|c| {
-                    let b = c * self.rows * st;
-                    t[b + (j + n) * st + i + n] - t[b + j * st + i + n] - t[b + (j + n) * st + i]
-                        + t[b + j * st + i]
-                })
-                .sum::<f64>()
-        };
-        let len = (self.channels * n * n) as f64;
-        let mean = rect(&self.sat) / len;
-        (mean, (rect(&self.sat2) / len - mean * mean).max(0.0))
     }
 
     /// Whether the window at (x0 + i, y0 + j) is flat (σ ≤ 1e-6).
     pub fn is_flat(&self, i: usize, j: usize) -> bool {
-        flat(self.stats(i, j).1)
+        self.z(i, j).is_none()
     }
 
     /// The window at (x0 + i, y0 + j), every channel's N×N crop stacked
     /// (N × N·channels) and z-scored over all of them; `None` when flat.
     pub fn window(&self, i: usize, j: usize) -> Option<GrayImage> {
-        let (mean, var) = self.stats(i, j);
-        if flat(var) {
-            return None;
-        }
+        let (mean, inv) = self.z(i, j)?;
         // In f32, so it vectorises: each value to a relative 1e-7, plus one
         // offset common to the window from rounding the mean to f32
         // (≤ 6e-8·|μ|/σ, μ and σ of order 1 on a z-scored image).
-        let (mean, inv) = (mean as f32, (1.0 / var.sqrt()) as f32);
+        let (mean, inv) = (mean as f32, inv as f32);
         let (n, w) = (self.n, self.image.width());
         let side = self.image.height() / self.channels;
         let (x, y) = (self.corner.0 + i, self.corner.1 + j);
@@ -212,6 +225,19 @@ impl<'a> Windows<'a> {
         }
         GrayImage::new(n, self.channels * n, vals).ok()
     }
+}
+
+/// Whether windows of side `n` at the `cols` × `rows` corners from
+/// (x0, y0) lie inside each channel of `image` (and there is one).
+fn fits(
+    image: &GrayImage,
+    channels: usize,
+    (x0, y0): (usize, usize),
+    (cols, rows): (usize, usize),
+    n: usize,
+) -> bool {
+    let (w, side) = (image.width(), image.height() / channels);
+    n > 0 && cols > 0 && rows > 0 && x0 + cols + n - 1 <= w && y0 + rows + n - 1 <= side
 }
 
 /// A crop of variance `var` is flat: σ ≤ 1e-6 (or no samples).
@@ -312,7 +338,7 @@ mod tests {
             assert!(Windows::new(image, channels, (5, 6), (3, 3), 5).is_none());
         }
         // Given statistics are used as given.
-        let ws = Windows::with_stats(&three, 3, (2, 1), (2, 1), 5, vec![(0.5, 4.0), (0.0, 0.0)])
+        let ws = Windows::with_stats(&three, 3, (2, 1), (2, 1), 5, vec![(0.5, 0.5), (0.0, 0.0)])
             .unwrap();
         let want: Vec<f32> = (0..3)
             .flat_map(|c| (1..6).flat_map(move |y| (2..7).map(move |x| (c, x, y))))

@@ -3,7 +3,7 @@
 //! mean and 1/σ of every coarse window, and the best coarse offset of a
 //! query by one dot product per offset.
 
-use crate::imagery::{GrayImage, Representation};
+use crate::imagery::{GrayImage, Representation, SummedArea};
 use crate::io::base::ReferenceBase;
 
 /// A pyramid level of the search (module docs of [`crate::localization`]):
@@ -78,37 +78,20 @@ impl CoarseLevel {
                 Some(s) => downsample_channels(s, channels, start, factor, mc),
                 None => vec![0.0; channels * mc * mc],
             };
-            // Summed-area tables of v and v² (f64) of the stacked image,
-            // (mc+1) × (mc·channels + 1) with a zero border: a window's sums
-            // over every channel in four lookups per channel.
-            let w = mc + 1;
-            let rows = mc * channels;
-            let mut sat = vec![0.0f64; w * (rows + 1)];
-            let mut sat2 = vec![0.0f64; w * (rows + 1)];
-            for y in 0..rows {
-                let (mut row, mut row2) = (0.0f64, 0.0f64);
-                for x in 0..mc {
-                    let v = f64::from(img[y * mc + x]);
-                    row += v;
-                    row2 += v * v;
-                    sat[(y + 1) * w + x + 1] = sat[y * w + x + 1] + row;
-                    sat2[(y + 1) * w + x + 1] = sat2[y * w + x + 1] + row2;
-                }
-            }
-            let rect = |t: &[f64], x: usize, y: usize| {
+            // Summed-area tables of v and v² of the stacked image: a
+            // window's sums over every channel in four lookups per channel.
+            let tables = SummedArea::new(&img, mc, (mc, mc * channels));
+            let rect = |x: usize, y: usize| {
                 (0..channels)
-                    .map(|ch| {
-                        let y = y + ch * mc;
-                        t[(y + nc) * w + x + nc] - t[y * w + x + nc] - t[(y + nc) * w + x]
-                            + t[y * w + x]
-                    })
-                    .sum::<f64>()
+                    .map(|ch| tables.sums((x, y + ch * mc), (nc, nc)))
+                    .fold((0.0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1))
             };
             let mut st = Vec::with_capacity(span * span);
             for oy in 0..span {
                 for ox in 0..span {
-                    let mean = rect(&sat, ox, oy) / len;
-                    let var = rect(&sat2, ox, oy) / len - mean * mean;
+                    let (s, s2) = rect(ox, oy);
+                    let mean = s / len;
+                    let var = s2 / len - mean * mean;
                     let inv = if var.is_finite() && var > 0.0 && var.sqrt() > 1e-6 {
                         1.0 / var.sqrt()
                     } else {
@@ -191,12 +174,8 @@ impl CoarseLevel {
         (q_sum, q_sq): (f64, f64),
         dot: impl FnOnce(usize, usize) -> f64,
     ) -> f64 {
-        let span = 2 * self.h + 1;
-        let (ox, oy) = (
-            (offset.0 + self.h as i32) as usize,
-            (offset.1 + self.h as i32) as usize,
-        );
-        let (mean, inv) = self.stats[index][oy * span + ox];
+        let (ox, oy) = self.corner(offset);
+        let (mean, inv) = self.window_z(index, offset);
         if inv == 0.0 {
             return f64::INFINITY;
         }
@@ -205,16 +184,19 @@ impl CoarseLevel {
         ((q_sq - 2.0 * (d - mean * q_sum) * inv + len).max(0.0) / len).sqrt()
     }
 
-    /// The (mean, variance) of checkpoint `index`'s window at `offset`
-    /// (level pixels, within ±h) from the tables; variance 0 for a flat one.
-    pub(super) fn window_stats(&self, index: usize, offset: (i32, i32)) -> (f64, f64) {
-        let span = 2 * self.h + 1;
-        let (ox, oy) = (
+    /// The mean and 1/σ of checkpoint `index`'s window at `offset` (level
+    /// pixels, within ±h); 1/σ = 0 for a flat one.
+    pub(super) fn window_z(&self, index: usize, offset: (i32, i32)) -> (f64, f64) {
+        let (ox, oy) = self.corner(offset);
+        self.stats[index][oy * (2 * self.h + 1) + ox]
+    }
+
+    /// The window's corner (level pixels from the image's) of `offset`.
+    fn corner(&self, offset: (i32, i32)) -> (usize, usize) {
+        (
             (offset.0 + self.h as i32) as usize,
             (offset.1 + self.h as i32) as usize,
-        );
-        let (mean, inv) = self.stats[index][oy * span + ox];
-        (mean, if inv == 0.0 { 0.0 } else { 1.0 / (inv * inv) })
+        )
     }
 
     /// Σ q·w over every channel's window at (ox, oy) (level pixels from the

@@ -31,8 +31,8 @@
 //!    (`Recognizer::compared_at`). The guide representation's AM is read
 //!    off the guide's full-resolution level (Σ q·w in f64 with the
 //!    window's mean and σ: AM of the z-scored window up to rounding,
-//!    `Recognizer::by_guide`), so a window no other member reads is never
-//!    z-scored.
+//!    `Recognizer::by_guide`), so the pruned search does not z-score a
+//!    window no other member reads.
 //! 5. D̃_k = D_k / scale_k, D_A = Σ_k w_k D̃_k (eq. 5, weights global or per
 //!    checkpoint, normalised to sum 1), P* = argmin_i D_A (eq. 7),
 //!    κ = (D_(2) − D_(1)) / D_(2).
@@ -232,8 +232,8 @@ pub struct Candidate {
     /// The pose hypothesis of its best match.
     pub pose: PoseHypothesis,
     /// Each member's D_k at that offset and pose (the minimum over the
-    /// nine windows, FT's at the offset itself); NaN for a member the search did not compare (one of
-    /// zero weight).
+    /// nine windows, FT's at the offset itself); NaN for a member the
+    /// search did not compare (one of zero weight).
     pub distances: PerMember<f64>,
 }
 

@@ -98,7 +98,7 @@ impl Recognizer {
             let made = self.made_for(|mi| lead.contains(&mi));
             for (at, off, b, o) in self.window_images(index, offset, made) {
                 let compared = |mi: usize| lead.contains(&mi) && self.compared_at(mi, at);
-                let featured = |mi: usize| compared(mi) && !self.by_guide(mi);
+                let featured = |mi: usize| lead.contains(&mi) && self.reads_window(mi, at);
                 let Some(win) = self.features_of(b.as_ref(), o.as_ref(), featured) else {
                     continue;
                 };
@@ -168,7 +168,7 @@ impl Recognizer {
                 .window_images(i, c.offset, made)
                 .filter_map(|(at, off, b, o)| {
                     self.features_of(b.as_ref(), o.as_ref(), |mi| {
-                        rest(mi) && self.compared_at(mi, at) && !self.by_guide(mi)
+                        rest(mi) && self.reads_window(mi, at)
                     })
                     .map(|f| (at, off, f))
                 })
@@ -242,17 +242,14 @@ impl Recognizer {
 
     /// `made` of [`Recognizer::window_images`] for the members `of`
     /// selects: a representation's window is made where one of them that
-    /// reads it is compared (and is not [`Recognizer::by_guide`]).
+    /// reads it reads that window ([`Recognizer::reads_window`]).
     fn made_for(
         &self,
         of: impl Fn(usize) -> bool,
     ) -> impl Fn(Representation, bool) -> bool + Copy + 'static {
         let reads = |r: Representation, at: bool| {
             (0..self.members.len()).any(|mi| {
-                of(mi)
-                    && self.members[mi].representation == r
-                    && self.compared_at(mi, at)
-                    && !self.by_guide(mi)
+                of(mi) && self.members[mi].representation == r && self.reads_window(mi, at)
             })
         };
         let flags = [

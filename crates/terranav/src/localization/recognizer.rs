@@ -133,10 +133,8 @@ impl Recognizer {
     pub(super) fn neighbourhood(&self, index: usize, offset: (i32, i32)) -> Vec<Neighbour> {
         self.window_images(index, offset, |_, _| true)
             .filter_map(|(at, off, b, o)| {
-                self.features_of(b.as_ref(), o.as_ref(), |mi| {
-                    self.compared_at(mi, at) && !self.by_guide(mi)
-                })
-                .map(|f| (at, off, f))
+                self.features_of(b.as_ref(), o.as_ref(), |mi| self.reads_window(mi, at))
+                    .map(|f| (at, off, f))
             })
             .collect()
     }
@@ -161,6 +159,13 @@ impl Recognizer {
             hyp.sums.0,
             hyp.sums.1,
         )
+    }
+
+    /// Whether member `mi` reads a window of the nine (its features are
+    /// made there): compared there ([`Recognizer::compared_at`]) and not
+    /// [`Recognizer::by_guide`].
+    pub(super) fn reads_window(&self, mi: usize, at_guide: bool) -> bool {
+        self.compared_at(mi, at_guide) && !self.by_guide(mi)
     }
 
     /// Whether member `mi` is compared at a window of the nine: FT
@@ -232,13 +237,13 @@ impl Recognizer {
         // The guide's representation has every window's statistics in its
         // full-resolution level already; the other's from tables of the block.
         let block = |image: Option<&'a GrayImage>, rep: Representation| {
-            image.map(|img| {
+            image.and_then(|img| {
                 let corner = ((x0 + r) as usize, (y0 + r) as usize);
                 let dims = ((x1 - x0 + 1).max(0) as usize, (y1 - y0 + 1).max(0) as usize);
                 if rep == self.guide {
                     let stats = (y0..=y1)
                         .flat_map(|y| (x0..=x1).map(move |x| (x, y)))
-                        .map(|o| self.full.window_stats(index, o))
+                        .map(|o| self.full.window_z(index, o))
                         .collect();
                     Windows::with_stats(img, rep.channels(), corner, dims, n, stats)
                 } else {
@@ -617,18 +622,18 @@ pub(super) type WindowImages = (bool, (i32, i32), Option<GrayImage>, Option<Gray
 pub(super) type Neighbour = (bool, (i32, i32), Vec<Features>);
 
 /// One representation's window of [`Recognizer::window_images`], at
-/// `at` in the block `windows` (`None`: the base has no such image;
-/// `Some(None)`: the block leaves it, never for the search's offsets): `None`
-/// when a member `need`s it and it is missing or flat (the window is
-/// skipped); else the z-scored window if `made` (`None` inside where it is
-/// flat), or only the flatness checked.
+/// `at` in the block `windows` (`None`: the base has no such image, or the
+/// block leaves it, never for the search's offsets): `None` when a member
+/// `need`s it and it is missing or flat (the window is skipped); else the
+/// z-scored window if `made` (`None` inside where it is flat), or only the
+/// flatness checked.
 fn representation_window(
-    windows: Option<&Option<Windows>>,
+    windows: Option<&Windows>,
     (i, j): (usize, usize),
     need: bool,
     made: bool,
 ) -> Option<Option<GrayImage>> {
-    let Some(Some(ws)) = windows else {
+    let Some(ws) = windows else {
         return (!need).then_some(None);
     };
     if made {

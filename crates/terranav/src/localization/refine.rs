@@ -16,7 +16,9 @@ use super::coarse::{RowFn, row_kernel};
 use super::pose::Hyp;
 use super::{Fix, Query, Recognizer};
 use crate::error::{Error, Result};
-use crate::imagery::{GrayImage, PoseHypothesis, ViewGeometry, halve, lane_sum, structural_image};
+use crate::imagery::{
+    GrayImage, PoseHypothesis, SummedArea, ViewGeometry, halve, lane_sum, structural_image,
+};
 
 /// Search radius of step 2, pixels at half the fine sampling (±1.5
 /// structural pixels around the structural-level prediction).
@@ -250,10 +252,7 @@ pub(super) struct Searched<'a> {
     /// The corners searched, inclusive; empty when `hi < lo`.
     lo: (i64, i64),
     hi: (i64, i64),
-    /// The tables' row stride (region width + 1).
-    stride: usize,
-    sat: Vec<f64>,
-    sat2: Vec<f64>,
+    tables: SummedArea,
 }
 
 impl<'a> Searched<'a> {
@@ -269,37 +268,21 @@ impl<'a> Searched<'a> {
         );
         let lo = (u_range.0.max(0), v_range.0.max(0));
         let hi = (u_range.1.min(max.0), v_range.1.min(max.1));
-        let (rw, rh) = if hi.0 >= lo.0 && hi.1 >= lo.1 {
-            ((hi.0 - lo.0) as usize + side, (hi.1 - lo.1) as usize + side)
+        let (region, start) = if hi.0 >= lo.0 && hi.1 >= lo.1 {
+            (
+                ((hi.0 - lo.0) as usize + side, (hi.1 - lo.1) as usize + side),
+                lo.1 as usize * image.width() + lo.0 as usize,
+            )
         } else {
-            (0, 0)
+            ((0, 0), 0)
         };
-        let stride = rw + 1;
-        let (mut sat, mut sat2) = (
-            vec![0.0f64; stride * (rh + 1)],
-            vec![0.0f64; stride * (rh + 1)],
-        );
-        let w = image.width();
-        for y in 0..rh {
-            let start = (lo.1 as usize + y) * w + lo.0 as usize;
-            let (mut s, mut s2) = (0.0f64, 0.0f64);
-            for (x, &v) in image.pixels()[start..start + rw].iter().enumerate() {
-                let v = f64::from(v);
-                s += v;
-                s2 += v * v;
-                let at = (y + 1) * stride + x + 1;
-                sat[at] = sat[at - stride] + s;
-                sat2[at] = sat2[at - stride] + s2;
-            }
-        }
+        let tables = SummedArea::new(&image.pixels()[start..], image.width(), region);
         Searched {
             image,
             side,
             lo,
             hi,
-            stride,
-            sat,
-            sat2,
+            tables,
         }
     }
 
@@ -316,12 +299,8 @@ impl<'a> Searched<'a> {
 
     /// (Σr, Σr²) of the window at corner (u, v) (one searched).
     fn sums(&self, u: usize, v: usize) -> (f64, f64) {
-        let (u, v) = (u - self.lo.0 as usize, v - self.lo.1 as usize);
-        let (st, n) = (self.stride, self.side);
-        let rect = |t: &[f64]| {
-            t[(v + n) * st + u + n] - t[v * st + u + n] - t[(v + n) * st + u] + t[v * st + u]
-        };
-        (rect(&self.sat), rect(&self.sat2))
+        let at = (u - self.lo.0 as usize, v - self.lo.1 as usize);
+        self.tables.sums(at, (self.side, self.side))
     }
 }
 
