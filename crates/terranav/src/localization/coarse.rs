@@ -1,18 +1,46 @@
 //! The coarse pyramid level of stage 1 (module docs of
 //! [`crate::localization`]): the structural images downsampled by 2, the
 //! mean and 1/σ of every coarse window, and the best coarse offset of a
-//! query by one dot product per offset.
+//! query by one dot product per offset (in 16-bit fixed point,
+//! [`super::fixed`]).
 
+use super::fixed::{self, BlockI16};
 use crate::imagery::{GrayImage, Representation, SummedArea};
 use crate::io::base::ReferenceBase;
+
+/// A level's images, per checkpoint (mc × mc·channels): f32 for the
+/// full-resolution level, whose AM stands for a member's distance; 16-bit
+/// fixed point at `scale` for the scanned levels of stages 0 and 1, with
+/// the largest window norm ‖w‖ (the bound of [`fixed::query_scale`]).
+#[derive(Clone, Debug)]
+enum Pixels {
+    Float(Vec<Vec<f32>>),
+    Fixed {
+        images: Vec<Vec<i16>>,
+        scale: f64,
+        max_norm: f64,
+    },
+}
+
+/// A query's window on a scanned level ([`CoarseLevel::query`]): z-scored
+/// (all zeros when flat), Σq and Σq² of those values, and the values in
+/// fixed point at `scale`.
+#[derive(Clone, Debug)]
+pub(super) struct LevelQuery {
+    fixed: Vec<i16>,
+    scale: f64,
+    sum: f64,
+    sq: f64,
+}
 
 /// A pyramid level of the search (module docs of [`crate::localization`]):
 /// every checkpoint's structural image downsampled by `factor` (f×f block
 /// means, aligned so that the centred window's blocks are whole; f = 1 is
 /// the structural image itself), and for every offset the mean and 1/σ of
 /// its window (from a summed-area table), so a query costs one dot product
-/// per offset. Stage 1 scans the coarse level (f = 2); the full-resolution
-/// guide evaluates single offsets of the level f = 1.
+/// per offset. Stage 1 scans the coarse level (f = 2) and stage 0 the level
+/// f = 4, in fixed point; the full-resolution guide evaluates single
+/// offsets of the level f = 1, in f32 and f64.
 #[derive(Clone, Debug)]
 pub(super) struct CoarseLevel {
     /// Downsampling factor f (2 for stage 1; 1 for N < 8, and for the full
@@ -26,13 +54,15 @@ pub(super) struct CoarseLevel {
     mc: usize,
     /// Channels of the representation (stacked: each image is mc × mc·c).
     channels: usize,
-    /// Per checkpoint: the image (mc × mc·channels).
-    images: Vec<Vec<f32>>,
+    /// Per checkpoint: the image.
+    pixels: Pixels,
     /// Per checkpoint, per offset (row-major over (2h+1)²): (μ, 1/σ) of the
     /// window; 1/σ = 0 for a flat window.
     stats: Vec<Vec<(f64, f64)>>,
-    /// The row kernel for N_c (AVX2 where the CPU has it), chosen once.
+    /// The row kernel for N_c (AVX2 where the CPU has it), chosen once, for
+    /// the f32 level; the fixed-point block kernel, for the scanned ones.
     row: RowFn,
+    block16: BlockI16,
     /// [`dot_f64`], likewise.
     dot64: DotF64,
 }
@@ -42,20 +72,26 @@ impl CoarseLevel {
     /// representation `rep`.
     pub(super) fn new(base: &ReferenceBase, rep: Representation) -> CoarseLevel {
         let n = base.params.window_px();
-        CoarseLevel::with_factor(base, if n >= 8 { 2 } else { 1 }, rep)
+        CoarseLevel::with_factor(base, if n >= 8 { 2 } else { 1 }, rep, true)
     }
 
     /// The full-resolution level (f = 1) of the guide.
     pub(super) fn full(base: &ReferenceBase, rep: Representation) -> CoarseLevel {
-        CoarseLevel::with_factor(base, 1, rep)
+        CoarseLevel::with_factor(base, 1, rep, false)
     }
 
     /// The level of stage 0 (f = 4) for large bases; `None` for N < 16.
     pub(super) fn tiny(base: &ReferenceBase, rep: Representation) -> Option<CoarseLevel> {
-        (base.params.window_px() >= 16).then(|| CoarseLevel::with_factor(base, 4, rep))
+        (base.params.window_px() >= 16).then(|| CoarseLevel::with_factor(base, 4, rep, true))
     }
 
-    fn with_factor(base: &ReferenceBase, factor: usize, rep: Representation) -> CoarseLevel {
+    /// The level of factor f; its images in fixed point when `scanned`.
+    fn with_factor(
+        base: &ReferenceBase,
+        factor: usize,
+        rep: Representation,
+        scanned: bool,
+    ) -> CoarseLevel {
         let p = &base.params;
         let n = p.window_px();
         let r = p.search_radius_px();
@@ -69,6 +105,8 @@ impl CoarseLevel {
         let mut stats = Vec::with_capacity(base.checkpoints.len());
         let channels = rep.channels();
         let len = (channels * nc * nc) as f64;
+        // The largest |v| and window norm, for the fixed-point scale.
+        let (mut max_abs, mut max_sq) = (0.0f64, 0.0f64);
         for c in &base.checkpoints {
             let source = match rep {
                 Representation::Brightness => Some(&c.structural),
@@ -90,6 +128,7 @@ impl CoarseLevel {
             for oy in 0..span {
                 for ox in 0..span {
                     let (s, s2) = rect(ox, oy);
+                    max_sq = max_sq.max(s2);
                     let mean = s / len;
                     let var = s2 / len - mean * mean;
                     let inv = if var.is_finite() && var > 0.0 && var.sqrt() > 1e-6 {
@@ -100,19 +139,41 @@ impl CoarseLevel {
                     st.push((mean, inv));
                 }
             }
+            max_abs = img.iter().fold(max_abs, |m, &v| m.max(f64::from(v).abs()));
             images.push(img);
             stats.push(st);
         }
+        let pixels = if scanned {
+            let max_norm = max_sq.sqrt();
+            let scale = fixed::level_scale(max_abs, max_norm, channels * nc * nc);
+            Pixels::Fixed {
+                images: images.iter().map(|i| fixed::quantize(i, scale)).collect(),
+                scale,
+                max_norm,
+            }
+        } else {
+            Pixels::Float(images)
+        };
         CoarseLevel {
             factor,
             nc,
             h,
             mc,
             channels,
-            images,
+            pixels,
             stats,
             row: row_kernel(nc),
+            block16: fixed::block_kernel(nc),
             dot64: dot_f64_kernel(),
+        }
+    }
+
+    /// Checkpoint `index`'s f32 image (`None` on a scanned level, or past
+    /// the base).
+    fn float_image(&self, index: usize) -> Option<&[f32]> {
+        match &self.pixels {
+            Pixels::Float(images) => images.get(index).map(|v| &v[..]),
+            Pixels::Fixed { .. } => None,
         }
     }
 
@@ -127,8 +188,11 @@ impl CoarseLevel {
         q_sum: f64,
         q_sq: f64,
     ) -> f64 {
+        let Some(img) = self.float_image(index) else {
+            return f64::INFINITY;
+        };
         self.am_by(index, offset, (q_sum, q_sq), |ox, oy| {
-            f64::from(self.dot_all(&self.images[index], ox, oy, q))
+            f64::from(self.dot_all(img, ox, oy, q))
         })
     }
 
@@ -145,7 +209,9 @@ impl CoarseLevel {
         q_sq: f64,
     ) -> f64 {
         let (nc, mc) = (self.nc, self.mc);
-        let img = &self.images[index];
+        let Some(img) = self.float_image(index) else {
+            return f64::INFINITY;
+        };
         self.am_by(index, offset, (q_sum, q_sq), |ox, oy| {
             let mut d = 0.0f64;
             for c in 0..self.channels {
@@ -220,9 +286,10 @@ impl CoarseLevel {
             .sum()
     }
 
-    /// The query's coarse window: f×f block means of its N×N structural
-    /// image, z-scored (all zeros when flat).
-    pub(super) fn query(&self, structural: &GrayImage) -> Vec<f32> {
+    /// The query's window on this scanned level: f×f block means of its
+    /// N×N structural image, z-scored (all zeros when flat), with Σq, Σq²
+    /// and in the level's fixed point.
+    pub(super) fn query(&self, structural: &GrayImage) -> LevelQuery {
         let mut v = downsample_channels(structural, self.channels, 0, self.factor, self.nc);
         let (mean, var) = crate::imagery::mean_and_variance(&v);
         let inv = if var.sqrt() > 1e-9 {
@@ -233,52 +300,61 @@ impl CoarseLevel {
         for x in &mut v {
             *x = ((f64::from(*x) - mean) * inv) as f32;
         }
-        v
+        let sum = crate::imagery::lane_sum(&v, f64::from);
+        let sq = crate::imagery::lane_sum(&v, |x| f64::from(x) * f64::from(x));
+        let (level_scale, max_norm) = match &self.pixels {
+            Pixels::Fixed {
+                scale, max_norm, ..
+            } => (*scale, *max_norm),
+            Pixels::Float(_) => (1.0, 1.0),
+        };
+        let scale = fixed::query_scale(&v, level_scale, max_norm);
+        LevelQuery {
+            fixed: fixed::quantize(&v, scale),
+            scale,
+            sum,
+            sq,
+        }
     }
 
-    /// Stage 1 for checkpoint `index`: the best coarse offset, mapped to
-    /// structural pixels (f·o), and its AM (RMS of the z-scored windows).
-    pub(super) fn best(&self, index: usize, q: &[f32], q_sum: f64, q_sq: f64) -> ((i32, i32), f64) {
+    /// Stage 1 (or 0) for checkpoint `index`: the best offset of this
+    /// scanned level, mapped to structural pixels (f·o), and its AM (RMS of
+    /// the z-scored windows, Σ q·w in fixed point); ∞ on the f32 level.
+    pub(super) fn best(&self, index: usize, query: &LevelQuery) -> ((i32, i32), f64) {
+        let Pixels::Fixed { images, scale, .. } = &self.pixels else {
+            return ((0, 0), f64::INFINITY);
+        };
+        let (Some(img), Some(st)) = (images.get(index), self.stats.get(index)) else {
+            return ((0, 0), f64::INFINITY);
+        };
         let nc = self.nc;
         let span = 2 * self.h + 1;
-        let img = &self.images[index];
-        let st = &self.stats[index];
+        let q = &query.fixed;
+        let (q_sum, q_sq) = (query.sum, query.sq);
+        let unit = 1.0 / (scale * query.scale);
         let len = (self.channels * nc * nc) as f64;
-        // Each channel's Σ q·w at every offset of a row of offsets, then
-        // summed over the channels as [`CoarseLevel::dot_all`] does.
-        // (On the stack for the levels of the defaults: 3 × 11 at f = 2.)
-        let mut stack = [0.0f32; 64];
+        // Every offset's Σ q·w over the channels.
+        // (On the stack for the levels of the defaults: 11 × 11 at f = 2.)
+        let mut stack = [0i32; 128];
         let mut heap = Vec::new();
-        let rows: &mut [f32] = if self.channels * span <= stack.len() {
-            &mut stack[..self.channels * span]
+        let dots: &mut [i32] = if span * span <= stack.len() {
+            &mut stack[..span * span]
         } else {
-            heap.resize(self.channels * span, 0.0);
+            heap.resize(span * span, 0);
             &mut heap
         };
+        (self.block16)(img, self.mc, q, nc, self.channels, span, dots);
         // The residual Σ(q − w̃)² (AM² · len), minimised; AM at the end.
         let mut best = (0usize, f64::INFINITY);
-        for oy in 0..span {
-            for (c, row) in rows.chunks_exact_mut(span).enumerate() {
-                (self.row)(
-                    img,
-                    self.mc,
-                    oy + c * self.mc,
-                    &q[c * nc * nc..(c + 1) * nc * nc],
-                    nc,
-                    row,
-                );
+        for (k, (&dot, &(mean, inv))) in dots.iter().zip(st).enumerate() {
+            if inv == 0.0 {
+                continue;
             }
-            for ox in 0..span {
-                let (mean, inv) = st[oy * span + ox];
-                if inv == 0.0 {
-                    continue;
-                }
-                let d = f64::from((0..self.channels).map(|c| rows[c * span + ox]).sum::<f32>());
-                let sum = (q_sq - 2.0 * (d - mean * q_sum) * inv + len).max(0.0);
-                // Row-major scan, strict improvement: ties keep the first.
-                if sum < best.1 {
-                    best = (oy * span + ox, sum);
-                }
+            let d = f64::from(dot) * unit;
+            let sum = (q_sq - 2.0 * (d - mean * q_sum) * inv + len).max(0.0);
+            // Row-major scan, strict improvement: ties keep the first.
+            if sum < best.1 {
+                best = (k, sum);
             }
         }
         let best = (best.0, (best.1 / len).sqrt());
@@ -502,8 +578,8 @@ fn dot_window(img: &[f32], stride: usize, x0: usize, y0: usize, q: &[f32], n: us
 }
 
 /// The same kernels compiled for AVX2 (twice the lanes of the baseline
-/// x86-64 SSE2 per instruction; stage 1 is most of a frame's dot
-/// products). No FMA: every lane performs the same multiplications and
+/// x86-64 SSE2 per instruction; the guide's full-resolution AM and the
+/// metric fix's ZNCC). No FMA: every lane performs the same multiplications and
 /// additions in the same order as the baseline kernels, so the sums are
 /// bit for bit the same (tested below).
 #[cfg(target_arch = "x86_64")]
@@ -768,11 +844,12 @@ mod tests {
             let query = rec.query_from_structural(q.clone()).unwrap();
             let c = rec.coarse_window(rec.hyp(&query, query.lattice.identity()).unwrap());
             for i in 0..base.checkpoints.len() {
-                let (off, d) = rec.coarse.best(i, &c.0, c.1, c.2);
+                let (off, d) = rec.coarse.best(i, c);
                 let (off_n, d_n) = naive_stage1(base, i, &q);
-                // AM² to f32 rounding of the dot products (AM itself is a
+                // AM² to the fixed point's rounding (values to 1/scale,
+                // scales of a few thousand here: 1e-4; AM itself is a
                 // square root, steep near 0).
-                assert!((d * d - d_n * d_n).abs() < 1e-5, "{d} vs naive {d_n}");
+                assert!((d * d - d_n * d_n).abs() < 1e-4, "{d} vs naive {d_n}");
                 if i == from {
                     assert_eq!(off, off_n);
                 }
@@ -797,9 +874,10 @@ mod tests {
             .unwrap();
             let query = rec.query_from_structural(q).unwrap();
             let c = rec.coarse_window(rec.hyp(&query, query.lattice.identity()).unwrap());
-            let (off, d) = rec.coarse.best(2, &c.0, c.1, c.2);
+            let (off, d) = rec.coarse.best(2, c);
             assert_eq!(off, (dx, dy));
-            assert!(d < 1e-3, "{d}");
+            // AM = 0 up to the fixed point's rounding (AM² ≈ 2e-5).
+            assert!(d < 1e-2, "{d}");
             let rec2 = rec.recognize(&query);
             assert_eq!(rec2.candidates[0].index, 2);
             assert_eq!(rec2.candidates[0].offset_px, (dx, dy));

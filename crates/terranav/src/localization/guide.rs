@@ -7,11 +7,9 @@
 
 use rayon::prelude::*;
 
+use super::coarse::LevelQuery;
 use super::pose::Hyp;
 use super::{Guided, Query, Recognizer};
-
-/// A query's window on a pyramid level with Σq and Σq² ([`Hyp::tiny`]).
-type CoarseWindow = (Vec<f32>, f64, f64);
 
 impl Recognizer {
     /// The guide's search for checkpoint `index`: best offset and its AM (2-D
@@ -138,9 +136,7 @@ impl Recognizer {
                 if only.is_some_and(|o| o[k] != h) {
                     continue;
                 }
-                let c = self.coarse_window(x);
-                let (cq, c_sum, c_sq) = (&c.0, c.1, c.2);
-                let (o, am) = self.coarse.best(i, cq, c_sum, c_sq);
+                let (o, am) = self.coarse.best(i, self.coarse_window(x));
                 if best.is_none_or(|b| am < b.1) {
                     best = Some((o, am, h));
                 }
@@ -167,7 +163,7 @@ impl Recognizer {
             return None;
         }
         let keep = (among.len() / super::STAGE0_KEEP_DIVISOR).max(super::STAGE0_MIN_KEPT);
-        let windows: Vec<(usize, &CoarseWindow)> = q
+        let windows: Vec<(usize, &LevelQuery)> = q
             .lattice
             .coarse()
             .into_iter()
@@ -177,12 +173,12 @@ impl Recognizer {
             })
             .collect();
         let run = |&i: &usize| {
-            windows
-                .iter()
-                .map(|(h, w)| (tiny.best(i, &w.0, w.1, w.2).1, *h))
-                .fold((f64::INFINITY, q.lattice.identity()), |a, b| {
+            windows.iter().map(|(h, w)| (tiny.best(i, w).1, *h)).fold(
+                (f64::INFINITY, q.lattice.identity()),
+                |a, b| {
                     if b.0 < a.0 { b } else { a }
-                })
+                },
+            )
         };
         let score: Vec<(f64, usize)> = if self.options.parallel {
             among.par_iter().map(run).collect()

@@ -14,7 +14,8 @@
 //!    images are downsampled once by 2 (N/2 = 16 for N = 32) when the
 //!    [`Recognizer`] is made, with the mean and σ of every coarse window —
 //!    at every coarse offset (±R/2, step 2 structural pixels). Cheap: one
-//!    dot product of (N/2)² samples per offset.
+//!    dot product of (N/2)² samples per offset, in 16-bit fixed point
+//!    (fixed.rs: exact integer sums of values rounded to 1/scale).
 //! 2. **Shortlist**: the [`SearchOptions::shortlist`] best candidates by
 //!    stage-1 AM (ties by index). Only these continue; the others are not
 //!    candidates of this search. This is a different estimator from the
@@ -77,6 +78,7 @@
 //! ```
 
 mod coarse;
+mod fixed;
 mod guide;
 mod ncc;
 pub mod pose;

@@ -29,6 +29,7 @@ use std::sync::OnceLock;
 
 use serde::{Deserialize, Serialize};
 
+use super::coarse::LevelQuery;
 use crate::error::{Error, Result};
 use crate::imagery::{GrayImage, PoseHypothesis};
 use crate::method::Features;
@@ -225,13 +226,13 @@ pub(super) type Prepared = (Vec<Features>, Vec<Option<Envelope>>);
 pub(super) struct Hyp {
     pub structural: GrayImage,
     pub sums: (f64, f64),
-    /// Stage 1's window (f = 2) with Σq, Σq², made on first use
+    /// Stage 1's window (f = 2), made on first use
     /// ([`super::Recognizer::coarse_window`]): the hypotheses of the pose
     /// climb never need it.
-    pub coarse: OnceLock<(Vec<f32>, f64, f64)>,
+    pub coarse: OnceLock<LevelQuery>,
     /// The stage-0 window (f = 4), when the recognizer has that level,
     /// likewise ([`super::Recognizer::tiny_window`]).
-    pub tiny: OnceLock<Option<(Vec<f32>, f64, f64)>>,
+    pub tiny: OnceLock<Option<LevelQuery>>,
     /// The pose it is sampled under (its representations not made yet are
     /// sampled from the query's patch under it).
     pub pose: PoseHypothesis,

@@ -7,6 +7,7 @@
 
 use std::sync::OnceLock;
 
+use super::coarse::LevelQuery;
 use super::pose::{Hyp, Lattice, PoseUncertainty, Prepared};
 use super::resample::resize_bilinear;
 use super::{Query, QuerySource, Recognizer};
@@ -210,26 +211,17 @@ impl Recognizer {
         })
     }
 
-    /// Stage 1's window of `hyp` (f = 2) with Σq, Σq².
-    pub(super) fn coarse_window<'h>(&self, hyp: &'h Hyp) -> &'h (Vec<f32>, f64, f64) {
-        hyp.coarse.get_or_init(|| {
-            let v = self.coarse.query(&hyp.structural);
-            let (s, s2) = sum_and_squares(&v);
-            (v, s, s2)
-        })
+    /// Stage 1's window of `hyp` (f = 2).
+    pub(super) fn coarse_window<'h>(&self, hyp: &'h Hyp) -> &'h LevelQuery {
+        hyp.coarse
+            .get_or_init(|| self.coarse.query(&hyp.structural))
     }
 
-    /// Stage 0's window of `hyp` (f = 4) with Σq, Σq², when the recognizer
-    /// has that level.
-    pub(super) fn tiny_window<'h>(&self, hyp: &'h Hyp) -> Option<&'h (Vec<f32>, f64, f64)> {
+    /// Stage 0's window of `hyp` (f = 4), when the recognizer has that
+    /// level.
+    pub(super) fn tiny_window<'h>(&self, hyp: &'h Hyp) -> Option<&'h LevelQuery> {
         hyp.tiny
-            .get_or_init(|| {
-                self.tiny.as_ref().map(|t| {
-                    let v = t.query(&hyp.structural);
-                    let (s, s2) = sum_and_squares(&v);
-                    (v, s, s2)
-                })
-            })
+            .get_or_init(|| self.tiny.as_ref().map(|t| t.query(&hyp.structural)))
             .as_ref()
     }
 

@@ -213,8 +213,8 @@ pub(super) fn parabola(l: f64, c: f64, r: f64) -> f64 {
 }
 
 /// A ZNCC template: its samples less their mean, the norm of those, and
-/// the dot-product row kernel of its side (stage 1's, AVX2 where the CPU
-/// has it).
+/// the dot-product row kernel of its side (the guide's, AVX2 where the
+/// CPU has it).
 pub(super) struct Template {
     side: usize,
     centred: Vec<f32>,
