@@ -167,21 +167,32 @@ impl QueryPatch {
         let (xmax, ymax) = ((w - 1) as f64, (hh - 1) as f64);
         let nn = out * out;
         debug_assert_eq!(values.len(), C * nn);
+        if px.len() < w * hh || values.len() < C * nn {
+            return;
+        }
+        // Per output row: each sample's four box-mean indices and weights
+        // first (the f64 positions of before, step by step), then the
+        // channels' interpolation from them.
+        let mut at: Vec<(usize, usize, usize, usize)> = vec![(0, 0, 0, 0); out];
+        let mut weights: Vec<(f32, f32)> = vec![(0.0, 0.0); out];
         for v in 0..out {
             let b = v as f64 + corner;
             let (x0, y0) = (c + corner * xu + b * xv, c + corner * yu + b * yv);
-            for u in 0..out {
+            for (u, (a, wt)) in at.iter_mut().zip(weights.iter_mut()).enumerate() {
                 let x = (x0 + u as f64 * xu).clamp(0.0, xmax);
                 let y = (y0 + u as f64 * yu).clamp(0.0, ymax);
                 let (ix, iy) = (x as usize, y as usize);
                 let (jx, jy) = ((ix + 1).min(w - 1), (iy + 1).min(hh - 1));
-                let (fx, fy) = ((x - ix as f64) as f32, (y - iy as f64) as f32);
-                let (p00, p01) = (&px[iy * w + ix], &px[iy * w + jx]);
-                let (p10, p11) = (&px[jy * w + ix], &px[jy * w + jx]);
+                *wt = ((x - ix as f64) as f32, (y - iy as f64) as f32);
+                *a = (iy * w + ix, iy * w + jx, jy * w + ix, jy * w + jx);
+            }
+            let row = v * out;
+            for (u, (&(i00, i01, i10, i11), &(fx, fy))) in at.iter().zip(&weights).enumerate() {
+                let (p00, p01, p10, p11) = (px[i00], px[i01], px[i10], px[i11]);
                 for k in 0..C {
                     let top = p00[k] * (1.0 - fx) + p01[k] * fx;
                     let bottom = p10[k] * (1.0 - fx) + p11[k] * fx;
-                    values[k * nn + v * out + u] = top * (1.0 - fy) + bottom * fy;
+                    values[k * nn + row + u] = top * (1.0 - fy) + bottom * fy;
                 }
             }
         }
