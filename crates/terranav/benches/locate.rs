@@ -82,8 +82,9 @@ fn bench(c: &mut Criterion) {
     for count in [1_000usize, 10_000] {
         let (b, q, fine) = base(count);
         let pruned = Recognizer::new(b.clone(), SearchOptions::default()).unwrap();
-        let mut query = pruned.query_from_structural(q.clone()).unwrap();
-        query.fine = Some(fine);
+        let query = pruned
+            .query_from_structural_and_fine(q.clone(), fine)
+            .unwrap();
         let r = pruned.recognize(&query);
         let s = r.stats;
         eprintln!(

@@ -4,27 +4,24 @@
 //! query by one dot product per offset (in 16-bit fixed point,
 //! [`super::fixed`]).
 
-use super::fixed::{self, BlockI16};
+use super::fixed::{self, BlockI16, WindowI16};
 use crate::imagery::{GrayImage, Representation, SummedArea};
 use crate::io::base::ReferenceBase;
 
-/// A level's images, per checkpoint (mc × mc·channels): f32 for the
-/// full-resolution level, whose AM stands for a member's distance; 16-bit
-/// fixed point at `scale` for the scanned levels of stages 0 and 1, with
-/// the largest window norm ‖w‖ (the bound of [`fixed::query_scale`]).
+/// A level's images, per checkpoint (mc × mc·channels), in 16-bit fixed
+/// point at `scale`, with the largest window norm ‖w‖ (the bound of
+/// [`fixed::query_scale`]).
 #[derive(Clone, Debug)]
-enum Pixels {
-    Float(Vec<Vec<f32>>),
-    Fixed {
-        images: Vec<Vec<i16>>,
-        scale: f64,
-        max_norm: f64,
-    },
+struct Fixed {
+    images: Vec<Vec<i16>>,
+    scale: f64,
+    max_norm: f64,
 }
 
-/// A query's window on a scanned level ([`CoarseLevel::query`]): z-scored
-/// (all zeros when flat), Σq and Σq² of those values, and the values in
-/// fixed point at `scale`.
+/// A query's window on a level ([`CoarseLevel::query`],
+/// [`CoarseLevel::query_as_is`]): z-scored (all zeros when flat), Σq and
+/// Σq² of those values, and the values in the level's fixed point at
+/// `scale`.
 #[derive(Clone, Debug)]
 pub(super) struct LevelQuery {
     fixed: Vec<i16>,
@@ -54,15 +51,21 @@ pub(super) struct CoarseLevel {
     mc: usize,
     /// Channels of the representation (stacked: each image is mc × mc·c).
     channels: usize,
-    /// Per checkpoint: the image.
-    pixels: Pixels,
+    /// Per checkpoint: the image in fixed point, which stages 0 and 1 scan
+    /// and the guide's hill climb evaluates ([`CoarseLevel::best`],
+    /// [`CoarseLevel::am`]).
+    fixed: Fixed,
+    /// Per checkpoint: the image in f32 on the full-resolution level, whose
+    /// AM stands for a member's distance ([`CoarseLevel::am_exact`]); none
+    /// on the scanned levels.
+    float: Vec<Vec<f32>>,
     /// Per checkpoint, per offset (row-major over (2h+1)²): (μ, 1/σ) of the
     /// window; 1/σ = 0 for a flat window.
     stats: Vec<Vec<(f64, f64)>>,
-    /// The row kernel for N_c (AVX2 where the CPU has it), chosen once, for
-    /// the f32 level; the fixed-point block kernel, for the scanned ones.
-    row: RowFn,
+    /// The fixed-point kernels for N_c (AVX2 where the CPU has it), chosen
+    /// once: every offset's sums, one window's.
     block16: BlockI16,
+    window16: WindowI16,
     /// [`dot_f64`], likewise.
     dot64: DotF64,
 }
@@ -85,7 +88,7 @@ impl CoarseLevel {
         (base.params.window_px() >= 16).then(|| CoarseLevel::with_factor(base, 4, rep, true))
     }
 
-    /// The level of factor f; its images in fixed point when `scanned`.
+    /// The level of factor f; its images in f32 too unless `scanned`.
     fn with_factor(
         base: &ReferenceBase,
         factor: usize,
@@ -143,16 +146,12 @@ impl CoarseLevel {
             images.push(img);
             stats.push(st);
         }
-        let pixels = if scanned {
-            let max_norm = max_sq.sqrt();
-            let scale = fixed::level_scale(max_abs, max_norm, channels * nc * nc);
-            Pixels::Fixed {
-                images: images.iter().map(|i| fixed::quantize(i, scale)).collect(),
-                scale,
-                max_norm,
-            }
-        } else {
-            Pixels::Float(images)
+        let max_norm = max_sq.sqrt();
+        let scale = fixed::level_scale(max_abs, max_norm, channels * nc * nc);
+        let fixed = Fixed {
+            images: images.iter().map(|i| fixed::quantize(i, scale)).collect(),
+            scale,
+            max_norm,
         };
         CoarseLevel {
             factor,
@@ -160,39 +159,26 @@ impl CoarseLevel {
             h,
             mc,
             channels,
-            pixels,
+            fixed,
+            float: if scanned { Vec::new() } else { images },
             stats,
-            row: row_kernel(nc),
             block16: fixed::block_kernel(nc),
+            window16: fixed::window_kernel(nc),
             dot64: dot_f64_kernel(),
         }
     }
 
-    /// Checkpoint `index`'s f32 image (`None` on a scanned level, or past
-    /// the base).
-    fn float_image(&self, index: usize) -> Option<&[f32]> {
-        match &self.pixels {
-            Pixels::Float(images) => images.get(index).map(|v| &v[..]),
-            Pixels::Fixed { .. } => None,
-        }
-    }
-
     /// The AM (RMS of the z-scored windows) of checkpoint `index`'s window
-    /// at `offset` (level pixels, within ±h) against the z-scored query
-    /// window `q` with Σq, Σq²; ∞ for a flat window.
-    pub(super) fn am(
-        &self,
-        index: usize,
-        offset: (i32, i32),
-        q: &[f32],
-        q_sum: f64,
-        q_sq: f64,
-    ) -> f64 {
-        let Some(img) = self.float_image(index) else {
+    /// at `offset` (level pixels, within ±h) against the query window
+    /// `query`, Σ q·w in fixed point; ∞ for a flat window.
+    pub(super) fn am(&self, index: usize, offset: (i32, i32), query: &LevelQuery) -> f64 {
+        let Some(img) = self.fixed.images.get(index) else {
             return f64::INFINITY;
         };
-        self.am_by(index, offset, (q_sum, q_sq), |ox, oy| {
-            f64::from(self.dot_all(img, ox, oy, q))
+        let unit = 1.0 / (self.fixed.scale * query.scale);
+        self.am_by(index, offset, (query.sum, query.sq), |ox, oy| {
+            let d = (self.window16)(img, self.mc, (ox, oy), &query.fixed, self.nc, self.channels);
+            f64::from(d) * unit
         })
     }
 
@@ -209,7 +195,7 @@ impl CoarseLevel {
         q_sq: f64,
     ) -> f64 {
         let (nc, mc) = (self.nc, self.mc);
-        let Some(img) = self.float_image(index) else {
+        let Some(img) = self.float.get(index) else {
             return f64::INFINITY;
         };
         self.am_by(index, offset, (q_sum, q_sq), |ox, oy| {
@@ -265,27 +251,6 @@ impl CoarseLevel {
         )
     }
 
-    /// Σ q·w over every channel's window at (ox, oy) (level pixels from the
-    /// image's corner): the row kernel on a row of one offset.
-    fn dot_all(&self, img: &[f32], ox: usize, oy: usize, q: &[f32]) -> f32 {
-        let (nc, mc) = (self.nc, self.mc);
-        let img = img.get(ox..).unwrap_or(&[]);
-        (0..self.channels)
-            .map(|c| {
-                let mut d = [0.0f32];
-                (self.row)(
-                    img,
-                    mc,
-                    oy + c * mc,
-                    &q[c * nc * nc..(c + 1) * nc * nc],
-                    nc,
-                    &mut d,
-                );
-                d[0]
-            })
-            .sum()
-    }
-
     /// The query's window on this scanned level: f×f block means of its
     /// N×N structural image, z-scored (all zeros when flat), with Σq, Σq²
     /// and in the level's fixed point.
@@ -302,15 +267,15 @@ impl CoarseLevel {
         }
         let sum = crate::imagery::lane_sum(&v, f64::from);
         let sq = crate::imagery::lane_sum(&v, |x| f64::from(x) * f64::from(x));
-        let (level_scale, max_norm) = match &self.pixels {
-            Pixels::Fixed {
-                scale, max_norm, ..
-            } => (*scale, *max_norm),
-            Pixels::Float(_) => (1.0, 1.0),
-        };
-        let scale = fixed::query_scale(&v, level_scale, max_norm);
+        self.query_as_is(&v, (sum, sq))
+    }
+
+    /// The query window `v` (z-scored, N_c × N_c·channels) with its Σq and
+    /// Σq² as they are, in the level's fixed point.
+    pub(super) fn query_as_is(&self, v: &[f32], (sum, sq): (f64, f64)) -> LevelQuery {
+        let scale = fixed::query_scale(v, sq, self.fixed.scale, self.fixed.max_norm);
         LevelQuery {
-            fixed: fixed::quantize(&v, scale),
+            fixed: fixed::quantize(v, scale),
             scale,
             sum,
             sq,
@@ -318,20 +283,17 @@ impl CoarseLevel {
     }
 
     /// Stage 1 (or 0) for checkpoint `index`: the best offset of this
-    /// scanned level, mapped to structural pixels (f·o), and its AM (RMS of
-    /// the z-scored windows, Σ q·w in fixed point); ∞ on the f32 level.
+    /// level, mapped to structural pixels (f·o), and its AM (RMS of the
+    /// z-scored windows, Σ q·w in fixed point).
     pub(super) fn best(&self, index: usize, query: &LevelQuery) -> ((i32, i32), f64) {
-        let Pixels::Fixed { images, scale, .. } = &self.pixels else {
-            return ((0, 0), f64::INFINITY);
-        };
-        let (Some(img), Some(st)) = (images.get(index), self.stats.get(index)) else {
+        let (Some(img), Some(st)) = (self.fixed.images.get(index), self.stats.get(index)) else {
             return ((0, 0), f64::INFINITY);
         };
         let nc = self.nc;
         let span = 2 * self.h + 1;
         let q = &query.fixed;
         let (q_sum, q_sq) = (query.sum, query.sq);
-        let unit = 1.0 / (scale * query.scale);
+        let unit = 1.0 / (self.fixed.scale * query.scale);
         let len = (self.channels * nc * nc) as f64;
         // Every offset's Σ q·w over the channels.
         // (On the stack for the levels of the defaults: 11 × 11 at f = 2.)

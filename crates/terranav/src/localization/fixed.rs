@@ -33,28 +33,52 @@ pub(super) fn level_scale(max_abs: f64, max_norm: f64, len: usize) -> f64 {
     (MAX_I16 / max_abs).min((LIMIT / (q_norm * max_norm)).sqrt())
 }
 
-/// The scale of a query window `q` (z-scored) on a level of scale
-/// `level_scale` and window norm `max_norm`: at most `MAX_I16 / max|q|`
-/// and at most LIMIT / (‖q‖ · ‖w‖max · level_scale) (Cauchy–Schwarz:
-/// |Σ q·w| ≤ ‖q‖ ‖w‖, for every subset of the products that a kernel's
-/// lane adds). 1 for a flat query.
-pub(super) fn query_scale(q: &[f32], level_scale: f64, max_norm: f64) -> f64 {
-    let (max_abs, sq) = q.iter().fold((0.0f64, 0.0f64), |(m, s), &v| {
-        let v = f64::from(v);
-        (m.max(v.abs()), s + v * v)
-    });
-    if !(max_abs > 0.0 && max_abs.is_finite()) {
+/// The scale of a query window `q` (z-scored, Σq² = `sq`) on a level of
+/// scale `level_scale` and window norm `max_norm`: at most
+/// `MAX_I16 / max|q|` and at most LIMIT / (‖q‖ · ‖w‖max · level_scale)
+/// (Cauchy–Schwarz: |Σ q·w| ≤ ‖q‖ ‖w‖, for every subset of the products
+/// that a kernel's lane adds). 1 for a flat query.
+pub(super) fn query_scale(q: &[f32], sq: f64, level_scale: f64, max_norm: f64) -> f64 {
+    // max|q| from the bits: a non-negative f32's bits order as its value
+    // (an integer maximum, which vectorises; the values are finite).
+    let max_abs = f64::from(f32::from_bits(
+        q.iter()
+            .map(|v| v.to_bits() & 0x7fff_ffff)
+            .max()
+            .unwrap_or(0),
+    ));
+    if !(max_abs > 0.0 && max_abs.is_finite() && sq.is_finite()) {
         return 1.0;
     }
-    let bound = sq.sqrt() * max_norm.max(f64::MIN_POSITIVE) * level_scale;
+    let bound = sq.max(0.0).sqrt() * max_norm.max(f64::MIN_POSITIVE) * level_scale;
     (MAX_I16 / max_abs).min(LIMIT / bound)
 }
 
-/// `v` rounded to integers at `scale` (clamped to ±i16::MAX).
+/// `v` at `scale`, clamped to ±i16::MAX and rounded to the nearest
+/// integer (ties to even): in f32, by adding 1.5·2²³, whose sum's low
+/// mantissa bits are the rounded value — bit operations that vectorise on
+/// every x86-64 (a rounding instruction needs SSE4.1, and a saturating
+/// conversion is scalar code).
 pub(super) fn quantize(v: &[f32], scale: f64) -> Vec<i16> {
-    v.iter()
-        .map(|&x| (f64::from(x) * scale).round().clamp(-MAX_I16, MAX_I16) as i16)
-        .collect()
+    let mut out = vec![0i16; v.len()];
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        avx2::quantize_into(v, scale as f32, &mut out);
+        return out;
+    }
+    quantize_into(v, scale as f32, &mut out);
+    out
+}
+
+/// [`quantize`] into `out` (of `v`'s length).
+#[inline(always)]
+fn quantize_into(v: &[f32], s: f32, out: &mut [i16]) {
+    const MAGIC: f32 = 12_582_912.0; // 1.5·2²³, bits 0x4B40_0000
+    let max = MAX_I16 as f32;
+    for (o, &x) in out.iter_mut().zip(v) {
+        let y = (x * s).clamp(-max, max);
+        *o = ((y + MAGIC).to_bits() as i32 - 0x4B40_0000) as i16;
+    }
 }
 
 /// Every offset's Σ q·w over every channel, in fixed point: (image,
@@ -75,6 +99,64 @@ pub(super) fn block_kernel(n: usize) -> BlockI16 {
     }
     let _ = n;
     dot_block
+}
+
+/// One window's Σ q·w over every channel, in fixed point: (image, side
+/// mc, (ox, oy), query, n, channels) → the sum for the n×n windows at
+/// (ox, oy) of every channel ([`BlockI16`]'s out[oy·span + ox]); 0 when the
+/// window leaves the image or the query is too small.
+pub(super) type WindowI16 = fn(&[i16], usize, (usize, usize), &[i16], usize, usize) -> i32;
+
+/// The window kernel for side `n`, as [`block_kernel`].
+pub(super) fn window_kernel(n: usize) -> WindowI16 {
+    #[cfg(target_arch = "x86_64")]
+    if n.is_multiple_of(8) && std::arch::is_x86_feature_detected!("avx2") {
+        return avx2::dot_window;
+    }
+    let _ = n;
+    dot_window
+}
+
+/// Whether the window at (ox, oy) lies in the image and the query holds
+/// n² values per channel.
+fn window_fits(
+    img: &[i16],
+    mc: usize,
+    (ox, oy): (usize, usize),
+    q: &[i16],
+    n: usize,
+    channels: usize,
+) -> bool {
+    n > 0
+        && ox + n <= mc
+        && oy + n <= mc
+        && img.len() >= channels * mc * mc
+        && q.len() >= channels * n * n
+}
+
+/// [`WindowI16`], scalar.
+fn dot_window(
+    img: &[i16],
+    mc: usize,
+    (ox, oy): (usize, usize),
+    q: &[i16],
+    n: usize,
+    channels: usize,
+) -> i32 {
+    if !window_fits(img, mc, (ox, oy), q, n, channels) {
+        return 0;
+    }
+    let mut s = 0i32;
+    for c in 0..channels {
+        for y in 0..n {
+            let at = (c * mc + oy + y) * mc + ox;
+            let qr = &q[(c * n + y) * n..(c * n + y + 1) * n];
+            for (&a, &b) in img[at..at + n].iter().zip(qr) {
+                s = s.wrapping_add(i32::from(a) * i32::from(b));
+            }
+        }
+    }
+    s
 }
 
 /// Whether the image (side `mc`, `channels` stacked) holds every n×n
@@ -172,6 +254,45 @@ mod avx2 {
         }
     }
 
+    #[target_feature(enable = "avx2")]
+    fn quantize_avx2(v: &[f32], s: f32, out: &mut [i16]) {
+        super::quantize_into(v, s, out);
+    }
+
+    /// [`super::quantize_into`] compiled for AVX2 (the same values);
+    /// called after `is_x86_feature_detected!("avx2")`.
+    pub(super) fn quantize_into(v: &[f32], s: f32, out: &mut [i16]) {
+        // SAFETY: the CPU has AVX2 (checked by the caller, `quantize`);
+        // the function itself is safe code.
+        unsafe { quantize_avx2(v, s, out) }
+    }
+
+    /// [`super::dot_window`] on AVX2; only handed out by
+    /// [`super::window_kernel`] after `is_x86_feature_detected!("avx2")`.
+    pub(super) fn dot_window(
+        img: &[i16],
+        mc: usize,
+        at: (usize, usize),
+        q: &[i16],
+        n: usize,
+        channels: usize,
+    ) -> i32 {
+        if !super::window_fits(img, mc, at, q, n, channels) {
+            return 0;
+        }
+        let ptrs = (img.as_ptr(), q.as_ptr());
+        // SAFETY: AVX2 (window_kernel checked it); `window_fits` checked
+        // the window and the query.
+        unsafe {
+            match n {
+                8 => single::<8>(ptrs, mc, channels, at),
+                16 => single::<16>(ptrs, mc, channels, at),
+                32 => single::<32>(ptrs, mc, channels, at),
+                _ => super::dot_window(img, mc, at, q, n, channels),
+            }
+        }
+    }
+
     /// The eight lanes' sum.
     #[target_feature(enable = "avx2")]
     fn hsum(v: __m256i) -> i32 {
@@ -209,6 +330,53 @@ mod avx2 {
         }
     }
 
+    /// Steps over a channel's window: rows of 16 samples (N ≥ 16) or pairs
+    /// of rows (N = 8), as (image offset, query offset) of step (y, k).
+    #[inline(always)]
+    fn step<const N: usize>(mc: usize, y: usize, k: usize) -> (usize, usize) {
+        if N == 8 {
+            (2 * y * mc, 16 * y)
+        } else {
+            (y * mc + 16 * k, y * N + 16 * k)
+        }
+    }
+
+    /// The steps' counts (rows, pieces per row) of [`step`].
+    const fn steps<const N: usize>() -> (usize, usize) {
+        if N == 8 { (4, 1) } else { (N, N / 16) }
+    }
+
+    /// The sum at one offset (ox, oy) over every channel.
+    ///
+    /// # Safety
+    /// AVX2 and `fits` with n = N, (ox, oy) within the span.
+    #[target_feature(enable = "avx2")]
+    unsafe fn single<const N: usize>(
+        (ip, qp): (*const i16, *const i16),
+        mc: usize,
+        channels: usize,
+        (ox, oy): (usize, usize),
+    ) -> i32 {
+        let (rows, pieces) = steps::<N>();
+        let mut a = _mm256_setzero_si256();
+        for c in 0..channels {
+            let (ic, qc) = ((c * mc + oy) * mc + ox, c * N * N);
+            for y in 0..rows {
+                for k in 0..pieces {
+                    let (di, dq) = step::<N>(mc, y, k);
+                    // SAFETY: inside the window at (ox, oy) and the query
+                    // (`fits`).
+                    unsafe {
+                        let qv = _mm256_loadu_si256(qp.add(qc + dq).cast());
+                        let w = piece::<N>(ip, ic + di, mc);
+                        a = _mm256_add_epi32(a, _mm256_madd_epi16(w, qv));
+                    }
+                }
+            }
+        }
+        hsum(a)
+    }
+
     /// # Safety
     /// AVX2 and `fits` with n = N (8 or a multiple of 16).
     #[target_feature(enable = "avx2")]
@@ -220,18 +388,64 @@ mod avx2 {
         span: usize,
         out: &mut [i32],
     ) {
-        let (ip, qp) = (img.as_ptr(), q.as_ptr());
-        // Steps over a channel's window: rows of 16 samples (N ≥ 16) or
-        // pairs of rows (N = 8), as (image offset, query offset).
-        let (rows, pieces) = if N == 8 { (4, 1) } else { (N, N / 16) };
-        let step = |y: usize, k: usize| {
-            if N == 8 {
-                (2 * y * mc, 16 * y)
-            } else {
-                (y * mc + 16 * k, y * N + 16 * k)
+        let ptrs = (img.as_ptr(), q.as_ptr());
+        let (ip, qp) = ptrs;
+        let (rows, pieces) = steps::<N>();
+        let mut oy = 0;
+        // Rows of offsets in pairs (N ≥ 16): each image row piece of four
+        // neighbouring offsets is read once for both rows (row y of the
+        // upper offsets' windows is row y − 1 of the lower ones'), eight
+        // sums in the registers at a time.
+        while N >= 16 && oy + 2 <= span {
+            let mut ox = 0;
+            while ox + 4 <= span {
+                let mut acc = [[_mm256_setzero_si256(); 4]; 2];
+                for c in 0..channels {
+                    let (ic, qc) = ((c * mc + oy) * mc + ox, c * N * N);
+                    for yi in 0..=N {
+                        for k in 0..pieces {
+                            let (di, dq) = (yi * mc + 16 * k, yi * N + 16 * k);
+                            // SAFETY: image rows oy + yi ≤ oy + N ≤ mc − 1
+                            // of the channel, columns within ox + 3 + N − 1
+                            // ≤ mc − 1 (`fits`); query rows yi − 1 and yi of
+                            // the N, read only where they exist.
+                            unsafe {
+                                let w: [__m256i; 4] =
+                                    std::array::from_fn(|j| piece::<N>(ip, ic + di + j, mc));
+                                if yi < N {
+                                    let qv = _mm256_loadu_si256(qp.add(qc + dq).cast());
+                                    for (a, w) in acc[0].iter_mut().zip(&w) {
+                                        *a = _mm256_add_epi32(*a, _mm256_madd_epi16(*w, qv));
+                                    }
+                                }
+                                if yi >= 1 {
+                                    let qv = _mm256_loadu_si256(qp.add(qc + dq - N).cast());
+                                    for (a, w) in acc[1].iter_mut().zip(&w) {
+                                        *a = _mm256_add_epi32(*a, _mm256_madd_epi16(*w, qv));
+                                    }
+                                }
+                            }
+                        }
+                    }
+                }
+                for (r, acc) in acc.iter().enumerate() {
+                    let mut four = [0i32; 4];
+                    // SAFETY: four i32 into a four-element array.
+                    unsafe { _mm_storeu_si128(four.as_mut_ptr().cast(), hsum4(acc)) };
+                    let at = (oy + r) * span + ox;
+                    out[at..at + 4].copy_from_slice(&four);
+                }
+                ox += 4;
             }
-        };
-        for oy in 0..span {
+            for r in oy..oy + 2 {
+                for x in ox..span {
+                    // SAFETY: (x, r) within the span.
+                    out[r * span + x] = unsafe { single::<N>(ptrs, mc, channels, (x, r)) };
+                }
+            }
+            oy += 2;
+        }
+        for oy in oy..span {
             let mut ox = 0;
             while ox + 4 <= span {
                 let mut acc = [_mm256_setzero_si256(); 4];
@@ -239,7 +453,7 @@ mod avx2 {
                     let (ic, qc) = ((c * mc + oy) * mc + ox, c * N * N);
                     for y in 0..rows {
                         for k in 0..pieces {
-                            let (di, dq) = step(y, k);
+                            let (di, dq) = step::<N>(mc, y, k);
                             // SAFETY: inside the windows of offsets
                             // ox..ox + 4 and the query (`fits`).
                             unsafe {
@@ -258,24 +472,9 @@ mod avx2 {
                 out[oy * span + ox..oy * span + ox + 4].copy_from_slice(&four);
                 ox += 4;
             }
-            for ox in ox..span {
-                let mut a = _mm256_setzero_si256();
-                for c in 0..channels {
-                    let (ic, qc) = ((c * mc + oy) * mc + ox, c * N * N);
-                    for y in 0..rows {
-                        for k in 0..pieces {
-                            let (di, dq) = step(y, k);
-                            // SAFETY: inside the window at (ox, oy) and the
-                            // query (`fits`).
-                            unsafe {
-                                let qv = _mm256_loadu_si256(qp.add(qc + dq).cast());
-                                let w = piece::<N>(ip, ic + di, mc);
-                                a = _mm256_add_epi32(a, _mm256_madd_epi16(w, qv));
-                            }
-                        }
-                    }
-                }
-                out[oy * span + ox] = hsum(a);
+            for x in ox..span {
+                // SAFETY: (x, oy) within the span.
+                out[oy * span + x] = unsafe { single::<N>(ptrs, mc, channels, (x, oy)) };
             }
         }
     }
@@ -398,7 +597,30 @@ mod tests {
             let mut fast = vec![0i32; span * span];
             block_kernel(n)(&img, mc, &q, n, channels, span, &mut fast);
             assert_eq!(fast, want, "chosen kernel, n {n}");
+            for (k, &w) in want.iter().enumerate() {
+                let at = (k % span, k / span);
+                assert_eq!(
+                    dot_window(&img, mc, at, &q, n, channels),
+                    w,
+                    "window, n {n}"
+                );
+                assert_eq!(window_kernel(n)(&img, mc, at, &q, n, channels), w, "n {n}");
+            }
         }
+    }
+
+    #[test]
+    fn quantize_rounds_to_the_nearest_integer_and_clamps() {
+        let v = [
+            0.0f32, 0.26, -0.26, 0.74, -0.74, 1.25, -3.75, 1e9, -1e9, 40.0,
+        ];
+        let want = [0i16, 1, -1, 3, -3, 5, -15, i16::MAX, -i16::MAX, 160];
+        assert_eq!(quantize(&v, 4.0), want);
+        let mut out = [0i16; 10];
+        quantize_into(&v, 4.0, &mut out);
+        assert_eq!(out, want);
+        // Ties to even, as IEEE rounding: 0.5 → 0, 1.5 → 2, −2.5 → −2.
+        assert_eq!(quantize(&[0.5, 1.5, -2.5], 1.0), [0, 2, -2]);
     }
 
     #[test]
@@ -411,6 +633,8 @@ mod tests {
         let mut out = vec![7i32; 4];
         dot_block(&img, 20, &q, 16, 2, 2, &mut out);
         assert_eq!(out, vec![0; 4]);
+        assert_eq!(window_kernel(16)(&img, 20, (5, 0), &q, 16, 1), 0);
+        assert_eq!(dot_window(&img, 20, (0, 0), &q, 16, 2), 0);
     }
 
     #[test]
@@ -427,7 +651,8 @@ mod tests {
             let sd = (w.iter().map(|v| (v - m).powi(2)).sum::<f32>() / len as f32).sqrt();
             w.iter().map(|v| (v - m) / sd).collect()
         };
-        let s_q = query_scale(&qz, s_w, max_norm);
+        let sq = qz.iter().map(|&v| f64::from(v).powi(2)).sum::<f64>();
+        let s_q = query_scale(&qz, sq, s_w, max_norm);
         let (wi, qi) = (quantize(&w, s_w), quantize(&qz, s_q));
         let exact: i64 = wi
             .iter()
@@ -448,6 +673,6 @@ mod tests {
         assert!((back - f).abs() < 1e-3 * f.abs().max(1.0), "{back} vs {f}");
         // A flat level or query has scale 1 and no NaN.
         assert_eq!(level_scale(0.0, 0.0, len), 1.0);
-        assert_eq!(query_scale(&[0.0; 4], s_w, max_norm), 1.0);
+        assert_eq!(query_scale(&[0.0; 4], 0.0, s_w, max_norm), 1.0);
     }
 }

@@ -19,12 +19,11 @@ impl Recognizer {
         let r = p.search_radius_px() as i32;
         let side = (2 * r + 1) as usize;
         let mut memo = vec![f64::NAN; side * side];
-        let qpx = q.structural.pixels();
-        let (q_sum, q_sq) = q.sums;
+        let qw = self.full_window(q);
         let mut eval = |ox: i32, oy: i32| -> f64 {
             let k = (oy + r) as usize * side + (ox + r) as usize;
             if memo[k].is_nan() {
-                memo[k] = self.full.am(index, (ox, oy), qpx, q_sum, q_sq);
+                memo[k] = self.full.am(index, (ox, oy), qw);
             }
             memo[k]
         };
@@ -79,9 +78,8 @@ impl Recognizer {
     ) -> ((i32, i32), f64) {
         let p = &self.base.params;
         let r = p.search_radius_px() as i32;
-        let qpx = q.structural.pixels();
-        let (q_sum, q_sq) = q.sums;
-        let eval = |ox: i32, oy: i32| -> f64 { self.full.am(index, (ox, oy), qpx, q_sum, q_sq) };
+        let qw = self.full_window(q);
+        let eval = |ox: i32, oy: i32| -> f64 { self.full.am(index, (ox, oy), qw) };
         let start = (start.0.clamp(-r, r), start.1.clamp(-r, r));
         let mut best = (start, eval(start.0, start.1));
         let mut seen: Vec<(i32, i32)> = vec![start];
@@ -313,7 +311,6 @@ impl Recognizer {
     /// The guide's AM (2-D RMS of the z-scored windows) of checkpoint
     /// `index` at `offset` (structural pixels, within ±R).
     pub(super) fn window_am(&self, q: &Hyp, index: usize, offset: (i32, i32)) -> f64 {
-        self.full
-            .am(index, offset, q.structural.pixels(), q.sums.0, q.sums.1)
+        self.full.am(index, offset, self.full_window(q))
     }
 }

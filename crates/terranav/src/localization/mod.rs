@@ -183,11 +183,11 @@ impl Default for SearchOptions {
 pub struct Query {
     /// C_s of the query under the reported pose (N×N, z-scored).
     pub structural: GrayImage,
-    /// Working area under the reported pose at the fine sampling ([`BaseParams::fine_working_px`]
-    /// square, z-scored), if made from a frame.
-    ///
-    /// [`BaseParams::fine_working_px`]: crate::io::base::BaseParams::fine_working_px
-    pub fine: Option<GrayImage>,
+    /// Working area under the reported pose at the fine sampling
+    /// ([`Query::fine`]): made with the query without pose search (its fix
+    /// always uses it), on first use with it (a fix under another
+    /// hypothesis corrects the frame again instead).
+    fine: OnceLock<GrayImage>,
     /// The frame's size when it had to be resampled to the base's.
     pub resampled_from: Option<(usize, usize)>,
     /// The pose hypotheses searched.

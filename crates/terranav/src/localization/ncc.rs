@@ -7,7 +7,7 @@ use rustfft::num_complex::Complex;
 
 use super::refine::parabola;
 use super::{Fix, Query, Recognizer};
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::imagery::GrayImage;
 
 impl Recognizer {
@@ -17,12 +17,9 @@ impl Recognizer {
     /// the correlation peak (parabola sub-pixel).
     ///
     /// # Errors
-    /// [`Error::InvalidParameter`] for a query without its fine working area.
+    /// Those of [`Recognizer::query_fine`] (a query without a frame).
     pub fn locate_ncc(&self, q: &Query) -> Result<Fix> {
-        let fine = q
-            .fine
-            .as_ref()
-            .ok_or_else(|| Error::invalid("query", "structural only", "NCC needs a frame"))?;
+        let fine = self.query_fine(q)?;
         if self.ncc_spectra.get().is_none() {
             let mut made = Vec::with_capacity(self.base.checkpoints.len());
             for i in 0..self.base.checkpoints.len() {

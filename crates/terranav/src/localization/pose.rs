@@ -226,6 +226,10 @@ pub(super) type Prepared = (Vec<Features>, Vec<Option<Envelope>>);
 pub(super) struct Hyp {
     pub structural: GrayImage,
     pub sums: (f64, f64),
+    /// The structural image in the full-resolution level's fixed point (the
+    /// guide's hill climb), made on first use
+    /// ([`super::Recognizer::full_window`]).
+    pub full: OnceLock<LevelQuery>,
     /// Stage 1's window (f = 2), made on first use
     /// ([`super::Recognizer::coarse_window`]): the hypotheses of the pose
     /// climb never need it.

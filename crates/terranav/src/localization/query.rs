@@ -63,9 +63,9 @@ impl Recognizer {
             hfov_deg: p.hfov_deg,
             ..*view
         };
-        let fine = structural_image(&frame, &self.fine_config(), Some(&view))?;
         let lattice = Lattice::new(pose);
         let mut q = if lattice.len() == 1 {
+            let fine = structural_image(&frame, &self.fine_config(), Some(&view))?;
             let b = structural_image(&frame, &p.signal, Some(&view))?;
             let o = if p.uses_orientation() {
                 let twice = SignalConfig {
@@ -80,7 +80,9 @@ impl Recognizer {
             } else {
                 None
             };
-            self.query_with_lattice(b, o, lattice)?
+            let q = self.query_with_lattice(b, o, lattice)?;
+            let _ = q.fine.set(fine);
+            q
         } else {
             let patch = QueryPatch::new(&frame, &p.signal.imagery(), &view)?;
             let id = lattice.hypothesis(lattice.identity());
@@ -94,9 +96,31 @@ impl Recognizer {
             q.source = Some(QuerySource { patch, frame, view });
             q
         };
-        q.fine = Some(fine);
         q.resampled_from = resampled_from;
         Ok(q)
+    }
+
+    /// The query's working area under the reported pose at the fine
+    /// sampling ([`crate::io::base::BaseParams::fine_working_px`] square,
+    /// z-scored): made with a query without pose search, else from its
+    /// frame on first use.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] for a query made from a structural
+    /// image alone; those of [`structural_image`].
+    pub fn query_fine<'q>(&self, q: &'q Query) -> Result<&'q GrayImage> {
+        if let Some(f) = q.fine.get() {
+            return Ok(f);
+        }
+        let src = q.source.as_ref().ok_or_else(|| {
+            Error::invalid(
+                "query",
+                "structural only",
+                "the fine working area needs a frame",
+            )
+        })?;
+        let fine = structural_image(&src.frame, &self.fine_config(), Some(&src.view))?;
+        Ok(q.fine.get_or_init(|| fine))
     }
 
     /// The pipeline of the fine working area: the base's, at
@@ -142,12 +166,25 @@ impl Recognizer {
         ));
         Ok(Query {
             structural,
-            fine: None,
+            fine: OnceLock::new(),
             resampled_from: None,
             lattice,
             hyps,
             source: None,
         })
+    }
+
+    /// [`Recognizer::query_from_structural`]'s query with its fine working
+    /// area `fine` (cut from a reference as the structural image was: for
+    /// the metric fix and NCC).
+    pub fn query_from_structural_and_fine(
+        &self,
+        structural: GrayImage,
+        fine: GrayImage,
+    ) -> Result<Query> {
+        let q = self.query_from_structural(structural)?;
+        let _ = q.fine.set(fine);
+        Ok(q)
     }
 
     /// The query under hypothesis `h` (made on first use; `None` when its
@@ -202,6 +239,7 @@ impl Recognizer {
         Some(Hyp {
             structural,
             sums,
+            full: OnceLock::new(),
             coarse: OnceLock::new(),
             tiny: OnceLock::new(),
             pose,
@@ -209,6 +247,13 @@ impl Recognizer {
             orientation: made_o,
             prepared: OnceLock::new(),
         })
+    }
+
+    /// `hyp`'s structural image on the full-resolution level (its values
+    /// and sums as they are, in that level's fixed point).
+    pub(super) fn full_window<'h>(&self, hyp: &'h Hyp) -> &'h LevelQuery {
+        hyp.full
+            .get_or_init(|| self.full.query_as_is(hyp.structural.pixels(), hyp.sums))
     }
 
     /// Stage 1's window of `hyp` (f = 2).

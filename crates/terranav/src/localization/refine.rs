@@ -64,13 +64,7 @@ impl Recognizer {
         let (hyp, fine) = match &under {
             Some((h, f)) => (h, f),
             None => {
-                let fine = q.fine.as_ref().ok_or_else(|| {
-                    Error::invalid(
-                        "query",
-                        "structural only",
-                        "the metric offset needs a frame",
-                    )
-                })?;
+                let fine = self.query_fine(q)?;
                 let hyp = self
                     .hyp(q, q.lattice.identity())
                     .ok_or(Error::FlatTerrain { std_dev: 0.0 })?;
