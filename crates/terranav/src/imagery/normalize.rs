@@ -65,13 +65,17 @@ pub(super) fn normalize(
     normalization: Normalization,
 ) -> Result<()> {
     let (mean, std) = mean_std(values, mask);
-    // The largest |v| inside (values outside count as 0).
-    let scale = f64::from(
+    // The largest |v| inside (values outside count as 0), from the bits: a
+    // non-negative finite f32's bits order as its value, and an integer
+    // maximum vectorises where a float fold is one long chain.
+    let scale = f64::from(f32::from_bits(
         values
             .iter()
             .zip(mask)
-            .fold(0.0f32, |a, (&v, &m)| if m { a.max(v.abs()) } else { a }),
-    );
+            .map(|(&v, &m)| if m { v.to_bits() & 0x7fff_ffff } else { 0 })
+            .max()
+            .unwrap_or(0),
+    ));
     if !(std.is_finite() && std > FLAT_RELATIVE_STD * scale && std > 0.0) {
         return Err(Error::FlatTerrain { std_dev: std });
     }

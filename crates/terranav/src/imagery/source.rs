@@ -290,6 +290,58 @@ impl SourceMap {
         let affine = self.is_affine();
         let p = &self.p;
         let mut out = Vec::with_capacity(n * n);
+        if sub == 1 && affine {
+            // One sample at each pixel's centre: the loop below for sub = 1
+            // (the same positions and values) — the case of a frame turned
+            // and scaled up (a working area of fewer frame pixels than C_s
+            // has). A row's positions, indices and weights first, in f64
+            // alone (⌊x⌋ and the indices by the 2⁵² rounding trick, selects
+            // for the border: it vectorises, a float-to-integer conversion
+            // does not), then the interpolation: [`bilinear`]'s arithmetic.
+            const M52: f64 = 4_503_599_627_370_496.0; // 2⁵²
+            let floor = |x: f64| {
+                // x ≥ 0: x + 2⁵² rounds x to an integer.
+                let r = (x + M52) - M52;
+                if r > x { r - 1.0 } else { r }
+            };
+            let index = |i: f64| ((i + M52).to_bits() - M52.to_bits()) as usize;
+            let (rw, last_x, last_y) = (
+                raster.width as f64,
+                (raster.width - 1) as f64,
+                (raster.height - 1) as f64,
+            );
+            let (ox, oy) = (raster.x0 as f64, raster.y0 as f64);
+            let mut at = vec![[0usize; 4]; n];
+            let mut weights = vec![(0.0f32, 0.0f32); n];
+            for v in 0..n {
+                let vv = v as f64 + 0.5;
+                let mut u0 = 0.5f64;
+                for (a, wt) in at.iter_mut().zip(weights.iter_mut()) {
+                    let x = (p[0][0] * u0 + p[0][1] * vv + p[0][2]).clamp(0.0, fw);
+                    let y = (p[1][0] * u0 + p[1][1] * vv + p[1][2]).clamp(0.0, fh);
+                    u0 += 1.0;
+                    let (lx, ly) = ((x - ox).max(0.0), (y - oy).max(0.0));
+                    let (x0, y0) = (floor(lx).min(last_x), floor(ly).min(last_y));
+                    let dx = if x0 < last_x { 1.0 } else { 0.0 };
+                    let dy = if y0 < last_y { rw } else { 0.0 };
+                    let i00 = y0 * rw + x0;
+                    *wt = ((lx - x0) as f32, (ly - y0) as f32);
+                    *a = [
+                        index(i00),
+                        index(i00 + dx),
+                        index(i00 + dy),
+                        index(i00 + dy + dx),
+                    ];
+                }
+                for (&[i00, i01, i10, i11], &(fx, fy)) in at.iter().zip(&weights) {
+                    let d = raster.data;
+                    let top = d[i00] + fx * (d[i01] - d[i00]);
+                    let bottom = d[i10] + fx * (d[i11] - d[i10]);
+                    out.push(top + fy * (bottom - top));
+                }
+            }
+            return out;
+        }
         for v in 0..n {
             for u in 0..n {
                 let mut acc = 0.0f32;
