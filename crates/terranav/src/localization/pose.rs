@@ -9,7 +9,8 @@
 //! patch ([`crate::imagery::QueryPatch`]) on first use.
 //!
 //! - **Stage 1** compares every candidate on the coarse level under every
-//!   [`COARSE_EVERY`]-th rotation of the lattice (scale as reported: the
+//!   [`COARSE_EVERY`]-th rotation of the lattice through the reported one
+//!   (and an end more than half that from them; scale as reported: the
 //!   coarse level tolerates a few percent) and keeps, per candidate, the
 //!   best (rotation, offset). On a base large enough for stage 0, stage 0
 //!   does that on the f = 4 level and stage 1 compares each candidate it
@@ -47,8 +48,13 @@ pub const MAX_ALTITUDE_SIGMA: f64 = 0.25;
 pub const HEADING_STEP_DEG: f64 = 4.0;
 /// Largest distance between neighbouring scale hypotheses, relative.
 pub const SCALE_STEP: f64 = 0.04;
-/// Stage 1 tries every this-many-th rotation of the lattice.
-pub const COARSE_EVERY: usize = 2;
+/// Stage 1 tries every this-many-th rotation of the lattice (3: no
+/// rotation more than one step, 3.75° at the default σ, from one it tries;
+/// the pose climb takes it from there. Measured against every second, with
+/// both ends: 5 → 3 coarse rotations, about −7 % a frame with the pose
+/// search, the same top-1 in the pose conditions and Landsat near-infrared
+/// 72.0 → 72.6 %, docs/speed.md).
+pub const COARSE_EVERY: usize = 3;
 
 /// Uncertainty of the reported pose (1σ).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -174,13 +180,19 @@ impl Lattice {
     }
 
     /// Stage 1's hypotheses: every [`COARSE_EVERY`]-th rotation through the
-    /// centre (and both ends), reported scale.
+    /// centre, and an end of the lattice more than ⌊COARSE_EVERY/2⌋ steps
+    /// from the nearest of them (so that no rotation is further than that
+    /// from one stage 1 tries: at the default σ, −11.25°, 0 and 11.25° for
+    /// ±15° in 3.75° steps), reported scale.
     pub(super) fn coarse(&self) -> Vec<usize> {
         let n = self.rotations.len();
         let c = n / 2;
         let j = self.scales.len() / 2;
+        let e = COARSE_EVERY;
         let mut out: Vec<usize> = (0..n)
-            .filter(|&i| i.abs_diff(c) % COARSE_EVERY == 0 || i == 0 || i == n - 1)
+            .filter(|&i| {
+                i.abs_diff(c) % e == 0 || ((i == 0 || i + 1 == n) && i.abs_diff(c) % e > e / 2)
+            })
             .map(|i| self.index(i, j))
             .collect();
         out.dedup();
@@ -248,4 +260,51 @@ pub(super) struct Hyp {
     /// Features and DTW envelopes per member (`None`: a representation the
     /// members need is missing).
     pub prepared: OnceLock<Option<Prepared>>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn coarse_rotations(heading_sigma_deg: f64) -> Vec<f64> {
+        let l = Lattice::new(&PoseUncertainty {
+            heading_sigma_deg,
+            altitude_sigma: 0.05,
+        });
+        l.coarse()
+            .into_iter()
+            .map(|h| {
+                assert_eq!(l.hypothesis(h).scale, 1.0);
+                l.hypothesis(h).rotation_deg
+            })
+            .collect()
+    }
+
+    #[test]
+    fn stage_one_tries_rotations_near_every_one_of_the_lattice() {
+        // The default σ: ±15° in 3.75° steps, every third through 0.
+        assert_eq!(coarse_rotations(5.0), vec![-11.25, 0.0, 11.25]);
+        // ±6° in 3° steps: the ends, two steps out, too.
+        assert_eq!(coarse_rotations(2.0), vec![-6.0, 0.0, 6.0]);
+        assert_eq!(coarse_rotations(0.0), vec![0.0]);
+        for sigma in [0.5, 1.0, 2.0, 3.0, 5.0, 7.0, 10.0, 20.0, 45.0] {
+            let l = Lattice::new(&PoseUncertainty {
+                heading_sigma_deg: sigma,
+                altitude_sigma: 0.0,
+            });
+            let (step, _) = l.steps();
+            let tried = coarse_rotations(sigma);
+            for i in 0..l.len() {
+                let r = l.hypothesis(i).rotation_deg;
+                let near = tried
+                    .iter()
+                    .map(|t| (t - r).abs())
+                    .fold(f64::INFINITY, f64::min);
+                assert!(
+                    near <= (COARSE_EVERY / 2) as f64 * step + 1e-9,
+                    "σ {sigma}: {r}° is {near}° from stage 1's rotations"
+                );
+            }
+        }
+    }
 }
