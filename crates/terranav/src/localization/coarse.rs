@@ -37,7 +37,8 @@ pub(super) struct LevelQuery {
 /// its window (from a summed-area table), so a query costs one dot product
 /// per offset. Stage 1 scans the coarse level (f = 2) and stage 0 the level
 /// f = 4, in fixed point; the full-resolution guide evaluates single
-/// offsets of the level f = 1, in f32 and f64.
+/// offsets of the level f = 1, in fixed point for its hill climb and in f64
+/// on the checkpoint's own image for the member's AM.
 #[derive(Clone, Debug)]
 pub(super) struct CoarseLevel {
     /// Downsampling factor f (2 for stage 1; 1 for N < 8, and for the full
@@ -55,10 +56,6 @@ pub(super) struct CoarseLevel {
     /// and the guide's hill climb evaluates ([`CoarseLevel::best`],
     /// [`CoarseLevel::am`]).
     fixed: Fixed,
-    /// Per checkpoint: the image in f32 on the full-resolution level, whose
-    /// AM stands for a member's distance ([`CoarseLevel::am_exact`]); none
-    /// on the scanned levels.
-    float: Vec<Vec<f32>>,
     /// Per checkpoint, per offset (row-major over (2h+1)²): (μ, 1/σ) of the
     /// window; 1/σ = 0 for a flat window.
     stats: Vec<Vec<(f64, f64)>>,
@@ -75,26 +72,21 @@ impl CoarseLevel {
     /// representation `rep`.
     pub(super) fn new(base: &ReferenceBase, rep: Representation) -> CoarseLevel {
         let n = base.params.window_px();
-        CoarseLevel::with_factor(base, if n >= 8 { 2 } else { 1 }, rep, true)
+        CoarseLevel::with_factor(base, if n >= 8 { 2 } else { 1 }, rep)
     }
 
     /// The full-resolution level (f = 1) of the guide.
     pub(super) fn full(base: &ReferenceBase, rep: Representation) -> CoarseLevel {
-        CoarseLevel::with_factor(base, 1, rep, false)
+        CoarseLevel::with_factor(base, 1, rep)
     }
 
     /// The level of stage 0 (f = 4) for large bases; `None` for N < 16.
     pub(super) fn tiny(base: &ReferenceBase, rep: Representation) -> Option<CoarseLevel> {
-        (base.params.window_px() >= 16).then(|| CoarseLevel::with_factor(base, 4, rep, true))
+        (base.params.window_px() >= 16).then(|| CoarseLevel::with_factor(base, 4, rep))
     }
 
-    /// The level of factor f; its images in f32 too unless `scanned`.
-    fn with_factor(
-        base: &ReferenceBase,
-        factor: usize,
-        rep: Representation,
-        scanned: bool,
-    ) -> CoarseLevel {
+    /// The level of factor f.
+    fn with_factor(base: &ReferenceBase, factor: usize, rep: Representation) -> CoarseLevel {
         let p = &base.params;
         let n = p.window_px();
         let r = p.search_radius_px();
@@ -104,21 +96,25 @@ impl CoarseLevel {
         let m = p.structural_px();
         let mc = (m - start) / factor;
         let span = 2 * h + 1;
-        let mut images = Vec::with_capacity(base.checkpoints.len());
         let mut stats = Vec::with_capacity(base.checkpoints.len());
         let channels = rep.channels();
         let len = (channels * nc * nc) as f64;
-        // The largest |v| and window norm, for the fixed-point scale.
-        let (mut max_abs, mut max_sq) = (0.0f64, 0.0f64);
-        for c in &base.checkpoints {
+        let image_of = |c: &crate::io::base::ReferenceCheckpoint| -> Vec<f32> {
             let source = match rep {
                 Representation::Brightness => Some(&c.structural),
                 Representation::Orientation => c.orientation.as_ref(),
             };
-            let img: Vec<f32> = match source {
+            match source {
                 Some(s) => downsample_channels(s, channels, start, factor, mc),
                 None => vec![0.0; channels * mc * mc],
-            };
+            }
+        };
+        // Two passes, one f32 image at a time (the peak memory of a large
+        // base): the window statistics with the largest |v| and window norm
+        // (the fixed-point scale's bounds), then the images at that scale.
+        let (mut max_abs, mut max_sq) = (0.0f64, 0.0f64);
+        for c in &base.checkpoints {
+            let img = image_of(c);
             // Summed-area tables of v and v² of the stacked image: a
             // window's sums over every channel in four lookups per channel.
             let tables = SummedArea::new(&img, mc, (mc, mc * channels));
@@ -143,13 +139,16 @@ impl CoarseLevel {
                 }
             }
             max_abs = img.iter().fold(max_abs, |m, &v| m.max(f64::from(v).abs()));
-            images.push(img);
             stats.push(st);
         }
         let max_norm = max_sq.sqrt();
         let scale = fixed::level_scale(max_abs, max_norm, channels * nc * nc);
         let fixed = Fixed {
-            images: images.iter().map(|i| fixed::quantize(i, scale)).collect(),
+            images: base
+                .checkpoints
+                .iter()
+                .map(|c| fixed::quantize(&image_of(c), scale))
+                .collect(),
             scale,
             max_norm,
         };
@@ -160,7 +159,6 @@ impl CoarseLevel {
             mc,
             channels,
             fixed,
-            float: if scanned { Vec::new() } else { images },
             stats,
             block16: fixed::block_kernel(nc),
             window16: fixed::window_kernel(nc),
@@ -182,22 +180,27 @@ impl CoarseLevel {
         })
     }
 
-    /// [`CoarseLevel::am`] with Σ q·w in f64 ([`dot_f64`] per row): AM of
-    /// the z-scored windows to a relative 1e-12 or so, so that it can stand
-    /// for AM on the z-scored window's signal (eq. 2 on a permutation of the
-    /// same samples) as a member's distance; ∞ for a flat window.
+    /// [`CoarseLevel::am`] with Σ q·w in f64 ([`dot_f64`] per row) on the
+    /// full-resolution level, whose image is checkpoint `index`'s own
+    /// (`image`, its structural or orientation image: f = 1 is a copy, so
+    /// the level keeps none in f32): AM of the z-scored windows to a
+    /// relative 1e-12 or so, so that it can stand for AM on the z-scored
+    /// window's signal (eq. 2 on a permutation of the same samples) as a
+    /// member's distance; ∞ for a flat window, or an image of another size
+    /// or another level.
     pub(super) fn am_exact(
         &self,
-        index: usize,
+        (index, image): (usize, &[f32]),
         offset: (i32, i32),
         q: &[f32],
         q_sum: f64,
         q_sq: f64,
     ) -> f64 {
         let (nc, mc) = (self.nc, self.mc);
-        let Some(img) = self.float.get(index) else {
+        let img = image;
+        if self.factor != 1 || img.len() != self.channels * mc * mc {
             return f64::INFINITY;
-        };
+        }
         self.am_by(index, offset, (q_sum, q_sq), |ox, oy| {
             let mut d = 0.0f64;
             for c in 0..self.channels {

@@ -152,13 +152,24 @@ impl Recognizer {
     /// [`Recognizer::by_guide`]'s AM of `hyp` at checkpoint `index`'s window
     /// at `offset`.
     pub(super) fn guide_am(&self, hyp: &Hyp, index: usize, offset: (i32, i32)) -> f64 {
-        self.full.am_exact(
-            index,
-            offset,
-            hyp.structural.pixels(),
-            hyp.sums.0,
-            hyp.sums.1,
-        )
+        let image = self
+            .base
+            .checkpoints
+            .get(index)
+            .and_then(|c| match self.guide {
+                Representation::Brightness => Some(&c.structural),
+                Representation::Orientation => c.orientation.as_ref(),
+            });
+        match image {
+            Some(image) => self.full.am_exact(
+                (index, image.pixels()),
+                offset,
+                hyp.structural.pixels(),
+                hyp.sums.0,
+                hyp.sums.1,
+            ),
+            None => f64::INFINITY,
+        }
     }
 
     /// Whether member `mi` reads a window of the nine (its features are
