@@ -268,9 +268,7 @@ impl CoarseLevel {
         for x in &mut v {
             *x = ((f64::from(*x) - mean) * inv) as f32;
         }
-        let sum = crate::imagery::lane_sum(&v, f64::from);
-        let sq = crate::imagery::lane_sum(&v, |x| f64::from(x) * f64::from(x));
-        self.query_as_is(&v, (sum, sq))
+        self.query_as_is(&v, super::query::sum_and_squares(&v))
     }
 
     /// The query window `v` (z-scored, N_c × N_c·channels) with its Σq and

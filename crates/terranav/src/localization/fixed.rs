@@ -90,11 +90,15 @@ fn quantize_into(v: &[f32], s: f32, out: &mut [i16]) {
 /// searched window).
 pub(super) type BlockI16 = fn(&[i16], usize, &[i16], usize, usize, usize, &mut [i32]);
 
+/// The window sides the AVX2 kernels are compiled for: the levels of
+/// N = 16, 32 and 64 (f = 4, 2, 1).
+const AVX2_SIDES: [usize; 4] = [8, 16, 32, 64];
+
 /// The block kernel for window side `n`: AVX2 where the CPU has it and n
-/// is a multiple of 8, else the scalar one (the same integers).
+/// is one of [`AVX2_SIDES`], else the scalar one (the same integers).
 pub(super) fn block_kernel(n: usize) -> BlockI16 {
     #[cfg(target_arch = "x86_64")]
-    if n.is_multiple_of(8) && std::arch::is_x86_feature_detected!("avx2") {
+    if AVX2_SIDES.contains(&n) && std::arch::is_x86_feature_detected!("avx2") {
         return avx2::dot_block;
     }
     let _ = n;
@@ -110,7 +114,7 @@ pub(super) type WindowI16 = fn(&[i16], usize, (usize, usize), &[i16], usize, usi
 /// The window kernel for side `n`, as [`block_kernel`].
 pub(super) fn window_kernel(n: usize) -> WindowI16 {
     #[cfg(target_arch = "x86_64")]
-    if n.is_multiple_of(8) && std::arch::is_x86_feature_detected!("avx2") {
+    if AVX2_SIDES.contains(&n) && std::arch::is_x86_feature_detected!("avx2") {
         return avx2::dot_window;
     }
     let _ = n;
@@ -196,17 +200,7 @@ fn dot_block(
     }
     for oy in 0..span {
         for ox in 0..span {
-            let mut s = 0i32;
-            for c in 0..channels {
-                for y in 0..n {
-                    let at = (c * mc + oy + y) * mc + ox;
-                    let qr = &q[(c * n + y) * n..(c * n + y + 1) * n];
-                    for (&a, &b) in img[at..at + n].iter().zip(qr) {
-                        s = s.wrapping_add(i32::from(a) * i32::from(b));
-                    }
-                }
-            }
-            out[oy * span + ox] = s;
+            out[oy * span + ox] = dot_window(img, mc, (ox, oy), q, n, channels);
         }
     }
 }
@@ -248,7 +242,7 @@ mod avx2 {
                 8 => block::<8>(img, mc, q, channels, span, out),
                 16 => block::<16>(img, mc, q, channels, span, out),
                 32 => block::<32>(img, mc, q, channels, span, out),
-                _ if n.is_multiple_of(8) => block_any(img, mc, q, n, channels, span, out),
+                64 => block::<64>(img, mc, q, channels, span, out),
                 _ => super::dot_block(img, mc, q, n, channels, span, out),
             }
         }
@@ -288,6 +282,7 @@ mod avx2 {
                 8 => single::<8>(ptrs, mc, channels, at),
                 16 => single::<16>(ptrs, mc, channels, at),
                 32 => single::<32>(ptrs, mc, channels, at),
+                64 => single::<64>(ptrs, mc, channels, at),
                 _ => super::dot_window(img, mc, at, q, n, channels),
             }
         }
@@ -478,59 +473,6 @@ mod avx2 {
             }
         }
     }
-
-    /// Any n that is a multiple of 8, one offset at a time: 16 samples of
-    /// a row per step, then the last 8 where n % 16 == 8.
-    ///
-    /// # Safety
-    /// AVX2 and `fits` with n % 8 == 0.
-    #[target_feature(enable = "avx2")]
-    unsafe fn block_any(
-        img: &[i16],
-        mc: usize,
-        q: &[i16],
-        n: usize,
-        channels: usize,
-        span: usize,
-        out: &mut [i32],
-    ) {
-        let (ip, qp) = (img.as_ptr(), q.as_ptr());
-        for oy in 0..span {
-            for ox in 0..span {
-                let mut a = _mm256_setzero_si256();
-                let mut tail = _mm_setzero();
-                for c in 0..channels {
-                    for y in 0..n {
-                        let (at, qt) = ((c * mc + oy + y) * mc + ox, (c * n + y) * n);
-                        let mut k = 0;
-                        // SAFETY: row y of the window and of the query
-                        // (`fits`), k + 16 ≤ n, then the last 8.
-                        unsafe {
-                            while k + 16 <= n {
-                                let w = _mm256_loadu_si256(ip.add(at + k).cast());
-                                let qv = _mm256_loadu_si256(qp.add(qt + k).cast());
-                                a = _mm256_add_epi32(a, _mm256_madd_epi16(w, qv));
-                                k += 16;
-                            }
-                            if k < n {
-                                let w = _mm_loadu_si128(ip.add(at + k).cast());
-                                let qv = _mm_loadu_si128(qp.add(qt + k).cast());
-                                tail =
-                                    _mm_add_epi32(tail, std::arch::x86_64::_mm_madd_epi16(w, qv));
-                            }
-                        }
-                    }
-                }
-                out[oy * span + ox] =
-                    hsum(a).wrapping_add(hsum(_mm256_set_m128i(tail, _mm_setzero())));
-            }
-        }
-    }
-
-    #[target_feature(enable = "avx2")]
-    fn _mm_setzero() -> __m128i {
-        std::arch::x86_64::_mm_setzero_si128()
-    }
 }
 
 #[cfg(test)]
@@ -571,11 +513,13 @@ mod tests {
     fn every_kernel_gives_the_exact_integer_sums() {
         let mut rng = ChaCha8Rng::seed_from_u64(5);
         // n, span, channels: the defaults' levels (N = 32: 16 at f = 2, 8 at
-        // f = 4; 3 channels of orientation), N = 64's, and the generic ones.
+        // f = 4, 32 at f = 1; 3 channels of orientation), N = 64's full
+        // level, and sides the scalar kernel alone serves.
         for (n, span, channels) in [
             (16usize, 11usize, 3usize),
             (8, 5, 1),
             (32, 9, 1),
+            (64, 3, 2),
             (24, 7, 2),
             (40, 3, 1),
             (5, 6, 3),

@@ -382,7 +382,7 @@ impl Recognizer {
 }
 
 /// Σv and Σv² of `px`, in f64 ([`crate::imagery::lane_sum`]).
-fn sum_and_squares(px: &[f32]) -> (f64, f64) {
+pub(super) fn sum_and_squares(px: &[f32]) -> (f64, f64) {
     (
         crate::imagery::lane_sum(px, f64::from),
         crate::imagery::lane_sum(px, |v| f64::from(v) * f64::from(v)),
