@@ -150,49 +150,260 @@ impl QueryPatch {
     /// one bilinear sample of the box means at its rotated and scaled
     /// centre; the positions and weights are the same for every channel.
     fn sample<const C: usize>(&self, px: &[[f32; C]], h: PoseHypothesis, values: &mut [f32]) {
+        let map = self.affine(h);
+        let (w, hh, out) = (map.w, map.hh, map.out);
+        debug_assert_eq!(values.len(), C * out * out);
+        let finite = [map.xu, map.yu, map.xv, map.yv]
+            .iter()
+            .all(|v| v.is_finite());
+        if w == 0 || hh == 0 || !finite || px.len() < w * hh || values.len() < C * out * out {
+            return;
+        }
+        #[cfg(target_arch = "x86_64")]
+        if avx2::usable(w * hh) {
+            avx2::sample(&map, px, values);
+            return;
+        }
+        sample_scalar(&map, px, values);
+    }
+
+    /// The map of [`QueryPatch::sample`] under `h`.
+    fn affine(&self, h: PoseHypothesis) -> Affine {
         // The map from output coordinates to the patch is affine:
         // (x, y) = c + k·R·((u + ½ − out/2)·f, (v + ½ − out/2)·f), stepped
         // per row and column; the box mean at (x, y) of the patch is the
         // box image's pixel (x − ½, y − ½).
         let out = self.n;
         let f = PATCH_FACTOR as f64;
-        let (w, hh) = (self.patch.width() - 1, self.patch.height() - 1);
-        let c = (self.patch.width() as f64 - 1.0) / 2.0 - 0.5;
         let (sin, cos) = h.rotation_deg.to_radians().sin_cos();
         let k = 1.0 / h.scale;
-        // d(x, y)/du and d(x, y)/dv.
-        let (xu, yu) = (k * cos * f, -k * sin * f);
-        let (xv, yv) = (k * sin * f, k * cos * f);
-        let corner = 0.5 - out as f64 / 2.0;
-        let (xmax, ymax) = ((w - 1) as f64, (hh - 1) as f64);
-        let nn = out * out;
-        debug_assert_eq!(values.len(), C * nn);
-        if px.len() < w * hh || values.len() < C * nn {
-            return;
+        Affine {
+            // d(x, y)/du and d(x, y)/dv.
+            xu: k * cos * f,
+            yu: -k * sin * f,
+            xv: k * sin * f,
+            yv: k * cos * f,
+            c: (self.patch.width() as f64 - 1.0) / 2.0 - 0.5,
+            corner: 0.5 - out as f64 / 2.0,
+            w: self.patch.width() - 1,
+            hh: self.patch.height() - 1,
+            out,
         }
-        // Per output row: each sample's four box-mean indices and weights
-        // first (the f64 positions of before, step by step), then the
-        // channels' interpolation from them.
-        let mut at: Vec<(usize, usize, usize, usize)> = vec![(0, 0, 0, 0); out];
-        let mut weights: Vec<(f32, f32)> = vec![(0.0, 0.0); out];
-        for v in 0..out {
-            let b = v as f64 + corner;
-            let (x0, y0) = (c + corner * xu + b * xv, c + corner * yu + b * yv);
-            for (u, (a, wt)) in at.iter_mut().zip(weights.iter_mut()).enumerate() {
-                let x = (x0 + u as f64 * xu).clamp(0.0, xmax);
-                let y = (y0 + u as f64 * yu).clamp(0.0, ymax);
-                let (ix, iy) = (x as usize, y as usize);
-                let (jx, jy) = ((ix + 1).min(w - 1), (iy + 1).min(hh - 1));
-                *wt = ((x - ix as f64) as f32, (y - iy as f64) as f32);
-                *a = (iy * w + ix, iy * w + jx, jy * w + ix, jy * w + jx);
+    }
+}
+
+/// The affine map of [`QueryPatch::sample`] from the output's pixels to
+/// the box image's (`w` × `hh` box means, an `out` × `out` output): pixel
+/// (u, v) samples (x, y) = (c + (corner + u)·xu + (corner + v)·xv, c +
+/// (corner + u)·yu + (corner + v)·yv), clamped to the image.
+struct Affine {
+    xu: f64,
+    yu: f64,
+    xv: f64,
+    yv: f64,
+    c: f64,
+    corner: f64,
+    w: usize,
+    hh: usize,
+    out: usize,
+}
+
+impl Affine {
+    /// Row `v`'s first position, before clamping.
+    fn row_start(&self, v: usize) -> (f64, f64) {
+        let b = v as f64 + self.corner;
+        (
+            self.c + self.corner * self.xu + b * self.xv,
+            self.c + self.corner * self.yu + b * self.yv,
+        )
+    }
+
+    /// Pixel `u` of the row starting at `(x0, y0)`: its four box means'
+    /// indices and its weights (x, y fractions).
+    fn at(&self, (x0, y0): (f64, f64), u: usize) -> ((usize, usize, usize, usize), (f32, f32)) {
+        let (w, hh) = (self.w, self.hh);
+        let x = (x0 + u as f64 * self.xu).clamp(0.0, (w - 1) as f64);
+        let y = (y0 + u as f64 * self.yu).clamp(0.0, (hh - 1) as f64);
+        let (ix, iy) = (x as usize, y as usize);
+        let (jx, jy) = ((ix + 1).min(w - 1), (iy + 1).min(hh - 1));
+        (
+            (iy * w + ix, iy * w + jx, jy * w + ix, jy * w + jx),
+            ((x - ix as f64) as f32, (y - iy as f64) as f32),
+        )
+    }
+}
+
+/// [`QueryPatch::sample`] pixel by pixel (the oracle of the AVX2 kernel):
+/// per output row, each sample's four box-mean indices and weights first,
+/// then the channels' interpolation from them.
+fn sample_scalar<const C: usize>(map: &Affine, px: &[[f32; C]], values: &mut [f32]) {
+    let out = map.out;
+    let nn = out * out;
+    let mut at: Vec<(usize, usize, usize, usize)> = vec![(0, 0, 0, 0); out];
+    let mut weights: Vec<(f32, f32)> = vec![(0.0, 0.0); out];
+    for v in 0..out {
+        let start = map.row_start(v);
+        for (u, (a, wt)) in at.iter_mut().zip(weights.iter_mut()).enumerate() {
+            (*a, *wt) = map.at(start, u);
+        }
+        let row = v * out;
+        for (u, (&(i00, i01, i10, i11), &(fx, fy))) in at.iter().zip(&weights).enumerate() {
+            let (p00, p01, p10, p11) = (px[i00], px[i01], px[i10], px[i11]);
+            for k in 0..C {
+                values[k * nn + row + u] = lerp2(p00[k], p01[k], p10[k], p11[k], fx, fy);
             }
+        }
+    }
+}
+
+/// The bilinear interpolation of four corner values, in the order the AVX2
+/// kernel repeats (no fused multiply-add: the same roundings).
+fn lerp2(p00: f32, p01: f32, p10: f32, p11: f32, fx: f32, fy: f32) -> f32 {
+    let top = p00 * (1.0 - fx) + p01 * fx;
+    let bottom = p10 * (1.0 - fx) + p11 * fx;
+    top * (1.0 - fy) + bottom * fy
+}
+
+/// [`sample_scalar`] on AVX2: the positions eight output pixels at a time
+/// in f64 lanes (the same operations as [`Affine::at`]), then per pixel
+/// the interpolation of [`lerp2`] with the three orientation channels of
+/// a corner in one SSE register (one load per corner); bit for bit the
+/// scalar result (tested). Gathers (`vpgatherdps`) were slower on this
+/// project's machines.
+#[cfg(target_arch = "x86_64")]
+mod avx2 {
+    #![allow(unsafe_code)]
+    use std::arch::x86_64::{
+        __m128, __m128i, __m256d, _mm_add_ps, _mm_loadu_ps, _mm_mul_ps, _mm_set1_ps, _mm_storeu_ps,
+        _mm256_add_epi32, _mm256_add_pd, _mm256_cvtepi32_pd, _mm256_cvtpd_ps, _mm256_cvttpd_epi32,
+        _mm256_max_pd, _mm256_min_epi32, _mm256_min_pd, _mm256_mul_pd, _mm256_mullo_epi32,
+        _mm256_set_m128, _mm256_set_m128i, _mm256_set_pd, _mm256_set1_epi32, _mm256_set1_pd,
+        _mm256_setzero_pd, _mm256_storeu_ps, _mm256_storeu_si256, _mm256_sub_pd,
+    };
+
+    use super::{Affine, lerp2};
+
+    /// Whether the kernel runs here: AVX2, and every box-mean index (below
+    /// `len`) fits in an i32.
+    pub(super) fn usable(len: usize) -> bool {
+        len < i32::MAX as usize && std::arch::is_x86_feature_detected!("avx2")
+    }
+
+    /// [`super::sample_scalar`] on AVX2; called after [`usable`] and the
+    /// caller's checks (w, hh ≥ 1, `px` holds w·hh box means, `values`
+    /// C·out² samples).
+    pub(super) fn sample<const C: usize>(map: &Affine, px: &[[f32; C]], values: &mut [f32]) {
+        // SAFETY: the CPU has AVX2 (`usable`); the function reads memory
+        // only where its comments say why that is inside `px`.
+        unsafe { sample_avx2::<C>(map, px, values) }
+    }
+
+    #[target_feature(enable = "avx2")]
+    fn sample_avx2<const C: usize>(map: &Affine, px: &[[f32; C]], values: &mut [f32]) {
+        let out = map.out;
+        let nn = out * out;
+        let (w, hh) = (map.w, map.hh);
+        let base = px.as_ptr().cast::<f32>();
+        let zero = _mm256_setzero_pd();
+        let (xmax, ymax) = (
+            _mm256_set1_pd((w - 1) as f64),
+            _mm256_set1_pd((hh - 1) as f64),
+        );
+        let (xu, yu) = (_mm256_set1_pd(map.xu), _mm256_set1_pd(map.yu));
+        let (wm1, hm1) = (
+            _mm256_set1_epi32(w as i32 - 1),
+            _mm256_set1_epi32(hh as i32 - 1),
+        );
+        let (stride, one) = (_mm256_set1_epi32(w as i32), _mm256_set1_epi32(1));
+        // Four pixels of one axis from `start`: the clamped positions
+        // truncated, and their fractions. max/min return their second
+        // operand for a NaN, so a position is always in 0..=max.
+        let lanes = |start: f64, step: __m256d, max: __m256d, u: usize| -> (__m128i, __m128) {
+            let uf = _mm256_set_pd((u + 3) as f64, (u + 2) as f64, (u + 1) as f64, u as f64);
+            let x = _mm256_add_pd(_mm256_set1_pd(start), _mm256_mul_pd(uf, step));
+            let x = _mm256_min_pd(_mm256_max_pd(x, zero), max);
+            let ix = _mm256_cvttpd_epi32(x);
+            (
+                ix,
+                _mm256_cvtpd_ps(_mm256_sub_pd(x, _mm256_cvtepi32_pd(ix))),
+            )
+        };
+        // Eight pixels: the four corners' indices and the two fractions.
+        let eight = |(x0, y0): (f64, f64), u: usize| -> ([[i32; 8]; 4], [[f32; 8]; 2]) {
+            let (ixl, fxl) = lanes(x0, xu, xmax, u);
+            let (ixh, fxh) = lanes(x0, xu, xmax, u + 4);
+            let (iyl, fyl) = lanes(y0, yu, ymax, u);
+            let (iyh, fyh) = lanes(y0, yu, ymax, u + 4);
+            let (ix, iy) = (_mm256_set_m128i(ixh, ixl), _mm256_set_m128i(iyh, iyl));
+            let jx = _mm256_min_epi32(_mm256_add_epi32(ix, one), wm1);
+            let jy = _mm256_min_epi32(_mm256_add_epi32(iy, one), hm1);
+            let (ry, sy) = (
+                _mm256_mullo_epi32(iy, stride),
+                _mm256_mullo_epi32(jy, stride),
+            );
+            let mut at = [[0i32; 8]; 4];
+            let mut f = [[0f32; 8]; 2];
+            let corners = [
+                _mm256_add_epi32(ry, ix),
+                _mm256_add_epi32(ry, jx),
+                _mm256_add_epi32(sy, ix),
+                _mm256_add_epi32(sy, jx),
+            ];
+            // SAFETY: each array holds eight lanes.
+            unsafe {
+                for (d, c) in at.iter_mut().zip(corners) {
+                    _mm256_storeu_si256(d.as_mut_ptr().cast(), c);
+                }
+                _mm256_storeu_ps(f[0].as_mut_ptr(), _mm256_set_m128(fxh, fxl));
+                _mm256_storeu_ps(f[1].as_mut_ptr(), _mm256_set_m128(fyh, fyl));
+            }
+            (at, f)
+        };
+        for v in 0..out {
+            let start = map.row_start(v);
             let row = v * out;
-            for (u, (&(i00, i01, i10, i11), &(fx, fy))) in at.iter().zip(&weights).enumerate() {
+            let mut u = 0;
+            while u + 8 <= out {
+                let (at, f) = eight(start, u);
+                for l in 0..8 {
+                    let (fx, fy) = (f[0][l], f[1][l]);
+                    let i = at.map(|r| r[l] as usize);
+                    let dst = row + u + l;
+                    if C == 3 && i[3] + 1 < px.len() {
+                        // SAFETY: corner 3 has the largest index and it is
+                        // below px.len() − 1, so each corner's four f32
+                        // (its three channels and the next value, weighted
+                        // but not stored) lie inside `px`.
+                        let s = unsafe {
+                            let ld = |j: usize| _mm_loadu_ps(base.add(3 * i[j]));
+                            let (gx, fx) = (_mm_set1_ps(1.0 - fx), _mm_set1_ps(fx));
+                            let top = _mm_add_ps(_mm_mul_ps(ld(0), gx), _mm_mul_ps(ld(1), fx));
+                            let bottom = _mm_add_ps(_mm_mul_ps(ld(2), gx), _mm_mul_ps(ld(3), fx));
+                            _mm_add_ps(
+                                _mm_mul_ps(top, _mm_set1_ps(1.0 - fy)),
+                                _mm_mul_ps(bottom, _mm_set1_ps(fy)),
+                            )
+                        };
+                        let mut lanes = [0f32; 4];
+                        // SAFETY: `lanes` holds four f32.
+                        unsafe { _mm_storeu_ps(lanes.as_mut_ptr(), s) };
+                        for (k, &x) in lanes.iter().take(C).enumerate() {
+                            values[k * nn + dst] = x;
+                        }
+                    } else {
+                        let (p00, p01, p10, p11) = (px[i[0]], px[i[1]], px[i[2]], px[i[3]]);
+                        for k in 0..C {
+                            values[k * nn + dst] = lerp2(p00[k], p01[k], p10[k], p11[k], fx, fy);
+                        }
+                    }
+                }
+                u += 8;
+            }
+            for u in u..out {
+                let ((i00, i01, i10, i11), (fx, fy)) = map.at(start, u);
                 let (p00, p01, p10, p11) = (px[i00], px[i01], px[i10], px[i11]);
                 for k in 0..C {
-                    let top = p00[k] * (1.0 - fx) + p01[k] * fx;
-                    let bottom = p10[k] * (1.0 - fx) + p11[k] * fx;
-                    values[k * nn + row + u] = top * (1.0 - fy) + bottom * fy;
+                    values[k * nn + row + u] = lerp2(p00[k], p01[k], p10[k], p11[k], fx, fy);
                 }
             }
         }
@@ -324,6 +535,45 @@ mod tests {
         };
         signal.working_area.fraction = 0.7;
         (frame, signal)
+    }
+
+    #[test]
+    fn the_sampling_kernel_is_the_scalar_one_bit_for_bit() {
+        // Poses out to where the samples leave the patch (clamped).
+        let (frame, signal) = atlanta_frame(-30.0, 15.0, 11.0);
+        let patch =
+            QueryPatch::new(&frame, &signal, &ViewGeometry::level(11.0, 50.0, 60.0)).unwrap();
+        let orientation = {
+            let [m, c, s] = orientation_channels(&patch.patch);
+            let [m, c, s] = [m.pixels(), c.pixels(), s.pixels()];
+            let px: Vec<[f32; 3]> = (0..m.len()).map(|k| [m[k], c[k], s[k]]).collect();
+            box2(&px, patch.patch.width(), patch.patch.height())
+        };
+        let n = patch.n;
+        for (rot, scale) in [
+            (0.0, 1.0),
+            (3.75, 1.0375),
+            (-15.0, 0.85),
+            (41.0, 0.6),
+            (-90.0, 1.3),
+        ] {
+            let h = PoseHypothesis {
+                rotation_deg: rot,
+                scale,
+            };
+            let mut b = vec![0.0; n * n];
+            let mut o = vec![0.0; 3 * n * n];
+            patch.sample(&patch.brightness, h, &mut b);
+            patch.sample(&orientation, h, &mut o);
+            let map = patch.affine(h);
+            let mut b0 = vec![0.0; n * n];
+            let mut o0 = vec![0.0; 3 * n * n];
+            sample_scalar(&map, &patch.brightness, &mut b0);
+            sample_scalar(&map, &orientation, &mut o0);
+            assert!(b0.iter().any(|&v| v != 0.0) && o0.iter().any(|&v| v != 0.0));
+            assert_eq!(b, b0, "brightness at {rot}°, ×{scale}");
+            assert_eq!(o, o0, "orientation at {rot}°, ×{scale}");
+        }
     }
 
     #[test]
