@@ -218,6 +218,25 @@ impl Lattice {
         out
     }
 
+    /// The neighbour of `h` one step up (`up`) or down along `axis` (0:
+    /// rotation, 1: scale), `None` past the lattice's end.
+    pub(super) fn step(&self, h: usize, axis: usize, up: bool) -> Option<usize> {
+        let (i, j) = self.coords(h);
+        let (at, len) = if axis == 0 {
+            (i, self.rotations.len())
+        } else {
+            (j, self.scales.len())
+        };
+        let to = if up { at + 1 } else { at.checked_sub(1)? };
+        (to < len).then(|| {
+            if axis == 0 {
+                self.index(to, j)
+            } else {
+                self.index(i, to)
+            }
+        })
+    }
+
     /// The distance between neighbouring rotations (degrees) and scales
     /// (0 for an axis with one point).
     pub(super) fn steps(&self) -> (f64, f64) {
@@ -278,6 +297,38 @@ mod tests {
                 l.hypothesis(h).rotation_deg
             })
             .collect()
+    }
+
+    #[test]
+    fn a_step_along_an_axis_is_the_neighbour_there_or_none_past_the_end() {
+        let l = Lattice::new(&PoseUncertainty::default());
+        let (dr, ds) = l.steps();
+        for h in 0..l.len() {
+            let p = l.hypothesis(h);
+            for (axis, up) in [(0, false), (0, true), (1, false), (1, true)] {
+                let sign = if up { 1.0 } else { -1.0 };
+                let want = if axis == 0 {
+                    (p.rotation_deg + sign * dr, p.scale)
+                } else {
+                    (p.rotation_deg, p.scale + sign * ds)
+                };
+                match l.step(h, axis, up) {
+                    Some(k) => {
+                        let got = l.hypothesis(k);
+                        assert!(l.neighbours(h).contains(&k));
+                        assert!((got.rotation_deg - want.0).abs() < 1e-9);
+                        assert!((got.scale - want.1).abs() < 1e-9);
+                    }
+                    None => {
+                        let nearest = l.hypothesis(l.nearest(PoseHypothesis {
+                            rotation_deg: want.0,
+                            scale: want.1,
+                        }));
+                        assert_eq!(nearest, p, "{h} axis {axis} up {up}: past the end");
+                    }
+                }
+            }
+        }
     }
 
     #[test]

@@ -102,30 +102,39 @@ impl Recognizer {
         let Some(src) = &q.source else {
             return (at, (None, None));
         };
-        let am = |pose: PoseHypothesis| {
-            self.hyp_from_patch(&src.patch, pose)
-                .map_or(f64::NAN, |x| self.refine_guide(&x, index, offset).1)
+        // A lattice point's query is the search's (sampled once); beyond the
+        // lattice's ends it is sampled here.
+        let am = |pose: PoseHypothesis, at: Option<usize>| match at {
+            Some(k) => self
+                .hyp(q, k)
+                .map_or(f64::NAN, |x| self.refine_guide(x, index, offset).1),
+            None => self
+                .hyp_from_patch(&src.patch, pose)
+                .map_or(f64::NAN, |x| self.refine_guide(&x, index, offset).1),
         };
         let c = self
             .hyp(q, h)
             .map_or(f64::NAN, |x| self.refine_guide(x, index, offset).1);
         let (rotation_step, scale_step) = q.lattice.steps();
-        let along = |step: f64, shifted: &dyn Fn(f64) -> PoseHypothesis| -> f64 {
+        let along = |step: f64, axis: usize, shifted: &dyn Fn(f64) -> PoseHypothesis| -> f64 {
             if step <= 0.0 || !c.is_finite() {
                 return 0.0;
             }
-            let (l, r) = (am(shifted(-step)), am(shifted(step)));
+            let (l, r) = (
+                am(shifted(-step), q.lattice.step(h, axis, false)),
+                am(shifted(step), q.lattice.step(h, axis, true)),
+            );
             if l.is_finite() && r.is_finite() {
                 step * parabola(l, c, r)
             } else {
                 0.0
             }
         };
-        let rot = along(rotation_step, &|d| PoseHypothesis {
+        let rot = along(rotation_step, 0, &|d| PoseHypothesis {
             rotation_deg: at.rotation_deg + d,
             ..at
         });
-        let scale = along(scale_step, &|d| PoseHypothesis {
+        let scale = along(scale_step, 1, &|d| PoseHypothesis {
             scale: at.scale + d,
             ..at
         });
