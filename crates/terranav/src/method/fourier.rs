@@ -176,6 +176,27 @@ impl Fourier {
     /// by an exact power of two: no overflow or underflow, for any finite
     /// signal, and bit-identical features otherwise.
     pub fn prepare_with_scratch(&self, signal: &Signal, scratch: &mut FourierScratch) -> Features {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            #[allow(unsafe_code)]
+            // SAFETY: the CPU has AVX2; the function itself is safe code.
+            return unsafe { self.prepare_avx2(signal, scratch) };
+        }
+        self.prepare_of(signal, scratch)
+    }
+
+    /// [`Fourier::prepare_of`] compiled for AVX2: the loops over the samples
+    /// and bins (largest magnitude, energy, |X_k|, the division by the norm)
+    /// in four lanes, each value by the same operations, so the same
+    /// features (tested). The transform itself picks its own kernels.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn prepare_avx2(&self, signal: &Signal, scratch: &mut FourierScratch) -> Features {
+        self.prepare_of(signal, scratch)
+    }
+
+    #[inline(always)]
+    fn prepare_of(&self, signal: &Signal, scratch: &mut FourierScratch) -> Features {
         let x = signal.values();
         let scale = safe_scale(max_abs(x));
         scratch.input.clear();
@@ -226,15 +247,15 @@ impl FourierScratch {
 
 /// m_k = |X_k| for k = 1..=⌊n/2⌋, divided by their L2 norm, or all zero when
 /// that norm is at most [`ZERO_SPECTRUM_TOLERANCE`]·√n·‖S‖₂.
+#[inline]
 fn normalized_ac_magnitudes(spectrum: &[Complex<f64>], n: usize, signal_norm: f64) -> Vec<f64> {
-    let mut m: Vec<f64> = spectrum
-        .iter()
-        .skip(1)
-        .take(n / 2)
-        // The input was scaled to a safe range, so re² + im² cannot overflow
-        // (and is several times faster than hypot).
-        .map(|c| (c.re * c.re + c.im * c.im).sqrt())
-        .collect();
+    let bins = &spectrum[1.min(spectrum.len())..(n / 2 + 1).min(spectrum.len())];
+    let mut m = vec![0.0; bins.len()];
+    // The input was scaled to a safe range, so re² + im² cannot overflow
+    // (and is several times faster than hypot).
+    for (v, c) in m.iter_mut().zip(bins) {
+        *v = (c.re * c.re + c.im * c.im).sqrt();
+    }
     let norm = sum_of_squares(&m).sqrt();
     let floor = ZERO_SPECTRUM_TOLERANCE * (n as f64).sqrt() * signal_norm;
     if norm > floor && norm > 0.0 {
@@ -466,6 +487,21 @@ mod tests {
         assert_eq!(ft.distance(&inf, &inf), 0.0);
         assert_eq!(ft.distance(&inf, &Features(vec![0.0, 1.0])), f64::INFINITY);
         assert_eq!(ft.distance(&nan, &nan), f64::INFINITY);
+    }
+
+    #[test]
+    fn the_features_are_the_same_whatever_the_cpu_runs() {
+        let ft = Fourier::new();
+        let mut rng = ChaCha8Rng::seed_from_u64(13);
+        let mut scratch = FourierScratch::new();
+        for n in [1, 2, 7, 33, 1024, 3072] {
+            let s = random_signal(&mut rng, n);
+            let got = ft.prepare_with_scratch(&s, &mut scratch);
+            let want = ft.prepare_of(&s, &mut FourierScratch::new());
+            assert_eq!(got.0.len(), n / 2);
+            let bits = |f: &Features| f.0.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&got), bits(&want), "n = {n}");
+        }
     }
 
     #[test]
