@@ -27,13 +27,16 @@ Per map, in one run:
    default sigma (target ratio <= 0.4) and with the reported heading and
    altitude trusted, `--heading-sigma-deg 0 --altitude-sigma 0` (target
    <= 0.2, the issue's 1/5).
-   Steps 3 (8-bit) and 4 run --rounds times in turn (default 3): on a
-   shared machine the speed drifts over seconds, so each round's ratio is
-   of runs made moments apart.
+   Steps 3 (8-bit) and 4 run --rounds times (default 3), each round in
+   chunks of --chunk frames (default 10) in turn: OpenCV on a chunk, then
+   terranav on it (one `locate` run per chunk and mode). On a shared
+   machine the speed drifts over seconds, so each chunk's ratio (median
+   terranav time over median OpenCV time of its frames) is of runs made a
+   fraction of a second apart.
 5. Prints a markdown table per map, one row per terranav run: the median
-   of the rounds' per-frame medians, and the median of the rounds' ratios
-   with their range (accuracy from the first round; the runs are
-   deterministic). Each map draws its frames from its own random stream
+   of the rounds' per-frame medians, and the median of every chunk's ratio
+   with the range of the rounds' (each the median of its chunks'); accuracy
+   over the first round's frames (the runs are deterministic). Each map draws its frames from its own random stream
    (seed, map), so they do not depend on the other maps listed.
 
 Georeference of the cuts (the maps are north-up): map pixel (col, row) of a
@@ -52,6 +55,7 @@ import csv
 import json
 import math
 import os
+import shutil
 import statistics
 import subprocess
 import sys
@@ -300,43 +304,77 @@ def bench_map(name, spec, args, rng):
     refs_u8, templates_u8 = [cutter.to_u8(r) for r in refs], [cutter.to_u8(t) for t in templates]
     cv_f32_ms, cv_f32_top1 = match_all(refs, templates, seqs)
 
-    # Rounds, each OpenCV (8-bit) then terranav on the same frames with its
-    # pose search and without: the machine's speed drifts over seconds on
-    # a shared host, so each round's ratio compares runs made moments
-    # apart, and the table reports the median over the rounds.
+    # Rounds, each chunk by chunk: OpenCV (8-bit) on a chunk's frames, then
+    # terranav on the same frames with its pose search and without. The
+    # machine's speed drifts over seconds on a shared host, so each chunk's
+    # ratio compares runs made a fraction of a second apart; a round's
+    # ratio is the median of its chunks', the table's the median of all.
+    chunks = chunk_dirs(work, truth, poses, args.chunk)
     rounds = []
     for _ in range(args.rounds):
-        cv_ms, cv_top1 = match_all(refs_u8, templates_u8, seqs)
-        modes = []
-        for label, extra, target, csv_name in MODES:
-            out_csv = work / csv_name
-            env = dict(os.environ, RAYON_NUM_THREADS="1")
-            start = time.perf_counter()
-            run([args.bin, "locate", str(base), "--frames", str(frames_dir), "--poses",
-                 str(poses_csv), "--csv", str(out_csv), "--single-thread", *extra], env=env)
-            wall_s = time.perf_counter() - start
-            with open(out_csv, newline="") as f:
-                rows = list(csv.DictReader(f))
-            by_name = {Path(r["image"]).name: r for r in rows}
-            tn_ms, tn_top1, accepted, errors, failed = [], 0, 0, [], 0
-            for t in truth:
-                r = by_name[t["image"]]
-                if r["status"] != "ok":
-                    failed += 1
-                    continue
-                tn_ms.append(float(r["time_ms"]))
-                tn_top1 += int(r["seq"]) == t["seq"]
-                accepted += r["accepted"] == "true"
-                errors.append(float(r["error_m"]))
-            modes.append({"label": label, "target": target, "tn_ms": tn_ms, "tn_top1": tn_top1,
-                          "accepted": accepted, "failed": failed, "errors": errors,
-                          "wall_s": wall_s})
+        cv_ms, cv_top1, ratios = [], 0, [[] for _ in MODES]
+        modes = [{"label": label, "target": target, "tn_ms": [], "tn_top1": 0, "accepted": 0,
+                  "failed": 0, "errors": [], "wall_s": 0.0}
+                 for label, _, target, _ in MODES]
+        for members, chunk in chunks:
+            ms, top1 = match_all(refs_u8, [templates_u8[i] for i in members],
+                                 [seqs[i] for i in members])
+            cv_ms += ms
+            cv_top1 += top1
+            for j, (_, extra, _, csv_name) in enumerate(MODES):
+                out_csv = chunk / csv_name
+                env = dict(os.environ, RAYON_NUM_THREADS="1")
+                start = time.perf_counter()
+                run([args.bin, "locate", str(base), "--frames", str(chunk / "frames"), "--poses",
+                     str(chunk / "poses.csv"), "--csv", str(out_csv), "--single-thread", *extra],
+                    env=env)
+                m = modes[j]
+                m["wall_s"] += time.perf_counter() - start
+                with open(out_csv, newline="") as f:
+                    by_name = {Path(r["image"]).name: r for r in csv.DictReader(f)}
+                tn = []
+                for i in members:
+                    t = truth[i]
+                    r = by_name[t["image"]]
+                    if r["status"] != "ok":
+                        m["failed"] += 1
+                        continue
+                    tn.append(float(r["time_ms"]))
+                    m["tn_top1"] += int(r["seq"]) == t["seq"]
+                    m["accepted"] += r["accepted"] == "true"
+                    m["errors"].append(float(r["error_m"]))
+                m["tn_ms"] += tn
+                if tn:
+                    ratios[j].append(statistics.median(tn) / statistics.median(ms))
+        for m, r in zip(modes, ratios):
+            m["chunk_ratios"] = r
         rounds.append({"cv_ms": cv_ms, "cv_top1": cv_top1, "modes": modes})
     return {
         "name": name, "k": k, "frames": n_frames, "frame_px": f"{fw}×{fh}",
         "ref_px": ref_px, "tmpl_px": tmpl_px, "gsd": gsd,
         "cv_f32_ms": cv_f32_ms, "cv_f32_top1": cv_f32_top1, "rounds": rounds,
+        "chunk": args.chunk,
     }
+
+
+def chunk_dirs(work, truth, poses, size):
+    """The frames in chunks of `size`, each a folder of hard links to the
+    frames with its own poses CSV (the rows of `poses` for its frames):
+    [(frame indices, folder)]."""
+    root = work / "chunks"
+    shutil.rmtree(root, ignore_errors=True)
+    out = []
+    for c, lo in enumerate(range(0, len(truth), size)):
+        members = list(range(lo, min(lo + size, len(truth))))
+        d = root / f"c{c:03d}"
+        (d / "frames").mkdir(parents=True)
+        for i in members:
+            name = truth[i]["image"]
+            os.link(work / "frames" / name, d / "frames" / name)
+        with open(d / "poses.csv", "w", newline="") as f:
+            csv.writer(f).writerows([poses[0]] + [poses[i + 1] for i in members])
+        out.append((members, d))
+    return out
 
 
 def table(r):
@@ -355,15 +393,17 @@ def table(r):
         f"{span(cv_meds, ms)}), top-1 {pct(rounds[0]['cv_top1'])}",
         "",
         "| K | frames | terranav | terranav ms/frame (rounds' medians) "
-        "| ratio terranav/OpenCV (median of the rounds; range) | target | terranav top-1 "
+        "| ratio terranav/OpenCV (median of the chunks; rounds' range) | target | terranav top-1 "
         "| terranav accepted | median error_m |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
     for j, first in enumerate(rounds[0]["modes"]):
         tn = [med(x["modes"][j]["tn_ms"]) if x["modes"][j]["tn_ms"] else float("nan")
               for x in rounds]
-        ratios = [t / c for t, c in zip(tn, cv_meds)]
-        ratio = med(ratios)
+        # Per round the median of its chunks' ratios; overall the median of
+        # every chunk's.
+        ratios = [med(x["modes"][j]["chunk_ratios"]) for x in rounds]
+        ratio = med([v for x in rounds for v in x["modes"][j]["chunk_ratios"]])
         err = med(first["errors"]) if first["errors"] else float("nan")
         verdict = "met" if ratio <= first["target"] else "not met"
         lines.append(
@@ -378,7 +418,8 @@ def table(r):
         f"{failed} frames failed. OpenCV on the float32 cuts "
         f"instead of 8-bit: {cv_f32:.1f} ms/frame median, top-1 {pct(r['cv_f32_top1'])}. "
         f"The whole `locate` run with the pose search (base opened once, {n} frames decoded "
-        f"and located) took {first['wall_s']:.2f} s wall (first round).",
+        f"and located) took {first['wall_s']:.2f} s wall (first round, in chunks of "
+        f"{r['chunk']} frames, each run opening the base).",
     ]
     return "\n".join(lines)
 
@@ -401,6 +442,8 @@ def main():
     p.add_argument("--quick-frames", type=int, default=5, help=argparse.SUPPRESS)
     p.add_argument("--frames-per-checkpoint", type=int, default=2)
     p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--chunk", type=int, default=10,
+                   help="frames per turn of OpenCV and terranav within a round (default 10)")
     p.add_argument("--rounds", type=int, default=3,
                    help="OpenCV then terranav, this many times (default 3)")
     p.add_argument("--maps", default="atlanta,vegas,landsat",
@@ -408,6 +451,8 @@ def main():
     args = p.parse_args()
     sys.stdout.reconfigure(line_buffering=True)
     cv2.setNumThreads(1)
+    if args.chunk < 1:
+        sys.exit(f"--chunk {args.chunk}: must be at least 1")
     if args.rounds < 1:
         sys.exit(f"--rounds {args.rounds}: must be at least 1")
     names = ["atlanta"] if args.quick else args.maps.split(",")

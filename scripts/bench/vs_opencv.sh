@@ -11,10 +11,11 @@
 #
 # Usage: scripts/bench/vs_opencv.sh [--quick] [--maps atlanta,vegas,landsat]
 #                                   [--frames-per-checkpoint N] [--seed S]
-#                                   [--rounds R]
+#                                   [--rounds R] [--chunk C]
 #   --quick   5 frames on one map (Atlanta): a smoke test of the script
-#   --rounds  OpenCV then terranav R times (default 3); the table gives the
-#             median of the rounds' ratios and their range
+#   --rounds  R rounds (default 3), each chunk by chunk: OpenCV then
+#             terranav on C frames (default 10) in turn; the table gives the
+#             median of every chunk's ratio and the range of the rounds'
 # The work files (route, base, frames, references, CSVs) stay in
 # target/bench/vs_opencv/. $TERRANAV overrides the binary (default: a
 # release build of this tree).
