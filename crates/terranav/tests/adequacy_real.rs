@@ -154,3 +154,73 @@ fn other_transformation_families_assess_without_error() {
         assert!(p.rows.iter().all(|r| r.phi.is_finite()), "{kind:?}");
     }
 }
+
+/// The Rotterdam multispectral square in band `band` (1-based: blue, green,
+/// red, near-infrared as stored).
+fn rotterdam_ms(band: usize) -> terranav::io::map::Map {
+    let path = format!(
+        "{}/../../data/aerial/spacenet_rotterdam_ms4_1m.tif",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let options = terranav::io::geotiff::RasterOptions {
+        band: Some(terranav::io::tiff::Band::Index(band)),
+        ..Default::default()
+    };
+    terranav::io::map::Map::open_with(std::path::Path::new(&path), None, &options).unwrap()
+}
+
+fn corr(a: &GrayImage, b: &GrayImage) -> f64 {
+    let z = |g: &GrayImage| {
+        let v: Vec<f64> = g.pixels().iter().map(|&x| f64::from(x)).collect();
+        let m = v.iter().sum::<f64>() / v.len() as f64;
+        let s = (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / v.len() as f64).sqrt();
+        v.into_iter().map(move |x| (x - m) / s)
+    };
+    z(a).zip(z(b)).map(|(x, y)| x * y).sum::<f64>() / a.pixels().len() as f64
+}
+
+#[test]
+fn a_band_swap_member_is_the_other_bands_centre_window_of_the_same_ground() {
+    // Red (3) as the reference, green (2) as the swap: the same 80 m of
+    // Rotterdam, cut from one multispectral file in two bands.
+    let (red, green) = (rotterdam_ms(3), rotterdam_ms(2));
+    let cut = |m: &terranav::io::map::Map, x: f64| m.cut_north_up((x, 0.0), (80.0, 80.0), (80, 80));
+    let base = cut(&red, 0.0).unwrap();
+    let swap = cut(&green, 0.0).unwrap();
+    let config = AdequacyConfig::default();
+    let windows = Windows::for_base(&base, config.n, 4).unwrap();
+    let plain = adequacy::discrimination_queries(&base, &[], &windows, &[2, 4], 1).unwrap();
+    let with =
+        adequacy::discrimination_queries(&base, std::slice::from_ref(&swap), &windows, &[2, 4], 1)
+            .unwrap();
+    let k = family::Perturbation::standard_set(1).len();
+    assert_eq!(with.len(), plain.len() + 1);
+    assert_eq!(with[..k], plain[..k]);
+    assert_eq!(with[k + 1..], plain[k..]);
+    let member = &with[k];
+    assert_eq!(member, &windows.centre(&swap).unwrap());
+    // Another band of the same ground: related to the reference's centre
+    // window, not a copy of it, and related less where the ground differs.
+    let centre = windows.centre(&base).unwrap();
+    let same = corr(member, &centre);
+    let elsewhere = corr(
+        &windows.centre(&cut(&green, 30.0).unwrap()).unwrap(),
+        &centre,
+    );
+    assert!(
+        same < 0.999 && same > elsewhere + 0.1,
+        "same ground {same}, 30 m off {elsewhere}"
+    );
+    // It enters C5: the profile moves.
+    let methods = Methods::new(&MethodConfig::default()).unwrap();
+    let signal = SignalConfig::default();
+    let p0 = adequacy::assess(&base, &signal, &methods, &config).unwrap();
+    let p1 = adequacy::assess_with_appearance(&base, &[swap], &signal, &methods, &config).unwrap();
+    assert_ne!(p0.rows, p1.rows);
+    // An image of another size is refused.
+    let small = cut(&green, 0.0)
+        .map(|g| family::crop(&g, 0, 0, 40, 40).unwrap())
+        .unwrap();
+    let err = adequacy::assess_with_appearance(&base, &[small], &signal, &methods, &config);
+    assert!(matches!(err, Err(Error::LengthMismatch { .. })), "{err:?}");
+}

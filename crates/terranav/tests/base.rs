@@ -339,3 +339,45 @@ fn a_built_base_carries_each_checkpoints_own_profile_and_the_global_one() {
         assert!((got - expect(&profiles[k])).abs() < 1e-9, "{got}");
     }
 }
+
+#[test]
+fn appearance_maps_enter_the_profiles_and_one_that_misses_a_checkpoint_is_named() {
+    let (map, plain) = small_base(3);
+    let cps: Vec<_> = plain.checkpoints.iter().map(|c| c.checkpoint).collect();
+    // The same ground with its texture classes folded (a change of band).
+    let other = common::synthetic_map(300, 3);
+    let folded = terranav::family::Perturbation::Fold { quantile: 0.5 }
+        .apply(
+            &other
+                .cut_north_up((0.0, 0.0), (150.0, 150.0), (300, 300))
+                .unwrap(),
+        )
+        .unwrap();
+    let folded = terranav::io::map::Map::from_image("folded.png", folded, None, 0.5).unwrap();
+    let swapped =
+        ReferenceBase::build_with_appearance(&map, &[folded], &cps, &small_params(), |_, _| {})
+            .unwrap();
+    assert_eq!(swapped.checkpoints.len(), plain.checkpoints.len());
+    let moved = swapped
+        .checkpoints
+        .iter()
+        .zip(&plain.checkpoints)
+        .filter(|(a, b)| a.profile != b.profile)
+        .count();
+    assert!(moved > 0, "no checkpoint's profile changed");
+    // The structural images come from the map alone.
+    for (a, b) in swapped.checkpoints.iter().zip(&plain.checkpoints) {
+        assert_eq!(a.structural, b.structural);
+    }
+    // An appearance map that does not cover the route.
+    let tiny =
+        terranav::GrayImage::new(40, 40, (0..1600).map(|i| (i % 7) as f32).collect()).unwrap();
+    let tiny = terranav::io::map::Map::from_image("tiny.png", tiny, None, 0.5).unwrap();
+    let err = ReferenceBase::build_with_appearance(&map, &[tiny], &cps, &small_params(), |_, _| {})
+        .unwrap_err();
+    let text = err.to_string();
+    assert!(
+        text.contains("appearance map") && text.contains("tiny.png"),
+        "{text}"
+    );
+}

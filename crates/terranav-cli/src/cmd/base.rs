@@ -137,6 +137,15 @@ pub struct BuildArgs {
     /// The band of the map (or of the flight's frames).
     #[command(flatten)]
     pub band: super::BandArg,
+    /// Another image of the same ground as --map (another band of it, or
+    /// another sensor or date; co-registered: georeferenced, or at --map's
+    /// --gsd-m with the same extent), read in its gray band or luma.
+    /// Repeatable. Each checkpoint's footprint cut from it enters the
+    /// checkpoint's adequacy families as a band swap (one more C5 member):
+    /// a member that cannot tell its place from the decoys across the change
+    /// of band loses weight. The references come from --map alone.
+    #[arg(long, value_name = "FILE")]
+    pub appearance_map: Vec<PathBuf>,
     /// How a map (or frames) of more than 8 bits per sample becomes grey
     /// levels: percentile (its 0.5 % and 99.5 % percentiles, nodata
     /// excluded, become 0 and 1, clipped) or max (divided by the type's
@@ -272,6 +281,9 @@ fn build(args: BuildArgs) -> anyhow::Result<()> {
         );
     }
     if let Some(csv) = &args.flight {
+        if !args.appearance_map.is_empty() {
+            bail!("--appearance-map is for a base cut from --map, not for --flight");
+        }
         return sources::flight(&args, csv);
     }
     let Some(map_path) = &args.map else {
@@ -293,6 +305,7 @@ fn build(args: BuildArgs) -> anyhow::Result<()> {
     };
     let mut params = params_of(&args, frame_px)?;
     params.source.file = file_name(map_path);
+    params.source.appearance = args.appearance_map.iter().map(|p| file_name(p)).collect();
     params.source.stretch = map.stretch();
     let (checkpoints, source, note) = match (&args.route, &args.checkpoints) {
         (Some(route), _) => sources::route(&args, &map, route)?,
@@ -300,9 +313,28 @@ fn build(args: BuildArgs) -> anyhow::Result<()> {
         (None, None) => bail!("one of --route, --checkpoints, --flight is needed"),
     };
     let bar = progress_bar(checkpoints.len(), "checkpoints");
-    let mut base = ReferenceBase::build(&map, &checkpoints, &params, |done, _| {
-        bar.set_position(done as u64)
-    })
+    let appearance = args
+        .appearance_map
+        .iter()
+        .map(|path| {
+            Map::open_with(
+                path,
+                args.gsd_m,
+                &RasterOptions {
+                    band: None,
+                    ..options.clone()
+                },
+            )
+            .with_context(|| format!("--appearance-map {}", path.display()))
+        })
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    let mut base = ReferenceBase::build_with_appearance(
+        &map,
+        &appearance,
+        &checkpoints,
+        &params,
+        |done, _| bar.set_position(done as u64),
+    )
     .with_context(|| format!("building the base from {}", source.display()))?;
     bar.finish_and_clear();
     let calibration_note = calibrate(&args, &map, &mut base)?;

@@ -288,7 +288,7 @@ pub fn evaluate(
         }
         let steps = discrimination_steps(config);
         let mut c5q = Vec::new();
-        for img in discrimination_queries(base, &windows, &steps, config.seed)? {
+        for img in discrimination_queries(base, &[], &windows, &steps, config.seed)? {
             c5q.push(prepare_image(&img, signal, methods, which)?);
         }
         c5_sets.push(c5q);

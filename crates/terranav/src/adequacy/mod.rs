@@ -506,7 +506,36 @@ pub fn assess(
     methods: &Methods,
     config: &AdequacyConfig,
 ) -> Result<AdequacyProfile> {
+    assess_with_appearance(base, &[], signal, methods, config)
+}
+
+/// [`assess`] with C5 members of a **band swap**: `appearance` holds the
+/// same ground as `base` seen otherwise (another band of the map, another
+/// sensor or date; each the size of `base`, co-registered), and the centre
+/// window of each is one more C5 query of the base's own checkpoint, next
+/// to [`Perturbation::standard_set`]'s. A member that cannot tell its own
+/// place from the decoys across the change of band loses weight.
+///
+/// # Errors
+/// As [`assess`]; [`Error::LengthMismatch`] for an `appearance` image of
+/// another size than `base`.
+pub fn assess_with_appearance(
+    base: &GrayImage,
+    appearance: &[GrayImage],
+    signal: &SignalConfig,
+    methods: &Methods,
+    config: &AdequacyConfig,
+) -> Result<AdequacyProfile> {
     config.validate()?;
+    if let Some(a) = appearance
+        .iter()
+        .find(|a| (a.width(), a.height()) != (base.width(), base.height()))
+    {
+        return Err(Error::LengthMismatch {
+            reference: base.width() * base.height(),
+            observed: a.width() * a.height(),
+        });
+    }
     let windows = config.windows(base)?;
     let which = &config.members();
     let prep = |img: &GrayImage| prepare_image(img, signal, methods, which);
@@ -544,7 +573,8 @@ pub fn assess(
         }
     }
     if config.discrimination {
-        let c5 = discrimination_of_base(base, &windows, signal, methods, config, &centre)?;
+        let c5 =
+            discrimination_of_base(base, appearance, &windows, signal, methods, config, &centre)?;
         for (meas, c) in per_method.iter_mut().zip(c5) {
             meas.discrimination = Some(c);
         }
@@ -576,13 +606,16 @@ pub fn decoy_offsets(windows: &Windows) -> Vec<(i64, i64)> {
 }
 
 /// The queries of C5 for one base: [`Perturbation::standard_set`] applied to
-/// the base (centre window cut after), and the members j = ±1 of the shift
+/// the base (centre window cut after), the centre window of each
+/// `appearance` image (a band swap: the same ground seen otherwise, see
+/// [`assess_with_appearance`]), and the members j = ±1 of the shift
 /// families of every step in `shift_steps_px`, along x and along y.
 ///
 /// # Errors
-/// Those of [`Perturbation::apply`].
+/// Those of [`Perturbation::apply`] and [`Windows::centre`].
 pub fn discrimination_queries(
     base: &GrayImage,
+    appearance: &[GrayImage],
     windows: &Windows,
     shift_steps_px: &[usize],
     seed: u64,
@@ -590,6 +623,9 @@ pub fn discrimination_queries(
     let mut out = Vec::new();
     for p in Perturbation::standard_set(seed) {
         out.push(windows.centre(&p.apply(base)?)?);
+    }
+    for a in appearance {
+        out.push(windows.centre(a)?);
     }
     for &step in shift_steps_px {
         let s = step.clamp(1, windows.margin_px.max(1)) as i64;
@@ -665,6 +701,7 @@ pub fn discrimination(
 
 fn discrimination_of_base(
     base: &GrayImage,
+    appearance: &[GrayImage],
     windows: &Windows,
     signal: &SignalConfig,
     methods: &Methods,
@@ -685,8 +722,17 @@ fn discrimination_of_base(
     }
     let mut queries = Vec::new();
     let steps = discrimination_steps(config);
-    for img in discrimination_queries(base, windows, &steps, config.seed)? {
-        queries.push((0, prepare_image(&img, signal, methods, which)?));
+    let first = Perturbation::standard_set(config.seed).len();
+    let swapped = first..first + appearance.len();
+    let all = discrimination_queries(base, appearance, windows, &steps, config.seed)?;
+    for (q, img) in all.iter().enumerate() {
+        match prepare_image(img, signal, methods, which) {
+            Ok(f) => queries.push((0, f)),
+            // A flat band-swapped window (a band without contrast there)
+            // says nothing about the members: skipped, as a flat decoy.
+            Err(Error::FlatTerrain { .. }) if swapped.contains(&q) => continue,
+            Err(e) => return Err(e),
+        }
     }
     if candidates.len() < 2 {
         // No decoy with contrast: nothing to confuse the base with.

@@ -82,7 +82,15 @@ fn source_line(p: &terranav::io::base::BaseParams) -> String {
     let origin = s.origin_lat_lon.map_or(String::new(), |[a, b]| {
         format!(", local origin at {a:.7}, {b:.7}")
     });
-    format!("source      {kind}{file}; band {band}; stretch {stretch}{origin}")
+    let swaps = if s.appearance.is_empty() {
+        String::new()
+    } else {
+        format!(
+            "; band swaps in the families from {}",
+            s.appearance.join(", ")
+        )
+    };
+    format!("source      {kind}{file}; band {band}; stretch {stretch}{origin}{swaps}")
 }
 
 pub(super) fn info(args: InfoArgs) -> anyhow::Result<()> {

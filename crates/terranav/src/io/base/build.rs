@@ -4,7 +4,7 @@
 
 use super::{
     BaseParams, FineImage, Profile, ReferenceBase, ReferenceCheckpoint, assess_checkpoint,
-    global_profile,
+    assess_checkpoint_with, global_profile,
 };
 use crate::error::{Error, Result};
 use crate::imagery::{
@@ -43,6 +43,26 @@ impl ReferenceBase {
         map: &Map,
         checkpoints: &[Checkpoint],
         params: &BaseParams,
+        progress: impl FnMut(usize, usize),
+    ) -> Result<ReferenceBase> {
+        Self::build_with_appearance(map, &[], checkpoints, params, progress)
+    }
+
+    /// [`ReferenceBase::build`] with **appearance maps**: other images of
+    /// the same ground (another band of the map, another sensor or date,
+    /// co-registered with `map`), from which each checkpoint's reference
+    /// footprint is cut too and enters its adequacy families as a band
+    /// swap ([`assess_checkpoint_with`]: one more C5 member each). The
+    /// references themselves come from `map` alone.
+    ///
+    /// # Errors
+    /// As [`ReferenceBase::build`], the footprint errors naming the
+    /// appearance map's file.
+    pub fn build_with_appearance(
+        map: &Map,
+        appearance: &[Map],
+        checkpoints: &[Checkpoint],
+        params: &BaseParams,
         mut progress: impl FnMut(usize, usize),
     ) -> Result<ReferenceBase> {
         params.validate()?;
@@ -63,7 +83,25 @@ impl ReferenceBase {
                         .cut_north_up((cp.x_m, cp.y_m), (side_m, side_m), (side_px, side_px))
                         .map_err(|e| name_error(e, params, cp, side_m))?;
                     let mut rc = Self::reference_checkpoint(*cp, &reference, params)?;
-                    rc.profile = assess_checkpoint(&reference, params, &methods).to_json();
+                    let others = appearance
+                        .iter()
+                        .map(|a| {
+                            crate::io::map::co_registered(map, a, cp.x_m, cp.y_m)
+                                .and_then(|at| {
+                                    a.cut_north_up(at, (side_m, side_m), (side_px, side_px))
+                                })
+                                .map_err(|e| name_error(e, params, cp, side_m))
+                                .map_err(|e| {
+                                    Error::invalid(
+                                        "appearance map",
+                                        a.path().display(),
+                                        e.to_string(),
+                                    )
+                                })
+                        })
+                        .collect::<Result<Vec<_>>>()?;
+                    rc.profile =
+                        assess_checkpoint_with(&reference, &others, params, &methods).to_json();
                     Ok(rc)
                 })
                 .collect::<Result<_>>()?;

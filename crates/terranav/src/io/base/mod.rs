@@ -96,7 +96,9 @@ pub use params::{
     BaseParams, DEFAULT_FINE_FACTOR, DEFAULT_METHODS, DEFAULT_ORIENTATION_METHODS,
     DEFAULT_REPRESENTATIONS, ReferenceSource, SourceKind,
 };
-pub use profile::{Profile, adequacy_config, assess_checkpoint, global_profile};
+pub use profile::{
+    Profile, adequacy_config, assess_checkpoint, assess_checkpoint_with, global_profile,
+};
 pub use store::fnv1a64;
 
 /// Schema version this library writes and reads.

@@ -112,6 +112,10 @@ pub struct ReferenceSource {
     pub stretch: Option<Stretch>,
     /// The checkpoints' names in sequence order, or empty when unnamed.
     pub names: Vec<String>,
+    /// File names of the appearance maps whose footprints entered the
+    /// adequacy families as band swaps
+    /// ([`super::ReferenceBase::build_with_appearance`]; informative).
+    pub appearance: Vec<String>,
     /// (lat, lon) of local (0, 0) when the base was made from a lat/lon
     /// flight without a map.
     pub origin_lat_lon: Option<[f64; 2]>,

@@ -93,11 +93,25 @@ pub fn adequacy_config(params: &BaseParams) -> AdequacyConfig {
 /// [`adequacy_config`]. A landscape whose family is degenerate (the
 /// assessment fails) gets equal weights, marked not assessed.
 pub fn assess_checkpoint(reference: &GrayImage, params: &BaseParams, methods: &Methods) -> Profile {
+    assess_checkpoint_with(reference, &[], params, methods)
+}
+
+/// [`assess_checkpoint`] with the band-swap members of `appearance` (the
+/// same ground cut from the base's appearance maps,
+/// [`crate::adequacy::assess_with_appearance`]).
+pub fn assess_checkpoint_with(
+    reference: &GrayImage,
+    appearance: &[GrayImage],
+    params: &BaseParams,
+    methods: &Methods,
+) -> Profile {
     let signal = SignalConfig {
         gsd_m: None,
         ..params.signal.clone()
     };
-    match crate::adequacy::assess(reference, &signal, methods, &adequacy_config(params)) {
+    let config = adequacy_config(params);
+    match crate::adequacy::assess_with_appearance(reference, appearance, &signal, methods, &config)
+    {
         Ok(a) => Profile::from_adequacy(&a),
         Err(_) => Profile::equal(&params.members()),
     }
