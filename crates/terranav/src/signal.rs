@@ -196,8 +196,26 @@ fn linearize_block(px: &[f32], w: usize, h: usize, op: Linearization) -> Vec<f64
     out
 }
 
-/// [`linearize_block`] appended to `out`.
+/// [`linearize_block`] appended to `out` (compiled for AVX2 where the CPU
+/// has it: the conversions four samples at a time, the same values).
 fn linearize_block_into(px: &[f32], w: usize, h: usize, op: Linearization, out: &mut Vec<f64>) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        #[allow(unsafe_code)]
+        // SAFETY: the CPU has AVX2; the function itself is safe code.
+        return unsafe { linearize_block_avx2(px, w, h, op, out) };
+    }
+    linearize_block_of(px, w, h, op, out);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn linearize_block_avx2(px: &[f32], w: usize, h: usize, op: Linearization, out: &mut Vec<f64>) {
+    linearize_block_of(px, w, h, op, out);
+}
+
+#[inline(always)]
+fn linearize_block_of(px: &[f32], w: usize, h: usize, op: Linearization, out: &mut Vec<f64>) {
     let row = |y: usize| &px[y * w..(y + 1) * w];
     match op {
         Linearization::Raster => out.extend(px.iter().map(|&v| f64::from(v))),
@@ -272,6 +290,26 @@ mod tests {
             .flat_map(|y| (0..w).map(move |x| world(x + dx, y + dy)))
             .collect();
         GrayImage::new(w, h, data).unwrap()
+    }
+
+    #[test]
+    fn linearisations_are_the_same_whatever_the_cpu_runs() {
+        let (w, h) = (13, 7);
+        let px: Vec<f32> = (0..w * h)
+            .map(|i| ((i * 37 % 23) as f32 - 11.0) / 3.0)
+            .collect();
+        for op in [
+            Linearization::Raster,
+            Linearization::Snake,
+            Linearization::Hilbert,
+            Linearization::Profiles,
+        ] {
+            let (mut got, mut want) = (Vec::new(), Vec::new());
+            linearize_block_into(&px, w, h, op, &mut got);
+            linearize_block_of(&px, w, h, op, &mut want);
+            assert!(!got.is_empty());
+            assert_eq!(got, want, "{op:?}");
+        }
     }
 
     #[test]

@@ -94,6 +94,26 @@ pub(super) fn separable_area_average(
     axes: [Axis; 2],
     kernel: &[f32],
 ) -> Vec<f32> {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        #[allow(unsafe_code)]
+        // SAFETY: the CPU has AVX2; the function itself is safe code.
+        return unsafe { separable_area_average_avx2(raster, axes, kernel) };
+    }
+    separable_area_average_of(raster, axes, kernel)
+}
+
+/// [`separable_area_average`] compiled for AVX2: the vertical pass's
+/// multiply-adds eight columns at a time, each value by the same
+/// operations, so the same image (tested).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn separable_area_average_avx2(raster: &Raster<'_>, axes: [Axis; 2], kernel: &[f32]) -> Vec<f32> {
+    separable_area_average_of(raster, axes, kernel)
+}
+
+#[inline(always)]
+fn separable_area_average_of(raster: &Raster<'_>, axes: [Axis; 2], kernel: &[f32]) -> Vec<f32> {
     let [ax, ay] = axes;
     let (nx, ny) = (ax.samples, ay.samples);
     let taps_x = area_taps(ax.scale, ax.offset, nx, ax.len, kernel);
@@ -189,6 +209,35 @@ mod tests {
                 .map(|(j, w)| w * (t.first + j) as f32)
                 .sum();
             assert!((mean - e).abs() < 1e-5, "{mean} vs {e}");
+        }
+    }
+
+    #[test]
+    fn the_area_average_is_the_same_whatever_the_cpu_runs() {
+        let frame = image(57, 43, pattern);
+        let raster = Raster {
+            data: frame.pixels(),
+            width: 57,
+            height: 43,
+            x0: 0,
+            y0: 0,
+        };
+        for (samples, kernel) in [
+            (13, &[1.0f32][..]),
+            (32, &[0.25, 0.5, 0.25][..]),
+            (40, &[1.0][..]),
+        ] {
+            let axis = |len: usize| Axis {
+                scale: (len - 4) as f64 / samples as f64,
+                offset: 1.5,
+                len,
+                samples,
+            };
+            let axes = [axis(57), axis(43)];
+            let got = separable_area_average(&raster, axes, kernel);
+            let want = separable_area_average_of(&raster, axes, kernel);
+            assert_eq!(got.len(), samples * samples);
+            assert_eq!(got, want, "{samples} samples, kernel {kernel:?}");
         }
     }
 

@@ -64,9 +64,53 @@ pub(super) fn guard_distance(d: f64, a: &[f64], b: &[f64]) -> f64 {
     }
 }
 
-/// Σ (a_i − b_i)² over the common prefix, with four accumulators (the
-/// compiler may then vectorise it).
+/// Σ (a_i − b_i)² over the common prefix, with four accumulators (lane k
+/// sums the elements 4j + k; on AVX2 the four in one register, the same
+/// operations in the same order, so the same value: tested).
 pub(super) fn squared_distance(a: &[f64], b: &[f64]) -> f64 {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        #[allow(unsafe_code)]
+        // SAFETY: the CPU has AVX2.
+        return unsafe { squared_distance_avx2(a, b) };
+    }
+    squared_distance_of(a, b)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn squared_distance_avx2(a: &[f64], b: &[f64]) -> f64 {
+    use std::arch::x86_64::{
+        _mm256_add_pd, _mm256_loadu_pd, _mm256_mul_pd, _mm256_setzero_pd, _mm256_storeu_pd,
+        _mm256_sub_pd,
+    };
+    let n = a.len().min(b.len());
+    let (a, b) = (&a[..n], &b[..n]);
+    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
+    let tail: f64 = ca
+        .remainder()
+        .iter()
+        .zip(cb.remainder())
+        .map(|(x, y)| (x - y) * (x - y))
+        .sum();
+    let mut acc = _mm256_setzero_pd();
+    for (x, y) in ca.zip(cb) {
+        // SAFETY: each chunk holds four f64.
+        #[allow(unsafe_code)]
+        let d = unsafe { _mm256_sub_pd(_mm256_loadu_pd(x.as_ptr()), _mm256_loadu_pd(y.as_ptr())) };
+        acc = _mm256_add_pd(acc, _mm256_mul_pd(d, d));
+    }
+    let mut l = [0.0f64; 4];
+    // SAFETY: `l` holds four f64.
+    #[allow(unsafe_code)]
+    unsafe {
+        _mm256_storeu_pd(l.as_mut_ptr(), acc)
+    };
+    (l[0] + l[1]) + (l[2] + l[3]) + tail
+}
+
+#[inline(always)]
+fn squared_distance_of(a: &[f64], b: &[f64]) -> f64 {
     let n = a.len().min(b.len());
     let (a, b) = (&a[..n], &b[..n]);
     let mut acc = [0.0f64; 4];
@@ -112,6 +156,16 @@ mod tests {
                 "{len}: {d} vs {naive}"
             );
             assert_eq!(d, squared_distance(&b, &a));
+        }
+    }
+
+    #[test]
+    fn squared_distance_is_the_same_whatever_the_cpu_runs() {
+        for len in [0, 1, 3, 4, 5, 31, 1024, 3073] {
+            let a: Vec<f64> = (0..len).map(|i| (i as f64 * 0.37).sin() * 1e3).collect();
+            let b: Vec<f64> = (0..len).map(|i| (i as f64 * 0.11).cos()).collect();
+            let (d, d0) = (squared_distance(&a, &b), squared_distance_of(&a, &b));
+            assert_eq!(d.to_bits(), d0.to_bits(), "{len}");
         }
     }
 
