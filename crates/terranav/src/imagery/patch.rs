@@ -543,12 +543,9 @@ mod tests {
         let (frame, signal) = atlanta_frame(-30.0, 15.0, 11.0);
         let patch =
             QueryPatch::new(&frame, &signal, &ViewGeometry::level(11.0, 50.0, 60.0)).unwrap();
-        let orientation = {
-            let [m, c, s] = orientation_channels(&patch.patch);
-            let [m, c, s] = [m.pixels(), c.pixels(), s.pixels()];
-            let px: Vec<[f32; 3]> = (0..m.len()).map(|k| [m[k], c[k], s[k]]).collect();
-            box2(&px, patch.patch.width(), patch.patch.height())
-        };
+        // The orientation channels' box means, as `orientation` makes them.
+        patch.orientation(PoseHypothesis::IDENTITY).unwrap();
+        let orientation = patch.channels.get().unwrap();
         let n = patch.n;
         for (rot, scale) in [
             (0.0, 1.0),
@@ -564,12 +561,12 @@ mod tests {
             let mut b = vec![0.0; n * n];
             let mut o = vec![0.0; 3 * n * n];
             patch.sample(&patch.brightness, h, &mut b);
-            patch.sample(&orientation, h, &mut o);
+            patch.sample(orientation, h, &mut o);
             let map = patch.affine(h);
             let mut b0 = vec![0.0; n * n];
             let mut o0 = vec![0.0; 3 * n * n];
             sample_scalar(&map, &patch.brightness, &mut b0);
-            sample_scalar(&map, &orientation, &mut o0);
+            sample_scalar(&map, orientation, &mut o0);
             assert!(b0.iter().any(|&v| v != 0.0) && o0.iter().any(|&v| v != 0.0));
             assert_eq!(b, b0, "brightness at {rot}°, ×{scale}");
             assert_eq!(o, o0, "orientation at {rot}°, ×{scale}");

@@ -104,13 +104,16 @@ impl Recognizer {
         };
         // A lattice point's query is the search's (sampled once); beyond the
         // lattice's ends it is sampled here.
-        let am = |pose: PoseHypothesis, at: Option<usize>| match at {
-            Some(k) => self
-                .hyp(q, k)
-                .map_or(f64::NAN, |x| self.refine_guide(x, index, offset).1),
-            None => self
-                .hyp_from_patch(&src.patch, pose)
-                .map_or(f64::NAN, |x| self.refine_guide(&x, index, offset).1),
+        let am = |pose: PoseHypothesis, at: Option<usize>| {
+            let sampled;
+            let hyp = match at {
+                Some(k) => self.hyp(q, k),
+                None => {
+                    sampled = self.hyp_from_patch(&src.patch, pose);
+                    sampled.as_ref()
+                }
+            };
+            hyp.map_or(f64::NAN, |x| self.refine_guide(x, index, offset).1)
         };
         let c = self
             .hyp(q, h)

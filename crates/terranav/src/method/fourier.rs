@@ -249,7 +249,7 @@ impl FourierScratch {
 /// that norm is at most [`ZERO_SPECTRUM_TOLERANCE`]·√n·‖S‖₂.
 #[inline]
 fn normalized_ac_magnitudes(spectrum: &[Complex<f64>], n: usize, signal_norm: f64) -> Vec<f64> {
-    let bins = &spectrum[1.min(spectrum.len())..(n / 2 + 1).min(spectrum.len())];
+    let bins = spectrum.get(1..=n / 2).unwrap_or_default();
     let mut m = vec![0.0; bins.len()];
     // The input was scaled to a safe range, so re² + im² cannot overflow
     // (and is several times faster than hypot).

@@ -65,36 +65,43 @@ pub(super) fn guard_distance(d: f64, a: &[f64], b: &[f64]) -> f64 {
 }
 
 /// Σ (a_i − b_i)² over the common prefix, with four accumulators (lane k
-/// sums the elements 4j + k; on AVX2 the four in one register, the same
-/// operations in the same order, so the same value: tested).
+/// sums the elements 4j + k, then (l₀ + l₁) + (l₂ + l₃) + the tail; on
+/// AVX2 the four lanes in one register, the same operations in the same
+/// order, so the same value: tested).
 pub(super) fn squared_distance(a: &[f64], b: &[f64]) -> f64 {
+    let n = a.len().min(b.len());
+    let whole = n - n % 4;
+    let (a, b) = (&a[..n], &b[..n]);
+    let l = squared_lanes(&a[..whole], &b[..whole]);
+    let tail: f64 = a[whole..]
+        .iter()
+        .zip(&b[whole..])
+        .map(|(x, y)| (x - y) * (x - y))
+        .sum();
+    (l[0] + l[1]) + (l[2] + l[3]) + tail
+}
+
+/// The four lanes of [`squared_distance`] over `a` and `b` (equal lengths,
+/// a multiple of four).
+fn squared_lanes(a: &[f64], b: &[f64]) -> [f64; 4] {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") {
         #[allow(unsafe_code)]
         // SAFETY: the CPU has AVX2.
-        return unsafe { squared_distance_avx2(a, b) };
+        return unsafe { squared_lanes_avx2(a, b) };
     }
-    squared_distance_of(a, b)
+    squared_lanes_of(a, b)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn squared_distance_avx2(a: &[f64], b: &[f64]) -> f64 {
+fn squared_lanes_avx2(a: &[f64], b: &[f64]) -> [f64; 4] {
     use std::arch::x86_64::{
         _mm256_add_pd, _mm256_loadu_pd, _mm256_mul_pd, _mm256_setzero_pd, _mm256_storeu_pd,
         _mm256_sub_pd,
     };
-    let n = a.len().min(b.len());
-    let (a, b) = (&a[..n], &b[..n]);
-    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
-    let tail: f64 = ca
-        .remainder()
-        .iter()
-        .zip(cb.remainder())
-        .map(|(x, y)| (x - y) * (x - y))
-        .sum();
     let mut acc = _mm256_setzero_pd();
-    for (x, y) in ca.zip(cb) {
+    for (x, y) in a.chunks_exact(4).zip(b.chunks_exact(4)) {
         // SAFETY: each chunk holds four f64.
         #[allow(unsafe_code)]
         let d = unsafe { _mm256_sub_pd(_mm256_loadu_pd(x.as_ptr()), _mm256_loadu_pd(y.as_ptr())) };
@@ -106,29 +113,18 @@ fn squared_distance_avx2(a: &[f64], b: &[f64]) -> f64 {
     unsafe {
         _mm256_storeu_pd(l.as_mut_ptr(), acc)
     };
-    (l[0] + l[1]) + (l[2] + l[3]) + tail
+    l
 }
 
-#[inline(always)]
-fn squared_distance_of(a: &[f64], b: &[f64]) -> f64 {
-    let n = a.len().min(b.len());
-    let (a, b) = (&a[..n], &b[..n]);
+fn squared_lanes_of(a: &[f64], b: &[f64]) -> [f64; 4] {
     let mut acc = [0.0f64; 4];
-    let mut ca = a.chunks_exact(4);
-    let mut cb = b.chunks_exact(4);
-    for (x, y) in ca.by_ref().zip(cb.by_ref()) {
+    for (x, y) in a.chunks_exact(4).zip(b.chunks_exact(4)) {
         for k in 0..4 {
             let d = x[k] - y[k];
             acc[k] += d * d;
         }
     }
-    let tail: f64 = ca
-        .remainder()
-        .iter()
-        .zip(cb.remainder())
-        .map(|(x, y)| (x - y) * (x - y))
-        .sum();
-    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
+    acc
 }
 
 #[cfg(test)]
@@ -164,8 +160,10 @@ mod tests {
         for len in [0, 1, 3, 4, 5, 31, 1024, 3073] {
             let a: Vec<f64> = (0..len).map(|i| (i as f64 * 0.37).sin() * 1e3).collect();
             let b: Vec<f64> = (0..len).map(|i| (i as f64 * 0.11).cos()).collect();
-            let (d, d0) = (squared_distance(&a, &b), squared_distance_of(&a, &b));
-            assert_eq!(d.to_bits(), d0.to_bits(), "{len}");
+            let whole = len - len % 4;
+            let (a, b) = (&a[..whole], &b[..whole]);
+            let (l, l0) = (squared_lanes(a, b), squared_lanes_of(a, b));
+            assert_eq!(l.map(f64::to_bits), l0.map(f64::to_bits), "{len}");
         }
     }
 
