@@ -70,15 +70,45 @@ impl SummedArea {
     pub(crate) fn new(px: &[f32], stride: usize, (w, h): (usize, usize)) -> Self {
         let st = w + 1;
         let (mut sat, mut sat2) = (vec![0.0f64; st * (h + 1)], vec![0.0f64; st * (h + 1)]);
-        for y in 0..h {
+        // Each row's running sums first, four rows at a time (eight
+        // independent chains of additions instead of two), then the table
+        // row above added to each: the same additions on the same values as
+        // one pass of sat[y][x] = sat[y−1][x] + Σ_{x' ≤ x} v, so the same
+        // tables bit for bit.
+        let row = |y: usize| &px[y * stride..y * stride + w];
+        let mut y = 0;
+        while y + 4 <= h {
+            let rows = [row(y), row(y + 1), row(y + 2), row(y + 3)];
+            let (mut s, mut s2) = ([0.0f64; 4], [0.0f64; 4]);
+            for x in 0..w {
+                for r in 0..4 {
+                    let v = f64::from(rows[r][x]);
+                    s[r] += v;
+                    s2[r] += v * v;
+                    let at = (y + r + 1) * st + x + 1;
+                    sat[at] = s[r];
+                    sat2[at] = s2[r];
+                }
+            }
+            y += 4;
+        }
+        for y in y..h {
             let (mut s, mut s2) = (0.0f64, 0.0f64);
-            for (x, &v) in px[y * stride..y * stride + w].iter().enumerate() {
+            for (x, &v) in row(y).iter().enumerate() {
                 let v = f64::from(v);
                 s += v;
                 s2 += v * v;
                 let at = (y + 1) * st + x + 1;
-                sat[at] = sat[at - st] + s;
-                sat2[at] = sat2[at - st] + s2;
+                sat[at] = s;
+                sat2[at] = s2;
+            }
+        }
+        for t in [&mut sat, &mut sat2] {
+            for y in 1..=h {
+                let (above, here) = t[(y - 1) * st..(y + 1) * st].split_at_mut(st);
+                for (h, a) in here.iter_mut().zip(above.iter()) {
+                    *h = *a + *h;
+                }
             }
         }
         SummedArea {
@@ -358,6 +388,39 @@ mod tests {
         assert!(ws.is_flat(0, 0) && ws.window(0, 0).is_none());
         let ws = Windows::new(&image, 1, (7, 7), (1, 1), 5).unwrap();
         assert!(!ws.is_flat(0, 0) && ws.window(0, 0).is_some());
+    }
+
+    #[test]
+    fn summed_area_tables_are_the_one_pass_tables_bit_for_bit() {
+        // The one pass the rows-first construction replaces: row y's table
+        // entry is the entry above plus the row's running sum.
+        let one_pass = |px: &[f32], stride: usize, (w, h): (usize, usize)| {
+            let st = w + 1;
+            let (mut sat, mut sat2) = (vec![0.0f64; st * (h + 1)], vec![0.0f64; st * (h + 1)]);
+            for y in 0..h {
+                let (mut s, mut s2) = (0.0f64, 0.0f64);
+                for x in 0..w {
+                    let v = f64::from(px[y * stride + x]);
+                    s += v;
+                    s2 += v * v;
+                    let at = (y + 1) * st + x + 1;
+                    sat[at] = sat[at - st] + s;
+                    sat2[at] = sat2[at - st] + s2;
+                }
+            }
+            (sat, sat2)
+        };
+        let bits = |t: &[f64]| t.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+        let stride = 41;
+        let px: Vec<f32> = (0..stride * 40)
+            .map(|i| ((i * 7919 % 263) as f32 - 131.0) / 17.0)
+            .collect();
+        for (w, h) in [(0, 0), (1, 1), (3, 2), (5, 4), (7, 5), (34, 34), (40, 39)] {
+            let t = SummedArea::new(&px[3..], stride, (w, h));
+            let (sat, sat2) = one_pass(&px[3..], stride, (w, h));
+            assert_eq!(bits(&t.sat), bits(&sat), "{w}×{h}");
+            assert_eq!(bits(&t.sat2), bits(&sat2), "{w}×{h}");
+        }
     }
 
     #[test]

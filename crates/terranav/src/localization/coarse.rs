@@ -63,8 +63,8 @@ pub(super) struct CoarseLevel {
     /// once: every offset's sums, one window's.
     block16: BlockI16,
     window16: WindowI16,
-    /// [`dot_f64`], likewise.
-    dot64: DotF64,
+    /// [`window_dot_f64`], likewise.
+    dot64: WindowDotF64,
 }
 
 impl CoarseLevel {
@@ -162,7 +162,7 @@ impl CoarseLevel {
             stats,
             block16: fixed::block_kernel(nc),
             window16: fixed::window_kernel(nc),
-            dot64: dot_f64_kernel(),
+            dot64: window_dot_f64_kernel(),
         }
     }
 
@@ -180,7 +180,7 @@ impl CoarseLevel {
         })
     }
 
-    /// [`CoarseLevel::am`] with Σ q·w in f64 ([`dot_f64`] per row) on the
+    /// [`CoarseLevel::am`] with Σ q·w in f64 ([`window_dot_f64`]) on the
     /// full-resolution level, whose image is checkpoint `index`'s own
     /// (`image`, its structural or orientation image: f = 1 is a copy, so
     /// the level keeps none in f32): AM of the z-scored windows to a
@@ -202,20 +202,7 @@ impl CoarseLevel {
             return f64::INFINITY;
         }
         self.am_by(index, offset, (q_sum, q_sq), |ox, oy| {
-            let mut d = 0.0f64;
-            for c in 0..self.channels {
-                for y in 0..nc {
-                    let start = (c * mc + oy + y) * mc + ox;
-                    let (Some(row), Some(qr)) = (
-                        img.get(start..start + nc),
-                        q.get((c * nc + y) * nc..(c * nc + y + 1) * nc),
-                    ) else {
-                        return f64::NAN;
-                    };
-                    d += (self.dot64)(row, qr);
-                }
-            }
-            d
+            (self.dot64)(img, mc, (ox, oy), q, (nc, self.channels))
         })
     }
 
@@ -368,16 +355,45 @@ fn dot_f64(a: &[f32], b: &[f32]) -> f64 {
     (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
 }
 
-/// A [`dot_f64`] kernel.
-type DotF64 = fn(&[f32], &[f32]) -> f64;
+/// Σ q·w in f64 of the `nc`×`nc` window at (ox, oy) of each of the
+/// `channels` stacked `mc`×`mc` channels of `img` with the stacked query
+/// `q`: [`dot_f64`] row by row, the rows added in order; NaN where the
+/// window or the query runs past its slice.
+#[inline(always)]
+fn window_dot_f64(
+    img: &[f32],
+    mc: usize,
+    (ox, oy): (usize, usize),
+    q: &[f32],
+    (nc, channels): (usize, usize),
+) -> f64 {
+    let mut d = 0.0f64;
+    for c in 0..channels {
+        for y in 0..nc {
+            let start = (c * mc + oy + y) * mc + ox;
+            let (Some(row), Some(qr)) = (
+                img.get(start..start + nc),
+                q.get((c * nc + y) * nc..(c * nc + y + 1) * nc),
+            ) else {
+                return f64::NAN;
+            };
+            d += dot_f64(row, qr);
+        }
+    }
+    d
+}
 
-/// [`dot_f64`], compiled for AVX2 where the CPU has it (the same sums).
-fn dot_f64_kernel() -> DotF64 {
+/// A [`window_dot_f64`] kernel.
+type WindowDotF64 = fn(&[f32], usize, (usize, usize), &[f32], (usize, usize)) -> f64;
+
+/// [`window_dot_f64`], compiled for AVX2 where the CPU has it (the same
+/// sums): one call a window, its rows' loop inside the AVX2 build.
+fn window_dot_f64_kernel() -> WindowDotF64 {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") {
-        return avx2::dot_f64;
+        return avx2::window_dot_f64;
     }
-    dot_f64
+    window_dot_f64
 }
 
 /// [`downsample`] of each of the `channels` channels of a stacked image
@@ -583,17 +599,30 @@ mod avx2 {
     }
 
     #[target_feature(enable = "avx2")]
-    fn dot_f64_any(a: &[f32], b: &[f32]) -> f64 {
-        super::dot_f64(a, b)
+    fn window_dot_f64_any(
+        img: &[f32],
+        mc: usize,
+        corner: (usize, usize),
+        q: &[f32],
+        size: (usize, usize),
+    ) -> f64 {
+        super::window_dot_f64(img, mc, corner, q, size)
     }
 
-    /// [`super::dot_f64`] on AVX2; only handed out by
-    /// [`super::dot_f64_kernel`] after `is_x86_feature_detected!("avx2")`.
-    pub(super) fn dot_f64(a: &[f32], b: &[f32]) -> f64 {
+    /// [`super::window_dot_f64`] on AVX2; only handed out by
+    /// [`super::window_dot_f64_kernel`] after
+    /// `is_x86_feature_detected!("avx2")`.
+    pub(super) fn window_dot_f64(
+        img: &[f32],
+        mc: usize,
+        corner: (usize, usize),
+        q: &[f32],
+        size: (usize, usize),
+    ) -> f64 {
         #[allow(unsafe_code)]
         // SAFETY: as for `dot_row_fixed`.
         unsafe {
-            dot_f64_any(a, b)
+            window_dot_f64_any(img, mc, corner, q, size)
         }
     }
 
@@ -709,28 +738,39 @@ mod tests {
 
     #[cfg(target_arch = "x86_64")]
     #[test]
-    fn the_avx2_f64_dot_gives_the_baseline_sums_bit_for_bit() {
+    fn the_avx2_f64_window_dot_gives_the_baseline_sums_bit_for_bit() {
         if !std::arch::is_x86_feature_detected!("avx2") {
             return;
         }
-        for len in [1usize, 3, 4, 31, 32, 96, 130] {
-            let a: Vec<f32> = (0..len)
+        // Windows of 1..130 px rows (tails of 0..3 past the lanes), one to
+        // three channels, at corners inside a larger image.
+        for (nc, channels) in [(1usize, 1usize), (3, 2), (4, 1), (31, 3), (32, 3), (96, 1), (130, 1)] {
+            let mc = nc + 5;
+            let img: Vec<f32> = (0..channels * mc * mc)
                 .map(|i| ((i * 7919 % 257) as f32 - 128.0) / 37.0)
                 .collect();
-            let b: Vec<f32> = (0..len)
+            let q: Vec<f32> = (0..channels * nc * nc)
                 .map(|i| ((i * 104729 % 211) as f32 - 99.0) / 13.0)
                 .collect();
-            let naive: f64 = a
-                .iter()
-                .zip(&b)
-                .map(|(&x, &y)| f64::from(x) * f64::from(y))
-                .sum();
-            let (base, fast) = (dot_f64(&a, &b), avx2::dot_f64(&a, &b));
-            assert_eq!(base.to_bits(), fast.to_bits(), "{len}");
-            assert!(
-                (base - naive).abs() <= 1e-12 * naive.abs().max(1.0),
-                "{len}"
-            );
+            for corner in [(0, 0), (5, 0), (2, 3), (5, 5)] {
+                let naive: f64 = (0..channels)
+                    .flat_map(|c| (0..nc).flat_map(move |y| (0..nc).map(move |x| (c, y, x))))
+                    .map(|(c, y, x)| {
+                        f64::from(img[(c * mc + corner.1 + y) * mc + corner.0 + x])
+                            * f64::from(q[(c * nc + y) * nc + x])
+                    })
+                    .sum();
+                let base = window_dot_f64(&img, mc, corner, &q, (nc, channels));
+                let fast = avx2::window_dot_f64(&img, mc, corner, &q, (nc, channels));
+                assert_eq!(base.to_bits(), fast.to_bits(), "{nc} {channels} {corner:?}");
+                assert!(
+                    (base - naive).abs() <= 1e-12 * naive.abs().max(1.0),
+                    "{nc} {channels} {corner:?}"
+                );
+            }
+            // Past the image's end: NaN, not a panic.
+            let past = window_dot_f64(&img, mc, (6, 5), &q, (nc, channels));
+            assert!(past.is_nan(), "{nc} {channels}");
         }
     }
 

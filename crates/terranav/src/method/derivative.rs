@@ -30,21 +30,42 @@ use crate::signal::Signal;
 /// assert_eq!(derivative_estimate(&[1.0, 3.0, 5.0, 7.0]), vec![2.0; 4]);
 /// ```
 pub fn derivative_estimate(values: &[f64]) -> Vec<f64> {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        #[allow(unsafe_code)]
+        // SAFETY: the CPU has AVX2; the function itself is safe code.
+        return unsafe { derivative_estimate_avx2(values) };
+    }
+    derivative_estimate_of(values)
+}
+
+/// [`derivative_estimate`] compiled for AVX2: four interior samples at a
+/// time, each by the same operations, so the same values (tested).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn derivative_estimate_avx2(values: &[f64]) -> Vec<f64> {
+    derivative_estimate_of(values)
+}
+
+#[inline(always)]
+fn derivative_estimate_of(values: &[f64]) -> Vec<f64> {
     let n = values.len();
     match n {
         0 => Vec::new(),
         1 => vec![0.0],
         2 => vec![values[1] - values[0]; 2],
         _ => {
-            let mut out = Vec::with_capacity(n);
-            out.push(0.0); // ∂q_0, set below
-            out.extend(
-                values
-                    .windows(3)
-                    .map(|w| ((w[1] - w[0]) + (w[2] - w[0]) / 2.0) / 2.0),
-            );
+            let mut out = vec![0.0; n];
+            for (((d, &prev), &here), &next) in out[1..n - 1]
+                .iter_mut()
+                .zip(&values[..n - 2])
+                .zip(&values[1..n - 1])
+                .zip(&values[2..])
+            {
+                *d = ((here - prev) + (next - prev) / 2.0) / 2.0;
+            }
             out[0] = out[1];
-            out.push(out[n - 2]);
+            out[n - 1] = out[n - 2];
             out
         }
     }
@@ -78,6 +99,28 @@ impl RecognitionMethod for Derivative {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn the_avx2_build_gives_the_portable_derivative_bit_for_bit() {
+        if !std::arch::is_x86_feature_detected!("avx2") {
+            return;
+        }
+        for n in [0usize, 1, 2, 3, 4, 5, 7, 33, 1024] {
+            let v: Vec<f64> = (0..n).map(|i| (i as f64 * 0.37).sin() * 1e3 / 7.0).collect();
+            #[allow(unsafe_code)]
+            // SAFETY: the CPU has AVX2 (checked above).
+            let fast = unsafe { derivative_estimate_avx2(&v) };
+            let base = derivative_estimate_of(&v);
+            let bits = |x: &[f64]| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&fast), bits(&base), "{n}");
+            // and the formula, sample by sample
+            for t in 1..n.saturating_sub(1) {
+                let e = ((v[t] - v[t - 1]) + (v[t + 1] - v[t - 1]) / 2.0) / 2.0;
+                assert_eq!(base[t].to_bits(), e.to_bits(), "{n} {t}");
+            }
+        }
+    }
 
     fn dm(a: &[f64], b: &[f64]) -> f64 {
         let (a, b) = (

@@ -246,8 +246,10 @@ impl FourierScratch {
 }
 
 /// m_k = |X_k| for k = 1..=⌊n/2⌋, divided by their L2 norm, or all zero when
-/// that norm is at most [`ZERO_SPECTRUM_TOLERANCE`]·√n·‖S‖₂.
-#[inline]
+/// that norm is at most [`ZERO_SPECTRUM_TOLERANCE`]·√n·‖S‖₂. Always
+/// inlined, so [`Fourier::prepare_avx2`] compiles it for AVX2 too (a plain
+/// `#[inline]` left it a call to the portable build).
+#[inline(always)]
 fn normalized_ac_magnitudes(spectrum: &[Complex<f64>], n: usize, signal_norm: f64) -> Vec<f64> {
     let bins = spectrum.get(1..=n / 2).unwrap_or_default();
     let mut m = vec![0.0; bins.len()];

@@ -5,7 +5,7 @@
 
 /// Largest |v| (0 for an empty slice; NaNs ignored), in four lanes: the
 /// maximum does not depend on the order.
-#[inline]
+#[inline(always)]
 pub(super) fn max_abs(v: &[f64]) -> f64 {
     let mut m = [0.0f64; 4];
     let mut c = v.chunks_exact(4);
@@ -21,7 +21,7 @@ pub(super) fn max_abs(v: &[f64]) -> f64 {
 
 /// Σ v², with four accumulators (independent chains of additions; the
 /// rounding is not the sequential sum's).
-#[inline]
+#[inline(always)]
 pub(super) fn sum_of_squares(v: &[f64]) -> f64 {
     let mut acc = [0.0f64; 4];
     let mut c = v.chunks_exact(4);
