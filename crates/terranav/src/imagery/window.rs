@@ -80,6 +80,7 @@ impl SummedArea {
         while y + 4 <= h {
             let rows = [row(y), row(y + 1), row(y + 2), row(y + 3)];
             let (mut s, mut s2) = ([0.0f64; 4], [0.0f64; 4]);
+            #[allow(clippy::needless_range_loop)] // x indexes the four rows
             for x in 0..w {
                 for r in 0..4 {
                     let v = f64::from(rows[r][x]);
@@ -107,7 +108,7 @@ impl SummedArea {
             for y in 1..=h {
                 let (above, here) = t[(y - 1) * st..(y + 1) * st].split_at_mut(st);
                 for (h, a) in here.iter_mut().zip(above.iter()) {
-                    *h = *a + *h;
+                    *h += *a;
                 }
             }
         }
