@@ -444,46 +444,111 @@ fn box2<const C: usize>(px: &[[f32; C]], w: usize, h: usize) -> Vec<[f32; C]> {
 /// rose from 93.6 to 99.0 % on Rotterdam and from 65.0 to 70.2 % on
 /// Landsat 7 (500 trials) against the uncompressed magnitude.
 pub fn orientation_channels(img: &GrayImage) -> [GrayImage; 3] {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        #[allow(unsafe_code)]
+        // SAFETY: the CPU has AVX2; the function itself is safe code.
+        return unsafe { orientation_channels_avx2(img) };
+    }
+    orientation_channels_of(img)
+}
+
+/// [`orientation_channels`] compiled for AVX2: eight pixels at a time
+/// inside the border, each by the same operations, so the same channels
+/// (tested against the pixel-by-pixel definition).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn orientation_channels_avx2(img: &GrayImage) -> [GrayImage; 3] {
+    orientation_channels_of(img)
+}
+
+/// The pixel-by-pixel definition, border replicated by clamping, run
+/// row by row: the first and last column through the clamps, the columns
+/// between from the three rows' slices directly (no clamp, so the loop
+/// vectorises), by the same operations in the same order.
+#[inline(always)]
+fn orientation_channels_of(img: &GrayImage) -> [GrayImage; 3] {
     let (w, h) = (img.width(), img.height());
-    let at = |x: isize, y: isize| {
-        img.get(
-            x.clamp(0, w as isize - 1) as usize,
-            y.clamp(0, h as isize - 1) as usize,
-        )
+    let px = img.pixels();
+    // Row y's samples, y clamped into the image.
+    let row = |y: isize| -> std::ops::Range<usize> {
+        let y = y.clamp(0, h as isize - 1) as usize;
+        y * w..(y + 1) * w
     };
     let mut m = vec![0.0f32; w * h];
     let mut c = vec![0.0f32; w * h];
     let mut s = vec![0.0f32; w * h];
+    // r = √|∇|: cos 2φ = (gx² − gy²)/|∇|², sin 2φ = 2·gx·gy/|∇|².
+    let cell = |gx: f32, gy: f32| -> (f32, f32, f32) {
+        let mag = (gx * gx + gy * gy).sqrt();
+        let r = mag.sqrt();
+        let f = r / (mag * mag);
+        if mag > 0.0 {
+            (r, (gx * gx - gy * gy) * f, 2.0 * gx * gy * f)
+        } else {
+            (r, 0.0, 0.0)
+        }
+    };
     for y in 0..h as isize {
-        for x in 0..w as isize {
-            let gx = (at(x + 1, y) - at(x - 1, y)) / 2.0;
-            let gy = (at(x, y + 1) - at(x, y - 1)) / 2.0;
-            let mag = (gx * gx + gy * gy).sqrt();
-            let k = y as usize * w + x as usize;
-            // r = √|∇|: cos 2φ = (gx² − gy²)/|∇|², sin 2φ = 2·gx·gy/|∇|².
-            let r = mag.sqrt();
-            m[k] = r;
-            if mag > 0.0 {
-                let f = r / (mag * mag);
-                c[k] = (gx * gx - gy * gy) * f;
-                s[k] = 2.0 * gx * gy * f;
+        let (up, mid, down) = (&px[row(y - 1)], &px[row(y)], &px[row(y + 1)]);
+        let k0 = y as usize * w;
+        let (mr, cr, sr) = (&mut m[k0..k0 + w], &mut c[k0..k0 + w], &mut s[k0..k0 + w]);
+        let at = |x: isize| mid[x.clamp(0, w as isize - 1) as usize];
+        let edge = |x: usize| {
+            cell(
+                (at(x as isize + 1) - at(x as isize - 1)) / 2.0,
+                (down[x] - up[x]) / 2.0,
+            )
+        };
+        for x in [0, w - 1] {
+            (mr[x], cr[x], sr[x]) = edge(x);
+        }
+        if w > 2 {
+            for (x, ((mv, cv), sv)) in (1..w - 1).zip(
+                mr[1..w - 1]
+                    .iter_mut()
+                    .zip(cr[1..w - 1].iter_mut())
+                    .zip(sr[1..w - 1].iter_mut()),
+            ) {
+                (*mv, *cv, *sv) = cell((mid[x + 1] - mid[x - 1]) / 2.0, (down[x] - up[x]) / 2.0);
             }
         }
     }
+    // The 3×3 binomial filter, the nine taps added in raster order as in
+    // Σ_dy Σ_dx (w_x·w_y)·v, then divided by 16.
     let smooth = |v: Vec<f32>| -> GrayImage {
-        let g = |x: isize, y: isize| {
-            v[y.clamp(0, h as isize - 1) as usize * w + x.clamp(0, w as isize - 1) as usize]
-        };
         let mut out = vec![0.0f32; w * h];
         for y in 0..h as isize {
-            for x in 0..w as isize {
+            let rows = [&v[row(y - 1)], &v[row(y)], &v[row(y + 1)]];
+            let o = &mut out[y as usize * w..(y as usize + 1) * w];
+            let g = |r: usize, x: isize| rows[r][x.clamp(0, w as isize - 1) as usize];
+            let edge = |x: isize| {
                 let mut acc = 0.0;
-                for (dy, wy) in [(-1, 1.0), (0, 2.0), (1, 1.0)] {
+                for (r, wy) in [(0, 1.0), (1, 2.0), (2, 1.0)] {
                     for (dx, wx) in [(-1, 1.0), (0, 2.0), (1, 1.0)] {
-                        acc += wx * wy * g(x + dx, y + dy);
+                        acc += wx * wy * g(r, x + dx);
                     }
                 }
-                out[y as usize * w + x as usize] = acc / 16.0;
+                acc / 16.0
+            };
+            for x in [0, w - 1] {
+                o[x] = edge(x as isize);
+            }
+            if w > 2 {
+                let [a, b, d] = rows;
+                for (x, ov) in (1..w - 1).zip(o[1..w - 1].iter_mut()) {
+                    let mut acc = 0.0f32;
+                    acc += a[x - 1];
+                    acc += 2.0 * a[x];
+                    acc += a[x + 1];
+                    acc += 2.0 * b[x - 1];
+                    acc += 4.0 * b[x];
+                    acc += 2.0 * b[x + 1];
+                    acc += d[x - 1];
+                    acc += 2.0 * d[x];
+                    acc += d[x + 1];
+                    *ov = acc / 16.0;
+                }
             }
         }
         GrayImage::new(w, h, out).unwrap_or_else(|_| img.clone())
@@ -510,6 +575,80 @@ mod tests {
     use super::*;
     use crate::io::footprint::Camera;
     use crate::io::map::Map;
+
+    /// The channels pixel by pixel through clamped reads: the definition
+    /// the row-sliced build must reproduce bit for bit.
+    fn orientation_channels_by_pixel(img: &GrayImage) -> [Vec<f32>; 3] {
+        let (w, h) = (img.width(), img.height());
+        let at = |x: isize, y: isize| {
+            img.get(
+                x.clamp(0, w as isize - 1) as usize,
+                y.clamp(0, h as isize - 1) as usize,
+            )
+        };
+        let (mut m, mut c, mut s) = (
+            vec![0.0f32; w * h],
+            vec![0.0f32; w * h],
+            vec![0.0f32; w * h],
+        );
+        for y in 0..h as isize {
+            for x in 0..w as isize {
+                let gx = (at(x + 1, y) - at(x - 1, y)) / 2.0;
+                let gy = (at(x, y + 1) - at(x, y - 1)) / 2.0;
+                let mag = (gx * gx + gy * gy).sqrt();
+                let k = y as usize * w + x as usize;
+                let r = mag.sqrt();
+                m[k] = r;
+                if mag > 0.0 {
+                    let f = r / (mag * mag);
+                    c[k] = (gx * gx - gy * gy) * f;
+                    s[k] = 2.0 * gx * gy * f;
+                }
+            }
+        }
+        let smooth = |v: Vec<f32>| {
+            let g = |x: isize, y: isize| {
+                v[y.clamp(0, h as isize - 1) as usize * w + x.clamp(0, w as isize - 1) as usize]
+            };
+            let mut out = vec![0.0f32; w * h];
+            for y in 0..h as isize {
+                for x in 0..w as isize {
+                    let mut acc = 0.0;
+                    for (dy, wy) in [(-1, 1.0), (0, 2.0), (1, 1.0)] {
+                        for (dx, wx) in [(-1, 1.0), (0, 2.0), (1, 1.0)] {
+                            acc += wx * wy * g(x + dx, y + dy);
+                        }
+                    }
+                    out[y as usize * w + x as usize] = acc / 16.0;
+                }
+            }
+            out
+        };
+        [smooth(m), smooth(c), smooth(s)]
+    }
+
+    #[test]
+    fn orientation_channels_are_the_pixel_by_pixel_definition_bit_for_bit() {
+        // Sizes with no interior, a one-pixel interior and a wide one; a
+        // texture with flat patches (zero gradients) and signed zeros.
+        for (w, h) in [(1, 1), (2, 1), (1, 3), (3, 3), (5, 2), (64, 64), (67, 13)] {
+            let v: Vec<f32> = (0..w * h)
+                .map(|i| match i % 11 {
+                    0 | 1 => -0.0,
+                    2 => 0.0,
+                    _ => ((i * 7919 % 263) as f32 - 131.0) / 17.0,
+                })
+                .collect();
+            let img = GrayImage::new(w, h, v).unwrap();
+            let want = orientation_channels_by_pixel(&img);
+            for got in [orientation_channels(&img), orientation_channels_of(&img)] {
+                for (g, e) in got.iter().zip(&want) {
+                    let bits = |x: &[f32]| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+                    assert_eq!(bits(g.pixels()), bits(e), "{w}×{h}");
+                }
+            }
+        }
+    }
 
     fn corr(a: &GrayImage, b: &GrayImage) -> f64 {
         let n = a.pixels().len() as f64;

@@ -67,7 +67,26 @@ pub(crate) struct SummedArea {
 impl SummedArea {
     /// The tables of the `w`×`h` region of `px` (row stride `stride`) that
     /// starts at its first sample.
-    pub(crate) fn new(px: &[f32], stride: usize, (w, h): (usize, usize)) -> Self {
+    pub(crate) fn new(px: &[f32], stride: usize, region: (usize, usize)) -> Self {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            #[allow(unsafe_code)]
+            // SAFETY: the CPU has AVX2; the function itself is safe code.
+            return unsafe { Self::new_avx2(px, stride, region) };
+        }
+        Self::new_of(px, stride, region)
+    }
+
+    /// [`SummedArea::new`] compiled for AVX2 (the same additions, so the
+    /// same tables: tested).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn new_avx2(px: &[f32], stride: usize, region: (usize, usize)) -> Self {
+        Self::new_of(px, stride, region)
+    }
+
+    #[inline(always)]
+    fn new_of(px: &[f32], stride: usize, (w, h): (usize, usize)) -> Self {
         let st = w + 1;
         let (mut sat, mut sat2) = (vec![0.0f64; st * (h + 1)], vec![0.0f64; st * (h + 1)]);
         // Each row's running sums first, four rows at a time (eight
@@ -238,6 +257,25 @@ impl<'a> Windows<'a> {
     /// The window at (x0 + i, y0 + j), every channel's N×N crop stacked
     /// (N × N·channels) and z-scored over all of them; `None` when flat.
     pub fn window(&self, i: usize, j: usize) -> Option<GrayImage> {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            #[allow(unsafe_code)]
+            // SAFETY: the CPU has AVX2; the function itself is safe code.
+            return unsafe { self.window_avx2(i, j) };
+        }
+        self.window_of(i, j)
+    }
+
+    /// [`Windows::window`] compiled for AVX2: the z-scoring eight values at
+    /// a time, each by the same operations, so the same window (tested).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn window_avx2(&self, i: usize, j: usize) -> Option<GrayImage> {
+        self.window_of(i, j)
+    }
+
+    #[inline(always)]
+    fn window_of(&self, i: usize, j: usize) -> Option<GrayImage> {
         let (mean, inv) = self.z(i, j)?;
         // In f32, so it vectorises: each value to a relative 1e-7, plus one
         // offset common to the window from rounding the mean to f32
@@ -356,6 +394,15 @@ mod tests {
                         let want = window_channels(image, channels, corner.0 + i, corner.1 + j, 5)
                             .unwrap();
                         let got = ws.window(i, j).unwrap();
+                        // The dispatched build (AVX2 where the CPU has it)
+                        // is the portable one bit for bit.
+                        let portable = ws.window_of(i, j).unwrap();
+                        assert!(
+                            got.pixels()
+                                .iter()
+                                .zip(portable.pixels())
+                                .all(|(a, b)| a.to_bits() == b.to_bits())
+                        );
                         assert_eq!((got.width(), got.height()), (want.width(), want.height()));
                         for (a, b) in got.pixels().iter().zip(want.pixels()) {
                             assert!((a - b).abs() <= 1e-6, "{channels} {corner:?} {i} {j}");
@@ -417,10 +464,16 @@ mod tests {
             .map(|i| ((i * 7919 % 263) as f32 - 131.0) / 17.0)
             .collect();
         for (w, h) in [(0, 0), (1, 1), (3, 2), (5, 4), (7, 5), (34, 34), (40, 39)] {
-            let t = SummedArea::new(&px[3..], stride, (w, h));
             let (sat, sat2) = one_pass(&px[3..], stride, (w, h));
-            assert_eq!(bits(&t.sat), bits(&sat), "{w}×{h}");
-            assert_eq!(bits(&t.sat2), bits(&sat2), "{w}×{h}");
+            // The dispatched build (AVX2 where the CPU has it) and the
+            // portable one.
+            for t in [
+                SummedArea::new(&px[3..], stride, (w, h)),
+                SummedArea::new_of(&px[3..], stride, (w, h)),
+            ] {
+                assert_eq!(bits(&t.sat), bits(&sat), "{w}×{h}");
+                assert_eq!(bits(&t.sat2), bits(&sat2), "{w}×{h}");
+            }
         }
     }
 

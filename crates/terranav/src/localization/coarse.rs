@@ -744,7 +744,15 @@ mod tests {
         }
         // Windows of 1..130 px rows (tails of 0..3 past the lanes), one to
         // three channels, at corners inside a larger image.
-        for (nc, channels) in [(1usize, 1usize), (3, 2), (4, 1), (31, 3), (32, 3), (96, 1), (130, 1)] {
+        for (nc, channels) in [
+            (1usize, 1usize),
+            (3, 2),
+            (4, 1),
+            (31, 3),
+            (32, 3),
+            (96, 1),
+            (130, 1),
+        ] {
             let mc = nc + 5;
             let img: Vec<f32> = (0..channels * mc * mc)
                 .map(|i| ((i * 7919 % 257) as f32 - 128.0) / 37.0)

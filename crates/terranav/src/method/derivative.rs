@@ -107,7 +107,9 @@ mod tests {
             return;
         }
         for n in [0usize, 1, 2, 3, 4, 5, 7, 33, 1024] {
-            let v: Vec<f64> = (0..n).map(|i| (i as f64 * 0.37).sin() * 1e3 / 7.0).collect();
+            let v: Vec<f64> = (0..n)
+                .map(|i| (i as f64 * 0.37).sin() * 1e3 / 7.0)
+                .collect();
             #[allow(unsafe_code)]
             // SAFETY: the CPU has AVX2 (checked above).
             let fast = unsafe { derivative_estimate_avx2(&v) };
