@@ -91,7 +91,7 @@ pub use raster::GrayImage;
 pub use represent::{Representation, orientation_image};
 pub use scale::halve;
 pub use view::{MAX_TILT_DEG, ViewGeometry};
-pub(crate) use window::{SummedArea, lane_sum, mean_and_variance};
+pub(crate) use window::{SummedArea, lane_sum, max_abs_f32, mean_and_variance};
 pub use window::{Windows, window, window_channels, window_is_flat};
 
 use crate::error::{Error, Result};

@@ -21,6 +21,7 @@ pub enum Normalization {
 pub const FLAT_RELATIVE_STD: f64 = 1e-6;
 
 /// Mean and population standard deviation over the mask (f64).
+#[inline(always)]
 fn mean_std(values: &[f32], mask: &[bool]) -> (f64, f64) {
     if !values.is_empty() && mask.iter().all(|&m| m) {
         // The square working area: every value, in four lanes.
@@ -47,6 +48,7 @@ fn z_score(values: &mut [f32], mask: &[bool]) {
 }
 
 /// [`z_score`] with the mean and σ of `values` over the mask given.
+#[inline(always)]
 fn z_score_with(values: &mut [f32], mask: &[bool], mean: f64, std: f64) {
     let inv = 1.0 / std;
     for (v, &m) in values.iter_mut().zip(mask) {
@@ -64,18 +66,42 @@ pub(super) fn normalize(
     mask: &[bool],
     normalization: Normalization,
 ) -> Result<()> {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        #[allow(unsafe_code)]
+        // SAFETY: the CPU has AVX2; the function itself is safe code.
+        return unsafe { normalize_avx2(values, mask, normalization) };
+    }
+    normalize_of(values, mask, normalization)
+}
+
+/// [`normalize`] compiled for AVX2: the statistics, the largest |v| and
+/// the z-score in twice the lanes, each value by the same operations, so
+/// the same result (tested).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn normalize_avx2(values: &mut [f32], mask: &[bool], normalization: Normalization) -> Result<()> {
+    normalize_of(values, mask, normalization)
+}
+
+#[inline(always)]
+fn normalize_of(values: &mut [f32], mask: &[bool], normalization: Normalization) -> Result<()> {
     let (mean, std) = mean_std(values, mask);
     // The largest |v| inside (values outside count as 0), from the bits: a
     // non-negative finite f32's bits order as its value, and an integer
     // maximum vectorises where a float fold is one long chain.
-    let scale = f64::from(f32::from_bits(
-        values
-            .iter()
-            .zip(mask)
-            .map(|(&v, &m)| if m { v.to_bits() & 0x7fff_ffff } else { 0 })
-            .max()
-            .unwrap_or(0),
-    ));
+    let scale = f64::from(if mask.iter().all(|&m| m) {
+        crate::imagery::max_abs_f32(values)
+    } else {
+        f32::from_bits(
+            values
+                .iter()
+                .zip(mask)
+                .map(|(&v, &m)| if m { v.to_bits() & 0x7fff_ffff } else { 0 })
+                .max()
+                .unwrap_or(0),
+        )
+    });
     if !(std.is_finite() && std > FLAT_RELATIVE_STD * scale && std > 0.0) {
         return Err(Error::FlatTerrain { std_dev: std });
     }
@@ -144,6 +170,26 @@ mod tests {
     use crate::imagery::area::area_mask;
     use crate::imagery::testing::{image, mean_and_std, pattern, raw_config};
     use crate::imagery::{AreaShape, ImageryConfig, ViewGeometry, WorkingArea, structural_image};
+
+    #[test]
+    fn the_dispatched_normalisation_is_the_portable_one_bit_for_bit() {
+        // A square (every sample inside) and a disc-like mask; z-score and
+        // equalisation; AVX2 where the CPU has it against the portable build.
+        for len in [1usize, 7, 64, 1024, 1031] {
+            let v: Vec<f32> = (0..len)
+                .map(|i| ((i * 7919 % 263) as f32 - 131.0) / 17.0 + (i % 5) as f32 * 0.01)
+                .collect();
+            for mask in [vec![true; len], (0..len).map(|i| i % 7 != 3).collect()] {
+                for n in [Normalization::ZScore, Normalization::HistogramEqualization] {
+                    let (mut a, mut b) = (v.clone(), v.clone());
+                    let (ra, rb) = (normalize(&mut a, &mask, n), normalize_of(&mut b, &mask, n));
+                    assert_eq!(ra.is_ok(), rb.is_ok(), "{len} {n:?}");
+                    let bits = |x: &[f32]| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+                    assert_eq!(bits(&a), bits(&b), "{len} {n:?}");
+                }
+            }
+        }
+    }
 
     #[test]
     fn z_score_gives_zero_mean_unit_std_over_the_square() {

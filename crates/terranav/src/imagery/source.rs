@@ -284,6 +284,40 @@ impl SourceMap {
         n: usize,
         sub: usize,
     ) -> Vec<f32> {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            #[allow(unsafe_code)]
+            // SAFETY: the CPU has AVX2; the function itself is safe code.
+            return unsafe { self.supersample_avx2(raster, width, height, n, sub) };
+        }
+        self.supersample_of(raster, width, height, n, sub)
+    }
+
+    /// [`SourceMap::supersample`] compiled for AVX2 (the positions of a row
+    /// in four f64 lanes instead of two; each value by the same operations,
+    /// so the same samples: tested).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn supersample_avx2(
+        &self,
+        raster: &Raster<'_>,
+        width: usize,
+        height: usize,
+        n: usize,
+        sub: usize,
+    ) -> Vec<f32> {
+        self.supersample_of(raster, width, height, n, sub)
+    }
+
+    #[inline(always)]
+    fn supersample_of(
+        &self,
+        raster: &Raster<'_>,
+        width: usize,
+        height: usize,
+        n: usize,
+        sub: usize,
+    ) -> Vec<f32> {
         let (fw, fh) = (width as f64 - 1.0, height as f64 - 1.0);
         let step = 1.0 / sub as f64;
         let weight = 1.0 / (sub * sub) as f32;
@@ -378,7 +412,7 @@ impl SourceMap {
 
 /// Bilinear interpolation at frame index coordinates (x, y), already clamped
 /// to the frame and inside `raster`.
-#[inline]
+#[inline(always)]
 fn bilinear(raster: &Raster<'_>, x: f64, y: f64) -> f32 {
     let lx = (x - raster.x0 as f64).max(0.0);
     let ly = (y - raster.y0 as f64).max(0.0);
@@ -467,6 +501,28 @@ mod tests {
         let sampled = map.supersample(&frame.view(), 96, 80, 16, sub);
         for (a, b) in exact.iter().zip(&sampled) {
             assert!((a - b).abs() < 5e-3, "{a} vs {b}");
+        }
+    }
+
+    #[test]
+    fn the_dispatched_supersampling_is_the_portable_one_bit_for_bit() {
+        // Turned views (affine, one and three samples a pixel) and a tilted
+        // one (projective): AVX2 where the CPU has it against the portable
+        // build.
+        let frame = image(96, 80, pattern);
+        let config = raw_config(16);
+        let tilted = ViewGeometry {
+            roll_deg: 12.0,
+            ..ViewGeometry::level(30.0, 50.0, 70.0)
+        };
+        for geometry in [ViewGeometry::level(37.0, 50.0, 70.0), tilted] {
+            let map = SourceMap::new(96, 80, &config, Some(&geometry));
+            for sub in [1, 3] {
+                let a = map.supersample(&frame.view(), 96, 80, 16, sub);
+                let b = map.supersample_of(&frame.view(), 96, 80, 16, sub);
+                let bits = |x: &[f32]| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&a), bits(&b), "{geometry:?} {sub}");
+            }
         }
     }
 

@@ -316,6 +316,7 @@ fn flat(var: f64) -> bool {
 
 /// The mean and the (population) variance of `v` in f64, two passes of
 /// [`lane_sum`]; NaN for an empty slice.
+#[inline(always)]
 pub(crate) fn mean_and_variance(v: &[f32]) -> (f64, f64) {
     let len = v.len() as f64;
     let mean = lane_sum(v, f64::from) / len;
@@ -323,9 +324,48 @@ pub(crate) fn mean_and_variance(v: &[f32]) -> (f64, f64) {
     (mean, var)
 }
 
+/// The largest |v| of finite values (0 for an empty slice), from their
+/// bits: a non-negative finite f32's bits order as its value, so it is an
+/// integer maximum of `bits & 0x7fff_ffff`, in eight lanes (independent of
+/// the order). On the x86-64 baseline (SSE2: no unsigned 32-bit maximum)
+/// the compiler leaves that a scalar fold, so it is compiled for AVX2 where
+/// the CPU has it.
+pub(crate) fn max_abs_f32(v: &[f32]) -> f32 {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        #[allow(unsafe_code)]
+        // SAFETY: the CPU has AVX2; the function itself is safe code.
+        return unsafe { max_abs_f32_avx2(v) };
+    }
+    max_abs_f32_of(v)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn max_abs_f32_avx2(v: &[f32]) -> f32 {
+    max_abs_f32_of(v)
+}
+
+#[inline(always)]
+fn max_abs_f32_of(v: &[f32]) -> f32 {
+    let mut m = [0u32; 8];
+    let mut c = v.chunks_exact(8);
+    for x in c.by_ref() {
+        for k in 0..8 {
+            m[k] = m[k].max(x[k].to_bits() & 0x7fff_ffff);
+        }
+    }
+    let tail = c
+        .remainder()
+        .iter()
+        .fold(0, |a, x| a.max(x.to_bits() & 0x7fff_ffff));
+    f32::from_bits(m.iter().fold(tail, |a, &b| a.max(b)))
+}
+
 /// Σ f(v_i) in f64 over four lanes (independent chains of additions: a
 /// frame z-scores hundreds of windows of 3N², and one chain would wait on
 /// every addition), the lanes added pairwise, then the tail.
+#[inline(always)]
 pub(crate) fn lane_sum(v: &[f32], f: impl Fn(f32) -> f64) -> f64 {
     let mut acc = [0.0f64; 4];
     let mut c = v.chunks_exact(4);
@@ -475,6 +515,21 @@ mod tests {
                 assert_eq!(bits(&t.sat2), bits(&sat2), "{w}×{h}");
             }
         }
+    }
+
+    #[test]
+    fn max_abs_f32_is_the_largest_magnitude() {
+        for len in [0usize, 1, 7, 8, 9, 100, 3072] {
+            let v: Vec<f32> = (0..len)
+                .map(|i| {
+                    ((i * 7919 % 263) as f32 - 131.0) / 17.0 * if i % 3 == 0 { -1.0 } else { 1.0 }
+                })
+                .collect();
+            let want = v.iter().fold(0.0f32, |a, x| a.max(x.abs()));
+            assert_eq!(max_abs_f32(&v).to_bits(), want.to_bits(), "{len}");
+            assert_eq!(max_abs_f32_of(&v).to_bits(), want.to_bits(), "{len}");
+        }
+        assert_eq!(max_abs_f32(&[-0.0, -3.5, 2.0]), 3.5);
     }
 
     #[test]

@@ -39,14 +39,8 @@ pub(super) fn level_scale(max_abs: f64, max_norm: f64, len: usize) -> f64 {
 /// (Cauchy–Schwarz: |Σ q·w| ≤ ‖q‖ ‖w‖, for every subset of the products
 /// that a kernel's lane adds). 1 for a flat query.
 pub(super) fn query_scale(q: &[f32], sq: f64, level_scale: f64, max_norm: f64) -> f64 {
-    // max|q| from the bits: a non-negative f32's bits order as its value
-    // (an integer maximum, which vectorises; the values are finite).
-    let max_abs = f64::from(f32::from_bits(
-        q.iter()
-            .map(|v| v.to_bits() & 0x7fff_ffff)
-            .max()
-            .unwrap_or(0),
-    ));
+    // max|q| from the bits (the values are finite).
+    let max_abs = f64::from(crate::imagery::max_abs_f32(q));
     if !(max_abs > 0.0 && max_abs.is_finite() && sq.is_finite()) {
         return 1.0;
     }
