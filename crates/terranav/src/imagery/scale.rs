@@ -154,13 +154,19 @@ fn separable_area_average_of(raster: &Raster<'_>, axes: [Axis; 2], kernel: &[f32
 pub fn halve(img: &GrayImage) -> GrayImage {
     let (w, h) = (img.width() / 2, img.height() / 2);
     let stride = img.width();
-    let mut out = Vec::with_capacity(w * h);
-    for y in 0..h {
+    let mut out = vec![0.0f32; w * h];
+    // Each output row from the two source rows' pairs, written in place
+    // (a push per value kept the loop scalar).
+    for (y, o) in out.chunks_exact_mut(w.max(1)).take(h).enumerate() {
         let top = &img.pixels()[2 * y * stride..(2 * y + 1) * stride];
         let bottom = &img.pixels()[(2 * y + 1) * stride..(2 * y + 2) * stride];
-        for x in 0..w {
-            let s = top[2 * x] + top[2 * x + 1] + bottom[2 * x] + bottom[2 * x + 1];
-            out.push(s / 4.0);
+        for ((o, t), b) in o
+            .iter_mut()
+            .zip(top.chunks_exact(2))
+            .zip(bottom.chunks_exact(2))
+        {
+            let s = t[0] + t[1] + b[0] + b[1];
+            *o = s / 4.0;
         }
     }
     GrayImage::new(
@@ -176,6 +182,30 @@ mod tests {
     use super::*;
     use crate::imagery::testing::{image, mean_and_std, pattern, raw_config};
     use crate::imagery::{ImageryConfig, Normalization, denoise, structural_image};
+
+    #[test]
+    fn halving_is_the_two_by_two_block_means_bit_for_bit() {
+        for (w, h) in [(2, 2), (3, 5), (8, 4), (65, 33)] {
+            let img = image(w, h, |x, y| {
+                ((x * 7919 + y * 104729) % 263) as f32 / 17.0 - 7.0
+            });
+            let half = halve(&img);
+            assert_eq!((half.width(), half.height()), (w / 2, h / 2));
+            for y in 0..h / 2 {
+                for x in 0..w / 2 {
+                    let s = img.get(2 * x, 2 * y)
+                        + img.get(2 * x + 1, 2 * y)
+                        + img.get(2 * x, 2 * y + 1)
+                        + img.get(2 * x + 1, 2 * y + 1);
+                    assert_eq!(
+                        half.get(x, y).to_bits(),
+                        (s / 4.0).to_bits(),
+                        "{w}×{h} {x} {y}"
+                    );
+                }
+            }
+        }
+    }
 
     #[test]
     fn area_averaging_of_blocks_gives_the_block_means() {
