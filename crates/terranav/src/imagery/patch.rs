@@ -514,46 +514,62 @@ fn orientation_channels_of(img: &GrayImage) -> [GrayImage; 3] {
             }
         }
     }
-    // The 3×3 binomial filter, the nine taps added in raster order as in
-    // Σ_dy Σ_dx (w_x·w_y)·v, then divided by 16.
-    let smooth = |v: Vec<f32>| -> GrayImage {
-        let mut out = vec![0.0f32; w * h];
-        for y in 0..h as isize {
-            let rows = [&v[row(y - 1)], &v[row(y)], &v[row(y + 1)]];
-            let o = &mut out[y as usize * w..(y as usize + 1) * w];
-            let g = |r: usize, x: isize| rows[r][x.clamp(0, w as isize - 1) as usize];
-            let edge = |x: isize| {
-                let mut acc = 0.0;
-                for (r, wy) in [(0, 1.0), (1, 2.0), (2, 1.0)] {
-                    for (dx, wx) in [(-1, 1.0), (0, 2.0), (1, 1.0)] {
-                        acc += wx * wy * g(r, x + dx);
-                    }
+    // No closure for the three: a closure is its own function, compiled
+    // without the caller's AVX2.
+    let [m, c, s] = [
+        binomial3(&m, w, h),
+        binomial3(&c, w, h),
+        binomial3(&s, w, h),
+    ];
+    [m, c, s].map(|v| GrayImage::new(w, h, v).unwrap_or_else(|_| img.clone()))
+}
+
+/// The 3×3 binomial filter of a `w`×`h` image (border replicated), the
+/// nine taps added in raster order as in Σ_dy Σ_dx (w_x·w_y)·v, then
+/// divided by 16: the first and last column through clamped reads, the
+/// columns between from the three rows' slices. Always inlined, so
+/// [`orientation_channels_avx2`] compiles it for AVX2 too.
+#[inline(always)]
+fn binomial3(v: &[f32], w: usize, h: usize) -> Vec<f32> {
+    let row = |y: isize| {
+        let y = y.clamp(0, h as isize - 1) as usize;
+        &v[y * w..(y + 1) * w]
+    };
+    let mut out = vec![0.0f32; w * h];
+    for y in 0..h as isize {
+        let rows = [row(y - 1), row(y), row(y + 1)];
+        let o = &mut out[y as usize * w..(y as usize + 1) * w];
+        let g = |r: usize, x: isize| rows[r][x.clamp(0, w as isize - 1) as usize];
+        let edge = |x: isize| {
+            let mut acc = 0.0;
+            for (r, wy) in [(0, 1.0), (1, 2.0), (2, 1.0)] {
+                for (dx, wx) in [(-1, 1.0), (0, 2.0), (1, 1.0)] {
+                    acc += wx * wy * g(r, x + dx);
                 }
-                acc / 16.0
-            };
-            for x in [0, w - 1] {
-                o[x] = edge(x as isize);
             }
-            if w > 2 {
-                let [a, b, d] = rows;
-                for (x, ov) in (1..w - 1).zip(o[1..w - 1].iter_mut()) {
-                    let mut acc = 0.0f32;
-                    acc += a[x - 1];
-                    acc += 2.0 * a[x];
-                    acc += a[x + 1];
-                    acc += 2.0 * b[x - 1];
-                    acc += 4.0 * b[x];
-                    acc += 2.0 * b[x + 1];
-                    acc += d[x - 1];
-                    acc += 2.0 * d[x];
-                    acc += d[x + 1];
-                    *ov = acc / 16.0;
-                }
+            acc / 16.0
+        };
+        for x in [0, w - 1] {
+            o[x] = edge(x as isize);
+        }
+        if w > 2 {
+            let [a, b, d] = rows;
+            for (x, ov) in (1..w - 1).zip(o[1..w - 1].iter_mut()) {
+                let mut acc = 0.0f32;
+                acc += a[x - 1];
+                acc += 2.0 * a[x];
+                acc += a[x + 1];
+                acc += 2.0 * b[x - 1];
+                acc += 4.0 * b[x];
+                acc += 2.0 * b[x + 1];
+                acc += d[x - 1];
+                acc += 2.0 * d[x];
+                acc += d[x + 1];
+                *ov = acc / 16.0;
             }
         }
-        GrayImage::new(w, h, out).unwrap_or_else(|_| img.clone())
-    };
-    [smooth(m), smooth(c), smooth(s)]
+    }
+    out
 }
 
 fn zscore(v: &mut [f32]) -> Result<()> {
