@@ -239,3 +239,63 @@ fn the_camera_renders_the_band_of_its_own_image_at_the_same_place() {
         }
     }
 }
+
+#[test]
+fn an_offset_camera_reads_its_image_that_far_from_the_vehicle() {
+    // `[camera] offset_m = [e, n]`: the frame at a pose is the frame of an
+    // un-offset camera at the pose moved e east and n north, through the
+    // co-registered multispectral image and through the map itself.
+    use rand::SeedableRng;
+    let dir = scratch("offset");
+    let model = CameraModel {
+        hfov_deg: 60.0,
+        resolution_px: 64,
+        blur_sigma_px: 0.0,
+        noise_sigma: 0.01,
+        brightness_drift: 0.0,
+        contrast_drift: 0.0,
+        drift_tau_s: 30.0,
+    };
+    let pose = Pose {
+        position_m: [10.0, -15.0, 50.0],
+        heading_deg: 40.0,
+        roll_deg: 0.0,
+        pitch_deg: 0.0,
+    };
+    let moved = Pose {
+        position_m: [10.5, -15.25, 50.0],
+        ..pose
+    };
+    for camera in [
+        String::new(),
+        format!("map = {:?}\nband = \"2\"", ms4().display().to_string()),
+    ] {
+        let offset = Mission::load(&scenario_file(
+            &dir,
+            &format!("{camera}\noffset_m = [0.5, -0.25]"),
+        ))
+        .unwrap();
+        let plain = Mission::load(&scenario_file(&dir, &camera)).unwrap();
+        let drift = terranav::sim::camera::Drift::default();
+        let frame = |m: &Mission, p: &Pose| {
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+            m.render_frame(&model, p, &drift, &mut rng).unwrap()
+        };
+        let (a, b) = (frame(&offset, &pose), frame(&plain, &moved));
+        assert_eq!(a.pixels(), b.pixels(), "{camera}");
+        // and it is not the frame at the pose itself
+        assert_ne!(a.pixels(), frame(&plain, &pose).pixels(), "{camera}");
+    }
+    // A non-finite or huge offset is refused by its key.
+    let minimal = "[map]\npath = \"m.tif\"\n[route]\npath = \"r.csv\"\n";
+    for bad in ["[1.0, nan]", "[800.0, 800.0]"] {
+        let text = format!("{minimal}[camera]\noffset_m = {bad}\n");
+        let msg = Scenario::parse(&text, Path::new("bad.toml"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            msg.contains("camera.offset_m") && msg.contains("bad.toml"),
+            "{bad}: {msg}"
+        );
+    }
+}

@@ -43,7 +43,9 @@ impl Mission {
     pub fn with_co_registered_camera_map(mut self, map: Map) -> Result<Mission> {
         let c = &self.scenario.camera;
         let cruise = self.route.waypoints()[0].z_m;
-        let half = cruise * (c.hfov_deg.to_radians() / 2.0).tan() + self.search_radius_m();
+        let half = cruise * (c.hfov_deg.to_radians() / 2.0).tan()
+            + self.search_radius_m()
+            + c.offset_m[0].hypot(c.offset_m[1]);
         let points = self
             .checkpoints
             .iter()
@@ -75,6 +77,12 @@ impl Mission {
         drift: &Drift,
         rng: &mut impl rand::Rng,
     ) -> Result<crate::GrayImage> {
+        // `[camera] offset_m`: the image read that far from the vehicle.
+        let [e, n] = self.scenario.camera.offset_m;
+        let mut at = *pose;
+        at.position_m[0] += e;
+        at.position_m[1] += n;
+        let pose = &at;
         match &self.camera_map {
             None => camera::render(&self.map, model, pose, drift, rng),
             Some(c) if c.same_frame => camera::render(&c.map, model, pose, drift, rng),

@@ -195,6 +195,14 @@ pub struct CameraSection {
     /// `percentile` or `max`. Default: `map.stretch` when the camera sees
     /// the `[map]`, else `percentile`.
     pub stretch: Option<String>,
+    /// [east, north] metres: the camera's image is read this far from
+    /// where the vehicle is (its pose shifted, the truth not). With
+    /// `[camera] map`, the correction of a measured misregistration of the
+    /// two images (an image whose content sits east and south of its
+    /// georeference's ground by (e, s) m is read at [e, −s]); with the
+    /// `[map]` itself, a base whose map is off by −offset_m (a
+    /// georeference error). |offset| ≤ 1000 m. Default [0, 0].
+    pub offset_m: [f64; 2],
 }
 
 impl Default for CameraSection {
@@ -212,6 +220,7 @@ impl Default for CameraSection {
             map: None,
             band: None,
             stretch: None,
+            offset_m: [0.0, 0.0],
         }
     }
 }
@@ -556,6 +565,17 @@ impl Scenario {
         non_negative("camera.brightness_drift", c.brightness_drift)?;
         non_negative("camera.contrast_drift", c.contrast_drift)?;
         non_negative("camera.attitude_sigma_deg", c.attitude_sigma_deg)?;
+        if !(c.offset_m.iter().all(|v| v.is_finite())
+            && c.offset_m[0].hypot(c.offset_m[1]) <= 1000.0)
+        {
+            return Err(err(
+                "camera.offset_m",
+                format!(
+                    "{:?} must be [east, north] metres, finite, at most 1000 m long",
+                    c.offset_m
+                ),
+            ));
+        }
         positive("imu.rate_hz", self.imu.rate_hz)?;
         non_negative("baro.sigma_m", self.baro.sigma_m)?;
         non_negative("baro.drift_m_rts", self.baro.drift_m_rts)?;
