@@ -9,8 +9,9 @@ the `[camera] offset_m` that reads the band where the panchromatic image
 has the ground (docs/closed-loop.md).
 
 Usage: .venv/bin/python scripts/appearance/registration.py
-(rasterio, numpy and opencv-python-headless as pinned in
-scripts/test-requirements.txt / scripts/bench/requirements.txt.)
+(rasterio as pinned in scripts/gis/requirements.txt, numpy and
+opencv-python-headless as in scripts/bench/requirements.txt: the venv that
+scripts/test.sh and scripts/bench/vs_opencv.sh make.)
 """
 import sys
 from pathlib import Path
