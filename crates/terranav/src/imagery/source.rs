@@ -293,9 +293,10 @@ impl SourceMap {
         self.supersample_of(raster, width, height, n, sub)
     }
 
-    /// [`SourceMap::supersample`] compiled for AVX2 (the positions of a row
-    /// in four f64 lanes instead of two; each value by the same operations,
-    /// so the same samples: tested).
+    /// [`SourceMap::supersample`] compiled for AVX2: the compiler keeps
+    /// most of its f64 arithmetic two lanes wide here, but its share of a
+    /// pose-search frame fell from 3.8 to 2.7 % (`perf`, Landsat); each
+    /// value by the same operations, so the same samples (tested).
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     fn supersample_avx2(

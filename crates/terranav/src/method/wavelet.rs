@@ -525,9 +525,9 @@ impl Wavelet {
         self.prepare_of(signal, scratch)
     }
 
-    /// [`Wavelet::prepare_with_scratch`] compiled for AVX2 (the filter bank
-    /// and the scaling in twice the lanes; each value by the same
-    /// operations, so the same features: tested).
+    /// [`Wavelet::prepare_with_scratch`] compiled for AVX2 (few of its
+    /// loops widen: a trusted Landsat frame 1.36 → 1.34 ms; each value by
+    /// the same operations, so the same features: tested).
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     fn prepare_avx2(&self, signal: &Signal, scratch: &mut WaveletScratch) -> Features {
