@@ -303,7 +303,6 @@ pub fn dwt(
 
 /// [`dwt`] into caller-owned buffers (cleared first; no allocation once they
 /// have grown).
-#[inline(always)]
 pub fn dwt_into(
     signal: &[f64],
     family: WaveletFamily,
@@ -328,7 +327,6 @@ pub fn dwt_into(
 
 /// The filter bank for a filter length known at compile time (so the tap
 /// loop is unrolled and free of bounds checks).
-#[inline(always)]
 fn dwt_kernel<const F: usize>(
     signal: &[f64],
     lo: &[f64; F],
@@ -516,26 +514,6 @@ impl Wavelet {
     /// Features of signals with huge samples (near `f64::MAX`) may be
     /// infinite, never NaN.
     pub fn prepare_with_scratch(&self, signal: &Signal, scratch: &mut WaveletScratch) -> Features {
-        #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") {
-            #[allow(unsafe_code)]
-            // SAFETY: the CPU has AVX2; the function itself is safe code.
-            return unsafe { self.prepare_avx2(signal, scratch) };
-        }
-        self.prepare_of(signal, scratch)
-    }
-
-    /// [`Wavelet::prepare_with_scratch`] compiled for AVX2 (few of its
-    /// loops widen: a trusted Landsat frame 1.36 → 1.34 ms; each value by
-    /// the same operations, so the same features: tested).
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    fn prepare_avx2(&self, signal: &Signal, scratch: &mut WaveletScratch) -> Features {
-        self.prepare_of(signal, scratch)
-    }
-
-    #[inline(always)]
-    fn prepare_of(&self, signal: &Signal, scratch: &mut WaveletScratch) -> Features {
         let c = &self.config;
         let x = signal.values();
         // The transform and the statistics are positively homogeneous, so an

@@ -200,13 +200,7 @@ fn streaming_features_equal_features_of_the_full_decomposition() {
                 WaveletFeatures::Coefficients => wt.wavedec(&x).concat(),
             };
             let s = Signal::new(x).unwrap();
-            // The dispatched build (AVX2 where the CPU has it) against the
-            // portable one, bit for bit, and both against wavedec (portable).
-            let fast = wt.prepare_with_scratch(&s, &mut scratch).0;
-            let portable = wt.prepare_of(&s, &mut WaveletScratch::new()).0;
-            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-            assert_eq!(bits(&fast), bits(&portable));
-            assert_eq!(fast, want);
+            assert_eq!(wt.prepare_with_scratch(&s, &mut scratch).0, want);
             assert_eq!(wt.prepare(&s).0, want);
         }
     }
