@@ -9,7 +9,8 @@
 #   TRIALS   query frames per condition (default 1000)
 #   conditions (default all): landsat-red landsat-nir rotterdam-red
 #     rotterdam-green rotterdam-nir atlanta-pose10 atlanta-pose15
-#     vegas-pose10 vegas-pose15
+#     vegas-pose10 vegas-pose15 landsat-vis-red landsat-vis-green
+#     rotterdam-ms-red rotterdam-ms-green rotterdam-ms-blue
 # Work files (band images, routes, bases) in target/appearance/.
 # $TERRANAV overrides the binary (default: a release build of this tree).
 set -euo pipefail
@@ -18,14 +19,14 @@ cd "$ROOT"
 TRIALS=${1:-1000}
 SEED=${2:-1}
 shift $(( $# > 2 ? 2 : $# ))
-CONDITIONS=${*:-landsat-red landsat-nir rotterdam-red rotterdam-green rotterdam-nir atlanta-pose10 atlanta-pose15 vegas-pose10 vegas-pose15}
+CONDITIONS=${*:-landsat-red landsat-nir rotterdam-red rotterdam-green rotterdam-nir atlanta-pose10 atlanta-pose15 vegas-pose10 vegas-pose15 landsat-vis-red landsat-vis-green rotterdam-ms-red rotterdam-ms-green rotterdam-ms-blue}
 if [ -z "${TERRANAV:-}" ]; then
     cargo build --quiet --release --locked -p terranav-cli >&2
     TERRANAV="$ROOT/target/release/terranav"
 fi
 W=target/appearance
 mkdir -p "$W"
-if [ ! -f "$W/rotterdam_nir.tif" ]; then
+if [ ! -f "$W/rotterdam_msgrey.tif" ]; then
     if [ ! -x .venv/bin/python ]; then python3 -m venv .venv; fi
     .venv/bin/pip install --quiet --disable-pip-version-check -r scripts/gis/requirements.txt
     .venv/bin/python scripts/appearance/make_pairs.py data/aerial "$W" >&2
@@ -51,6 +52,8 @@ for c in $CONDITIONS; do
     landsat-*)
         base landsat_grey "$W/landsat_grey.tif" "$W/landsat_route.csv" 2000 1500 1800
         base landsat_vis "$W/landsat_vis.tif" "$W/landsat_route.csv" 2000 1500 1800 ;;
+    rotterdam-ms-*)
+        base rotterdam_msgrey "$W/rotterdam_msgrey.tif" "$W/rotterdam_route.csv" 25 30 22 ;;
     rotterdam-*)
         base rotterdam_pan "$W/rotterdam_pan.tif" "$W/rotterdam_route.csv" 25 30 22 ;;
     atlanta-*)
@@ -66,6 +69,12 @@ for c in $CONDITIONS; do
     rotterdam-red|rotterdam-green|rotterdam-nir)
         run "Rotterdam, ${c#rotterdam-} frames (WorldView-2 multispectral, 1 m), panchromatic reference (0.5 m)" \
             rotterdam_pan "$W/rotterdam_pan.tif" --query-map "$W/rotterdam_${c#rotterdam-}.tif" --negatives 0 ;;
+    landsat-vis-red|landsat-vis-green)
+        run "Landsat 7, ${c#landsat-vis-}-band frames, visible reference (mean of red and green)" landsat_vis \
+            "$W/landsat_vis.tif" --query-map "$W/landsat_${c#landsat-vis-}.tif" ;;
+    rotterdam-ms-red|rotterdam-ms-green|rotterdam-ms-blue)
+        run "Rotterdam, ${c#rotterdam-ms-} frames, reference the visible grey of the same multispectral image (1 m)" \
+            rotterdam_msgrey "$W/rotterdam_msgrey.tif" --query-map "$W/rotterdam_${c#rotterdam-ms-}.tif" --negatives 0 ;;
     atlanta-pose10) run "Atlanta, heading ±10°, altitude ±10 %" atlanta data/aerial/spacenet_atlanta_pan_0.5m.tif \
         --heading-err-deg 10 --scale-err 0.1 ;;
     atlanta-pose15) run "Atlanta, heading ±15°, altitude ±15 %" atlanta data/aerial/spacenet_atlanta_pan_0.5m.tif \

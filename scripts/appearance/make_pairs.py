@@ -15,6 +15,9 @@ Writes into OUT:
                      spacenet_rotterdam_ms4_1m.tif (float32; band order as
                      stored: WorldView-2 blue, green, red, near-infrared —
                      "a 3,2,1 composite looks like natural colour");
+- rotterdam_msgrey.tif  BT.601 luma of its red, green and blue bands: the
+                     visible grey of the same sensor, for frames in one
+                     visible band against a visible-grey reference;
 - landsat_route.csv  a route through the valid part of the Landsat scene
   (Landsat 7's scan-line-corrector gaps are nodata stripes): a depth-first
   walk over a grid of SPACING m whose every step is one grid step, so that
@@ -152,6 +155,8 @@ def main():
         prof = src.profile
     for name, b in (("blue", 0), ("green", 1), ("red", 2), ("nir", 3)):
         write(os.path.join(out, f"rotterdam_{name}.tif"), ms[b], prof)
+    luma = 0.299 * ms[2] + 0.587 * ms[1] + 0.114 * ms[0]
+    write(os.path.join(out, "rotterdam_msgrey.tif"), luma.astype(np.float32), prof)
     with rasterio.open(os.path.join(data, "landsat7_sfbay_30m.tif")) as src:
         n = landsat_route(
             os.path.join(out, "landsat_route.csv"), src, valid, valid & (a[0] == 0), 2000.0, 1500

@@ -700,10 +700,20 @@ pub(super) fn finish(
 
 /// The running first and second of the appearance-invariant member over
 /// the candidates a search visits.
-#[derive(Default)]
 pub(super) struct InvariantRanking {
     first: Option<(f64, Candidate)>,
     second: f64,
+}
+
+impl Default for InvariantRanking {
+    /// No candidate yet: no first, the second at infinity (a derived
+    /// default put it at 0, which made every κ of this ranking 0).
+    fn default() -> Self {
+        Self {
+            first: None,
+            second: f64::INFINITY,
+        }
+    }
 }
 
 impl InvariantRanking {
@@ -754,5 +764,59 @@ pub fn reliability(sorted: &[f64]) -> f64 {
     match sorted {
         [a, b, ..] if *b > 0.0 && b.is_finite() => ((b - a) / b).clamp(0.0, 1.0),
         _ => 0.0,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn candidate(index: usize) -> Candidate {
+        Candidate {
+            index,
+            seq: index,
+            d_a: f64::INFINITY,
+            offset_px: (0, 0),
+            pose: PoseHypothesis::IDENTITY,
+            distances: PerMember::from_fn(|_| f64::NAN),
+        }
+    }
+
+    #[test]
+    fn invariant_ranking_keeps_first_and_second_in_any_order_of_offers() {
+        // Distances 0.8, 0.5, 0.6 and ∞ (not ranked): first 0.5 at index
+        // 1, second 0.6, κ = (0.6 − 0.5) / 0.6.
+        let offers = [(0.8, 0), (0.5, 1), (0.6, 2), (f64::INFINITY, 3)];
+        let mut r = InvariantRanking::default();
+        for &(d, i) in &offers {
+            r.offer(d, || candidate(i), i);
+        }
+        let inv = r.finish().unwrap();
+        assert_eq!(inv.candidate.index, 1);
+        assert_eq!(inv.distance, 0.5);
+        assert!(
+            (inv.reliability - 0.1 / 0.6).abs() < 1e-12,
+            "{}",
+            inv.reliability
+        );
+        // The same offers in reverse order: the same first and κ.
+        let mut r = InvariantRanking::default();
+        for &(d, i) in offers.iter().rev() {
+            r.offer(d, || candidate(i), i);
+        }
+        let rev = r.finish().unwrap();
+        assert_eq!((rev.candidate.index, rev.reliability), (1, inv.reliability));
+        // A tie at the first: κ 0, the smaller index first.
+        let mut r = InvariantRanking::default();
+        for &(d, i) in &[(0.5, 4), (0.5, 1), (0.9, 2)] {
+            r.offer(d, || candidate(i), i);
+        }
+        let tie = r.finish().unwrap();
+        assert_eq!((tie.candidate.index, tie.reliability), (1, 0.0));
+        // One finite candidate: no second, κ 0; none: no ranking.
+        let mut r = InvariantRanking::default();
+        r.offer(0.5, || candidate(0), 0);
+        assert_eq!(r.finish().unwrap().reliability, 0.0);
+        assert!(InvariantRanking::default().finish().is_none());
     }
 }
