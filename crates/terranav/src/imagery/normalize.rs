@@ -20,10 +20,11 @@ pub enum Normalization {
 /// largest absolute value in the area ([`Error::FlatTerrain`]).
 pub const FLAT_RELATIVE_STD: f64 = 1e-6;
 
-/// Mean and population standard deviation over the mask (f64).
+/// Mean and population standard deviation over the mask (f64); `full`:
+/// the mask is all true.
 #[inline(always)]
-fn mean_std(values: &[f32], mask: &[bool]) -> (f64, f64) {
-    if !values.is_empty() && mask.iter().all(|&m| m) {
+fn mean_std(values: &[f32], mask: &[bool], full: bool) -> (f64, f64) {
+    if !values.is_empty() && full {
         // The square working area: every value, in four lanes.
         let (mean, var) = super::mean_and_variance(values);
         return (mean, var.sqrt());
@@ -43,7 +44,7 @@ fn mean_std(values: &[f32], mask: &[bool]) -> (f64, f64) {
 
 /// z-score over the mask, 0 outside.
 fn z_score(values: &mut [f32], mask: &[bool]) {
-    let (mean, std) = mean_std(values, mask);
+    let (mean, std) = mean_std(values, mask, mask.iter().all(|&m| m));
     z_score_with(values, mask, mean, std);
 }
 
@@ -86,11 +87,12 @@ fn normalize_avx2(values: &mut [f32], mask: &[bool], normalization: Normalizatio
 
 #[inline(always)]
 fn normalize_of(values: &mut [f32], mask: &[bool], normalization: Normalization) -> Result<()> {
-    let (mean, std) = mean_std(values, mask);
+    let full = mask.iter().all(|&m| m);
+    let (mean, std) = mean_std(values, mask, full);
     // The largest |v| inside (values outside count as 0), from the bits: a
     // non-negative finite f32's bits order as its value, and an integer
     // maximum vectorises where a float fold is one long chain.
-    let scale = f64::from(if mask.iter().all(|&m| m) {
+    let scale = f64::from(if full {
         crate::imagery::max_abs_f32(values)
     } else {
         f32::from_bits(
