@@ -7,7 +7,7 @@
 
 mod common;
 
-use criterion::{Criterion, criterion_main};
+use criterion::{BatchSize, Criterion, criterion_main};
 use terranav::io::base::{BaseParams, ReferenceBase};
 use terranav::localization::{Recognizer, SearchOptions};
 
@@ -30,8 +30,13 @@ fn bench(c: &mut Criterion) {
         b.iter(|| ReferenceBase::open(&path, None).unwrap())
     });
     let opened = ReferenceBase::open(&path, None).unwrap();
+    // The clone of the opened base (its images) is made outside the timing.
     g.bench_function("recognizer_new", |b| {
-        b.iter(|| Recognizer::new(opened.clone(), SearchOptions::default()).unwrap())
+        b.iter_batched(
+            || opened.clone(),
+            |base| Recognizer::new(base, SearchOptions::default()).unwrap(),
+            BatchSize::LargeInput,
+        )
     });
     g.finish();
     let _ = std::fs::remove_file(&path);

@@ -423,6 +423,15 @@ fn downsample_channels(
 /// f×f block means of the image `px` (row stride `w`) from (start, start),
 /// `side` × `side` blocks, appended to `out`.
 fn downsample(px: &[f32], w: usize, start: usize, f: usize, side: usize, out: &mut Vec<f32>) {
+    if f == 1 {
+        // The full-resolution level: each "mean" is the value itself
+        // (the f64 round trip of an f32 is exact), so copy the rows.
+        for by in 0..side {
+            let row = (start + by) * w + start;
+            out.extend_from_slice(&px[row..row + side]);
+        }
+        return;
+    }
     let inv = 1.0 / (f * f) as f64;
     for by in 0..side {
         for bx in 0..side {
@@ -684,6 +693,38 @@ mod tests {
             })
             .collect();
         ReferenceBase::from_checkpoints(params, cps, &methods).unwrap()
+    }
+
+    #[test]
+    fn downsample_is_the_block_means_for_every_factor() {
+        // A 13-wide image of mixed signs (and a negative zero), blocks from
+        // (start, start): each output the mean of its f×f block in f64.
+        let (w, h) = (13usize, 11usize);
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let mut px: Vec<f32> = (0..w * h).map(|_| rng.random_range(-3.0..3.0)).collect();
+        px[w + 1] = -0.0;
+        for (f, start) in [(1, 0), (1, 1), (2, 1), (4, 0), (4, 1)] {
+            let side = (h - start) / f;
+            let mut out = Vec::new();
+            downsample(&px, w, start, f, side, &mut out);
+            assert_eq!(out.len(), side * side);
+            for by in 0..side {
+                for bx in 0..side {
+                    let mut sum = 0.0f64;
+                    for y in 0..f {
+                        for x in 0..f {
+                            sum += f64::from(px[(start + by * f + y) * w + start + bx * f + x]);
+                        }
+                    }
+                    let mean = (sum / (f * f) as f64) as f32;
+                    assert!(
+                        (out[by * side + bx] - mean).abs() <= 1e-6,
+                        "f {f} start {start} block ({bx}, {by}): {} vs {mean}",
+                        out[by * side + bx]
+                    );
+                }
+            }
+        }
     }
 
     /// Naive stage 1: block means by explicit loops, every window z-scored
