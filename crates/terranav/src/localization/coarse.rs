@@ -423,15 +423,23 @@ fn downsample_channels(
 /// f×f block means of the image `px` (row stride `w`) from (start, start),
 /// `side` × `side` blocks, appended to `out`.
 fn downsample(px: &[f32], w: usize, start: usize, f: usize, side: usize, out: &mut Vec<f32>) {
-    if f == 1 {
-        // The full-resolution level: each "mean" is the value itself
-        // (the f64 round trip of an f32 is exact), so copy the rows.
-        for by in 0..side {
-            let row = (start + by) * w + start;
-            out.extend_from_slice(&px[row..row + side]);
+    match f {
+        // The full-resolution level: each "mean" is the value itself (the
+        // f64 round trip of an f32 is exact), so copy the rows.
+        1 => {
+            for by in 0..side {
+                let row = (start + by) * w + start;
+                out.extend_from_slice(&px[row..row + side]);
+            }
         }
-        return;
+        2 => downsample_by::<2>(px, w, start, side, out),
+        4 => downsample_by::<4>(px, w, start, side, out),
+        _ => downsample_any(px, w, start, f, side, out),
     }
+}
+
+/// [`downsample`] block by block, for any factor.
+fn downsample_any(px: &[f32], w: usize, start: usize, f: usize, side: usize, out: &mut Vec<f32>) {
     let inv = 1.0 / (f * f) as f64;
     for by in 0..side {
         for bx in 0..side {
@@ -442,6 +450,36 @@ fn downsample(px: &[f32], w: usize, start: usize, f: usize, side: usize, out: &m
             }
             out.push((s * inv) as f32);
         }
+    }
+}
+
+/// [`downsample`] for a factor known at compile time, a block row at a
+/// time: each block's sum is still 0 + Σ_y (Σ_x v), the rows in order and
+/// each row's values in order, so the same means bit for bit (the sign of
+/// a zero row sum aside, which `0 +` erases in both), but the blocks of a
+/// row are independent chains the compiler can run side by side.
+fn downsample_by<const F: usize>(
+    px: &[f32],
+    w: usize,
+    start: usize,
+    side: usize,
+    out: &mut Vec<f32>,
+) {
+    let inv = 1.0 / (F * F) as f64;
+    let mut acc = vec![0.0f64; side];
+    for by in 0..side {
+        acc.fill(0.0);
+        for y in 0..F {
+            let at = (start + by * F + y) * w + start;
+            for (a, block) in acc.iter_mut().zip(px[at..at + side * F].chunks_exact(F)) {
+                let mut r = -0.0f64;
+                for &v in block {
+                    r += f64::from(v);
+                }
+                *a += r;
+            }
+        }
+        out.extend(acc.iter().map(|&s| (s * inv) as f32));
     }
 }
 
@@ -703,11 +741,21 @@ mod tests {
         let mut rng = ChaCha8Rng::seed_from_u64(7);
         let mut px: Vec<f32> = (0..w * h).map(|_| rng.random_range(-3.0..3.0)).collect();
         px[w + 1] = -0.0;
-        for (f, start) in [(1, 0), (1, 1), (2, 1), (4, 0), (4, 1)] {
+        for (f, start) in [(1, 0), (1, 1), (2, 1), (3, 1), (4, 0), (4, 1)] {
             let side = (h - start) / f;
             let mut out = Vec::new();
             downsample(&px, w, start, f, side, &mut out);
             assert_eq!(out.len(), side * side);
+            // The copies and the factor-specialised loops: the block-by-block
+            // loop's values bit for bit.
+            let mut any = Vec::new();
+            downsample_any(&px, w, start, f, side, &mut any);
+            assert!(
+                out.iter()
+                    .zip(&any)
+                    .all(|(a, b)| a.to_bits() == b.to_bits() || (*a == 0.0 && *b == 0.0)),
+                "f {f}"
+            );
             for by in 0..side {
                 for bx in 0..side {
                     let mut sum = 0.0f64;
