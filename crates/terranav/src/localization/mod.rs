@@ -76,10 +76,14 @@
 //!        ▼                order and predicted position
 //!   the next frame's candidates
 //! ```
+//!
+//! The window dot products of stage 1, the guide and the metric fix live
+//! in `fixed.rs` (16-bit fixed point) and `kernels.rs` (f32).
 
 mod coarse;
 mod fixed;
 mod guide;
+mod kernels;
 mod ncc;
 pub mod pose;
 mod prune;

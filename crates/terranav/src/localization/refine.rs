@@ -12,7 +12,7 @@
 //! The work is bounded by the fine image's size, not by the map's
 //! resolution: about 0.35 M multiply-adds per fix at the defaults.
 
-use super::coarse::{RowFn, row_kernel};
+use super::kernels::{RowFn, row_kernel};
 use super::pose::Hyp;
 use super::{Fix, Query, Recognizer};
 use crate::error::{Error, Result};
