@@ -10,7 +10,10 @@
 #   conditions (default all): landsat-red landsat-nir rotterdam-red
 #     rotterdam-green rotterdam-nir atlanta-pose10 atlanta-pose15
 #     vegas-pose10 vegas-pose15 landsat-vis-red landsat-vis-green
-#     rotterdam-ms-red rotterdam-ms-green rotterdam-ms-blue
+#     rotterdam-ms-red rotterdam-ms-green rotterdam-ms-blue landsat-pose10
+#     landsat-pose15 rotterdam-pose10 rotterdam-pose15 and both changes at
+#     once: landsat-red-pose10 landsat-nir-pose10 rotterdam-red-pose10
+#     rotterdam-nir-pose10
 # Work files (band images, routes, bases) in target/appearance/.
 # $TERRANAV overrides the binary (default: a release build of this tree).
 set -euo pipefail
@@ -19,7 +22,7 @@ cd "$ROOT"
 TRIALS=${1:-1000}
 SEED=${2:-1}
 shift $(( $# > 2 ? 2 : $# ))
-CONDITIONS=${*:-landsat-red landsat-nir rotterdam-red rotterdam-green rotterdam-nir atlanta-pose10 atlanta-pose15 vegas-pose10 vegas-pose15 landsat-vis-red landsat-vis-green rotterdam-ms-red rotterdam-ms-green rotterdam-ms-blue}
+CONDITIONS=${*:-landsat-red landsat-nir rotterdam-red rotterdam-green rotterdam-nir atlanta-pose10 atlanta-pose15 vegas-pose10 vegas-pose15 landsat-vis-red landsat-vis-green rotterdam-ms-red rotterdam-ms-green rotterdam-ms-blue landsat-pose10 landsat-pose15 rotterdam-pose10 rotterdam-pose15 landsat-red-pose10 landsat-nir-pose10 rotterdam-red-pose10 rotterdam-nir-pose10}
 if [ -z "${TERRANAV:-}" ]; then
     cargo build --quiet --release --locked -p terranav-cli >&2
     TERRANAV="$ROOT/target/release/terranav"
@@ -75,6 +78,23 @@ for c in $CONDITIONS; do
     rotterdam-ms-red|rotterdam-ms-green|rotterdam-ms-blue)
         run "Rotterdam, ${c#rotterdam-ms-} frames, reference the visible grey of the same multispectral image (1 m)" \
             rotterdam_msgrey "$W/rotterdam_msgrey.tif" --query-map "$W/rotterdam_${c#rotterdam-ms-}.tif" --negatives 0 ;;
+    landsat-pose10|landsat-pose15)
+        p=${c#landsat-pose}
+        run "Landsat 7, the grey of the composite, heading ±$p°, altitude ±$p %" landsat_grey \
+            "$W/landsat_grey.tif" --heading-err-deg "$p" --scale-err "0.$p" ;;
+    rotterdam-pose10|rotterdam-pose15)
+        p=${c#rotterdam-pose}
+        run "Rotterdam panchromatic, heading ±$p°, altitude ±$p % (no negatives)" rotterdam_pan \
+            "$W/rotterdam_pan.tif" --heading-err-deg "$p" --scale-err "0.$p" --negatives 0 ;;
+    landsat-red-pose10) run "Landsat 7, red-band frames, reference the grey of the composite, heading ±10°, altitude ±10 %" \
+        landsat_grey "$W/landsat_grey.tif" --query-map "$W/landsat_red.tif" --heading-err-deg 10 --scale-err 0.1 ;;
+    landsat-nir-pose10) run "Landsat 7, near-infrared frames, visible reference, heading ±10°, altitude ±10 %" \
+        landsat_vis "$W/landsat_vis.tif" --query-map "$W/landsat_nir.tif" --heading-err-deg 10 --scale-err 0.1 ;;
+    rotterdam-red-pose10|rotterdam-nir-pose10)
+        b=${c#rotterdam-}; b=${b%-pose10}
+        run "Rotterdam, $b frames (multispectral, 1 m), panchromatic reference, heading ±10°, altitude ±10 %" \
+            rotterdam_pan "$W/rotterdam_pan.tif" --query-map "$W/rotterdam_$b.tif" --heading-err-deg 10 \
+            --scale-err 0.1 --negatives 0 ;;
     atlanta-pose10) run "Atlanta, heading ±10°, altitude ±10 %" atlanta data/aerial/spacenet_atlanta_pan_0.5m.tif \
         --heading-err-deg 10 --scale-err 0.1 ;;
     atlanta-pose15) run "Atlanta, heading ±15°, altitude ±15 %" atlanta data/aerial/spacenet_atlanta_pan_0.5m.tif \

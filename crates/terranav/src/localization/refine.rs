@@ -3,21 +3,26 @@
 //!
 //! 1. sub-pixel at the structural level: a parabola through the guide's AM
 //!    (ZNCC) at the best integer offset and its four neighbours;
-//! 2. ZNCC of the query's working area at half the fine sampling
-//!    (2 samples per structural pixel) against the checkpoint's fine image
-//!    (2×2 block means) within ±[`COARSE_RADIUS_PX`] of that prediction;
-//! 3. ZNCC at the fine sampling within ±1 pixel of step 2's peak, and a
-//!    parabola through the peak for sub-pixel.
+//! 2. the mean ZNCC of four channels — the query's fine working area
+//!    (brightness) and its three orientation channels, which survive a
+//!    change of band ([`offset_channels`]) — at half the fine sampling
+//!    (2 samples per structural pixel) against the same channels of the
+//!    checkpoint's fine image (2×2 block means) within
+//!    ±[`COARSE_RADIUS_PX`] of that prediction;
+//! 3. the same score at the fine sampling within ±1 pixel of step 2's
+//!    peak, and a parabola through the peak for sub-pixel.
 //!
 //! The work is bounded by the fine image's size, not by the map's
-//! resolution: about 0.35 M multiply-adds per fix at the defaults.
+//! resolution: the channels of the part of the fine image steps 2 and 3
+//! can reach, and about 1.4 M multiply-adds per fix at the defaults.
 
 use super::kernels::{RowFn, row_kernel};
 use super::pose::Hyp;
 use super::{Fix, Query, Recognizer};
 use crate::error::{Error, Result};
 use crate::imagery::{
-    GrayImage, PoseHypothesis, SummedArea, ViewGeometry, halve, lane_sum, structural_image,
+    GrayImage, PoseHypothesis, SummedArea, ViewGeometry, halve, lane_sum, orientation_channels,
+    structural_image,
 };
 
 /// Search radius of step 2, pixels at half the fine sampling (±1.5
@@ -341,29 +346,131 @@ pub(super) fn zncc_at(t: &Template, r: &Searched, u: usize, v: usize) -> f64 {
     out[0]
 }
 
+/// ZNCC of brightness alone above which steps 2 and 3 keep its offset
+/// (brightness explains 90 % of the frame's variance at the peak; frames
+/// of the map's own image reach 0.99, the 5th percentile 0.93 in the
+/// closed loops of docs/closed-loop.md). Below it the frame is placed
+/// again on the four [`offset_channels`].
+pub const BRIGHTNESS_EXPLAINS: f64 = 0.95;
+
 /// Steps 2 and 3 of the module docs: the position of `fine` in
 /// `reference` (top-left, fine pixels), predicted at `predicted` fine
-/// pixels from the centred position: the best integer ZNCC at half the
+/// pixels from the centred position: the best integer score at half the
 /// sampling within ±[`COARSE_RADIUS_PX`] of the prediction, then at the
-/// fine sampling ±1 around it with a parabola through the peak.
+/// fine sampling ±1 around it with a parabola through the peak. The score
+/// is the ZNCC of brightness where its peak reaches
+/// [`BRIGHTNESS_EXPLAINS`], else the mean ZNCC of the [`offset_channels`].
 fn coarse_to_fine(fine: &GrayImage, reference: &GrayImage, predicted: (f64, f64)) -> (f64, f64) {
-    let (t2, r2) = (halve(fine), halve(reference));
-    let c2 = (r2.width() as f64 - t2.width() as f64) / 2.0;
-    let guess = (c2 + predicted.0 / 2.0, c2 + predicted.1 / 2.0);
-    let (u2, v2) = best_zncc(
-        &Template::new(&t2),
-        &around(&r2, t2.width(), guess, COARSE_RADIUS_PX),
+    let side = fine.width();
+    // Half-sampling corners within the radius of the prediction, so fine
+    // corners within 2·radius + 2 of twice it (step 3's ±1 and its
+    // parabola's neighbours): the part of the reference they cover, with
+    // the 2 px the orientation channels look beyond a pixel, from an even
+    // corner (so its 2×2 blocks are the whole reference's).
+    let c2 = (reference.width() / 2) as f64 / 2.0 - (side / 2) as f64 / 2.0;
+    let g2 = (
+        (c2 + predicted.0 / 2.0).round() as i64,
+        (c2 + predicted.1 / 2.0).round() as i64,
+    );
+    let reach = 2 * COARSE_RADIUS_PX + 2 + 2;
+    let (region, origin) = crop(
+        reference,
+        (2 * g2.0 - reach, 2 * g2.1 - reach),
+        side + 2 * reach as usize,
+    );
+    let (at, peak) = steps_2_and_3(
+        std::slice::from_ref(fine),
+        std::slice::from_ref(&region),
+        g2,
+        origin,
+    );
+    if peak >= BRIGHTNESS_EXPLAINS {
+        return at;
+    }
+    let (tc, rc) = (offset_channels(fine), offset_channels(&region));
+    steps_2_and_3(&tc, &rc, g2, origin).0
+}
+
+/// Steps 2 and 3 on the channels `tc` of the query against the channels
+/// `rc` of the part of the reference at `origin` (even), from the
+/// half-sampling prediction `g2` (the whole reference's corners): the
+/// position in the whole reference and the score at its integer peak.
+fn steps_2_and_3(
+    tc: &[GrayImage],
+    rc: &[GrayImage],
+    g2: (i64, i64),
+    origin: (usize, usize),
+) -> ((f64, f64), f64) {
+    let (ox, oy) = (origin.0 as f64, origin.1 as f64);
+    let half_t: Vec<GrayImage> = tc.iter().map(halve).collect();
+    let half_r: Vec<GrayImage> = rc.iter().map(halve).collect();
+    let guess = (g2.0 as f64 - ox / 2.0, g2.1 as f64 - oy / 2.0);
+    let (u2, v2) = best_score(
+        &templates(&half_t),
+        &searched(&half_r, half_t[0].width(), guess, COARSE_RADIUS_PX),
         guess,
         COARSE_RADIUS_PX,
     );
     let guess = (2.0 * u2, 2.0 * v2);
     // ±1 around the best for its parabola.
-    refine_zncc(
-        &Template::new(fine),
-        &around(reference, fine.width(), guess, 2),
-        guess,
-        1,
-    )
+    let side = tc[0].width();
+    let ((u, v), peak) = refine_score(&templates(tc), &searched(rc, side, guess, 2), guess, 1);
+    ((u + ox, v + oy), peak)
+}
+
+/// The images the metric offset is searched on: the fine structural image
+/// (brightness) and its three orientation channels ([`orientation_channels`]:
+/// √|∇I| and the doubled-angle pair, blind to the sign of the contrast).
+/// Brightness alone places a frame of another band less precisely: with
+/// a near-infrared camera over the panchromatic Rotterdam base (the
+/// pair's misregistration undone) the closed loop's RMSE median was
+/// 0.81 m with brightness alone and 0.40 m with the four (20 seeds,
+/// docs/closed-loop.md), the same-band scenarios unchanged.
+fn offset_channels(img: &GrayImage) -> [GrayImage; 4] {
+    let [m, c, s] = orientation_channels(img);
+    [img.clone(), m, c, s]
+}
+
+/// The square of `image` of side `side` + 1 at corner `corner` (moved
+/// into the image, then to even coordinates by rounding down: the extra
+/// pixel keeps the square's end; the whole image where it is smaller),
+/// and the corner used.
+fn crop(image: &GrayImage, corner: (i64, i64), side: usize) -> (GrayImage, (usize, usize)) {
+    let span = |c: i64, n: usize| -> (usize, usize) {
+        let len = side + 1;
+        if len >= n {
+            return (0, n);
+        }
+        let lo = c.clamp(0, (n - len) as i64) as usize & !1;
+        (lo, lo + len)
+    };
+    let (x0, x1) = span(corner.0, image.width());
+    let (y0, y1) = span(corner.1, image.height());
+    let (w, px) = (image.width(), image.pixels());
+    let mut out = Vec::with_capacity((x1 - x0) * (y1 - y0));
+    for y in y0..y1 {
+        out.extend_from_slice(&px[y * w + x0..y * w + x1]);
+    }
+    match GrayImage::new(x1 - x0, y1 - y0, out) {
+        Ok(region) => (region, (x0, y0)),
+        Err(_) => (image.clone(), (0, 0)),
+    }
+}
+
+fn templates(images: &[GrayImage]) -> Vec<Template> {
+    images.iter().map(Template::new).collect()
+}
+
+fn searched<'a>(
+    images: &'a [GrayImage],
+    side: usize,
+    guess: (f64, f64),
+    radius: i64,
+) -> Vec<Searched<'a>> {
+    images
+        .iter()
+        .map(|r| around(r, side, guess, radius))
+        .collect()
 }
 
 /// The corners within `radius` of `guess` (rounded) of `image`, searched
@@ -378,9 +485,21 @@ fn around(image: &GrayImage, side: usize, guess: (f64, f64), radius: i64) -> Sea
     )
 }
 
-/// Best integer ZNCC position of `t` among the corners of `r` within
-/// `radius` of `guess` (ties: the first in row-major order).
-fn best_zncc(t: &Template, r: &Searched, guess: (f64, f64), radius: i64) -> (f64, f64) {
+/// The mean ZNCC of templates `ts` against their references `rs` (one per
+/// channel, the same corners searched) at corner (u, v).
+fn score_at(ts: &[Template], rs: &[Searched], u: usize, v: usize) -> f64 {
+    ts.iter()
+        .zip(rs)
+        .map(|(t, r)| zncc_at(t, r, u, v))
+        .sum::<f64>()
+        / ts.len() as f64
+}
+
+/// Best integer position of the mean ZNCC of `ts` against `rs` among the
+/// corners within `radius` of `guess` (ties: the first in row-major
+/// order).
+fn best_score(ts: &[Template], rs: &[Searched], guess: (f64, f64), radius: i64) -> (f64, f64) {
+    let r = &rs[0];
     let (gx, gy) = (guess.0.round() as i64, guess.1.round() as i64);
     let mut best = (
         f64::NEG_INFINITY,
@@ -392,10 +511,15 @@ fn best_zncc(t: &Template, r: &Searched, guess: (f64, f64), radius: i64) -> (f64
     if u1 < u0 || v1 < v0 {
         return (best.1 as f64, best.2 as f64);
     }
-    let mut row = vec![0.0; (u1 - u0 + 1) as usize];
+    let n = (u1 - u0 + 1) as usize;
+    let (mut row, mut sum) = (vec![0.0; n], vec![0.0; n]);
     for v in v0..=v1 {
-        zncc_row(t, r, u0 as usize, v as usize, &mut row);
-        for (i, &s) in row.iter().enumerate() {
+        sum.iter_mut().for_each(|s| *s = 0.0);
+        for (t, rr) in ts.iter().zip(rs) {
+            zncc_row(t, rr, u0 as usize, v as usize, &mut row);
+            sum.iter_mut().zip(&row).for_each(|(s, z)| *s += z);
+        }
+        for (i, &s) in sum.iter().enumerate() {
             if s > best.0 {
                 best = (s, u0 + i as i64, v);
             }
@@ -404,20 +528,21 @@ fn best_zncc(t: &Template, r: &Searched, guess: (f64, f64), radius: i64) -> (f64
     (best.1 as f64, best.2 as f64)
 }
 
-/// Best ZNCC position of `t` in `r` within `radius` of `guess`, sub-pixel
-/// (a parabola through the best and its neighbours where `r` searches
-/// them).
-pub(super) fn refine_zncc(
-    t: &Template,
-    r: &Searched,
+/// Best position of the mean ZNCC of `ts` against `rs` within `radius` of
+/// `guess`, sub-pixel (a parabola through the best and its neighbours
+/// where the references search them), and the score at the best integer
+/// position.
+pub(super) fn refine_score(
+    ts: &[Template],
+    rs: &[Searched],
     guess: (f64, f64),
     radius: i64,
-) -> (f64, f64) {
-    let (u, v) = best_zncc(t, r, guess, radius);
+) -> ((f64, f64), f64) {
+    let (u, v) = best_score(ts, rs, guess, radius);
     let (u, v) = (u as i64, v as i64);
     let at = |x: i64, y: i64| {
-        if r.contains(x, y) {
-            zncc_at(t, r, x as usize, y as usize)
+        if rs[0].contains(x, y) {
+            score_at(ts, rs, x as usize, y as usize)
         } else {
             f64::NAN
         }
@@ -431,8 +556,11 @@ pub(super) fn refine_zncc(
         }
     };
     (
-        u as f64 + sub(at(u - 1, v), at(u + 1, v)),
-        v as f64 + sub(at(u, v - 1), at(u, v + 1)),
+        (
+            u as f64 + sub(at(u - 1, v), at(u + 1, v)),
+            v as f64 + sub(at(u, v - 1), at(u, v + 1)),
+        ),
+        c,
     )
 }
 
@@ -539,8 +667,11 @@ mod tests {
         // Seeded real windows: a template cut from a real reference at a
         // random offset, with sensor noise, predicted up to ±2.5 fine
         // pixels off (inside step 2's reach); the coarse-to-fine position
-        // equals the best ZNCC over every position of the reference, with
-        // its parabola, to 0.1 px (and lands within 0.1 px of the cut).
+        // (on the part of the reference it can reach) equals the best
+        // score over every position of the whole reference, with its
+        // parabola, to 0.1 px (and lands within 0.1 px of the cut): the
+        // brightness ZNCC for the window, the four channels' mean for its
+        // negative.
         let mut rng = ChaCha8Rng::seed_from_u64(12);
         let (side, t_side) = (112, 80);
         let mut checked = 0;
@@ -569,23 +700,100 @@ mod tests {
                 u0 as f64 - centre + rng.random_range(-2.5..=2.5),
                 v0 as f64 - centre + rng.random_range(-2.5..=2.5),
             );
-            let (u, v) = coarse_to_fine(&template, &reference, predicted);
-            let (eu, ev) = refine_zncc(
-                &Template::new(&template),
-                &Searched::whole(&reference, t_side),
-                (centre, centre),
-                side as i64,
-            );
-            assert!(
-                (u - eu).abs() <= 0.1 && (v - ev).abs() <= 0.1,
-                "window {k}: coarse to fine ({u:.3}, {v:.3}), exhaustive ({eu:.3}, {ev:.3})"
-            );
-            assert!(
-                (u - u0 as f64).abs() <= 0.1 && (v - v0 as f64).abs() <= 0.1,
-                "window {k}: ({u:.3}, {v:.3}) against the cut at ({u0}, {v0})"
-            );
+            // The noisy window (brightness explains it) and its negative
+            // (brightness anticorrelated: the four channels place it).
+            let negative = GrayImage::new(
+                t_side,
+                t_side,
+                template.pixels().iter().map(|v| -v).collect(),
+            )
+            .unwrap();
+            for (what, t, channels) in [("window", &template, false), ("negative", &negative, true)]
+            {
+                let (u, v) = coarse_to_fine(t, &reference, predicted);
+                let (tc, rc) = if channels {
+                    (
+                        offset_channels(t).to_vec(),
+                        offset_channels(&reference).to_vec(),
+                    )
+                } else {
+                    (vec![t.clone()], vec![reference.clone()])
+                };
+                let whole: Vec<Searched> = rc.iter().map(|r| Searched::whole(r, t_side)).collect();
+                let ((eu, ev), peak) =
+                    refine_score(&templates(&tc), &whole, (centre, centre), side as i64);
+                if !channels {
+                    assert!(peak >= BRIGHTNESS_EXPLAINS, "{what} {k}: peak {peak}");
+                }
+                assert!(
+                    (u - eu).abs() <= 0.1 && (v - ev).abs() <= 0.1,
+                    "{what} {k}: coarse to fine ({u:.3}, {v:.3}), exhaustive ({eu:.3}, {ev:.3})"
+                );
+                assert!(
+                    (u - u0 as f64).abs() <= 0.1 && (v - v0 as f64).abs() <= 0.1,
+                    "{what} {k}: ({u:.3}, {v:.3}) against the cut at ({u0}, {v0})"
+                );
+            }
             checked += 1;
         }
         assert_eq!(checked, 12);
+    }
+
+    #[test]
+    fn the_offset_survives_a_contrast_inversion() {
+        // A band where the ground's contrast is inverted (vegetation dark
+        // in the visible, bright in near-infrared; here the whole window,
+        // the extreme case): the negative of a real window, with noise,
+        // is placed within 0.25 px of its cut by the four channels. Its
+        // brightness alone is anticorrelated there and lands elsewhere.
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let (side, t_side) = (112, 80);
+        for k in 0..6 {
+            let reference = atlanta_frame(side, -40.0 + 15.0 * k as f64, 10.0 - 6.0 * k as f64);
+            let (u0, v0) = (
+                rng.random_range(4..=side - t_side - 4),
+                rng.random_range(4..=side - t_side - 4),
+            );
+            let mut t = Vec::with_capacity(t_side * t_side);
+            for y in 0..t_side {
+                for x in 0..t_side {
+                    let noise: f32 = rng.random_range(-0.05..=0.05);
+                    t.push(-reference.get(u0 + x, v0 + y) + noise);
+                }
+            }
+            let negative = GrayImage::new(t_side, t_side, t).unwrap();
+            let centre = (side - t_side) as f64 / 2.0;
+            let predicted = (
+                u0 as f64 - centre + rng.random_range(-2.0..=2.0),
+                v0 as f64 - centre + rng.random_range(-2.0..=2.0),
+            );
+            let (u, v) = coarse_to_fine(&negative, &reference, predicted);
+            assert!(
+                (u - u0 as f64).abs() <= 0.25 && (v - v0 as f64).abs() <= 0.25,
+                "window {k}: ({u:.3}, {v:.3}) against the cut at ({u0}, {v0})"
+            );
+            let (bu, bv) = refine_zncc_brightness(&negative, &reference, predicted);
+            assert!(
+                (bu - u0 as f64).abs() > 0.5 || (bv - v0 as f64).abs() > 0.5,
+                "window {k}: brightness alone placed the negative at ({bu:.3}, {bv:.3})"
+            );
+        }
+    }
+
+    /// Steps 2 and 3 on brightness alone (what the fix did before the
+    /// orientation channels), for the test above.
+    fn refine_zncc_brightness(
+        fine: &GrayImage,
+        reference: &GrayImage,
+        predicted: (f64, f64),
+    ) -> (f64, f64) {
+        let (t2, r2) = (halve(fine), halve(reference));
+        let c2 = (r2.width() as f64 - t2.width() as f64) / 2.0;
+        let guess = (c2 + predicted.0 / 2.0, c2 + predicted.1 / 2.0);
+        let r2s = [around(&r2, t2.width(), guess, COARSE_RADIUS_PX)];
+        let (u2, v2) = best_score(&[Template::new(&t2)], &r2s, guess, COARSE_RADIUS_PX);
+        let guess = (2.0 * u2, 2.0 * v2);
+        let rs = [around(reference, fine.width(), guess, 2)];
+        refine_score(&[Template::new(fine)], &rs, guess, 1).0
     }
 }
