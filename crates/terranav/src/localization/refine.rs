@@ -348,7 +348,7 @@ pub(super) fn zncc_at(t: &Template, r: &Searched, u: usize, v: usize) -> f64 {
 
 /// ZNCC of brightness alone above which steps 2 and 3 keep its offset
 /// (brightness explains 90 % of the frame's variance at the peak; frames
-/// of the map's own image reach 0.99, the 5th percentile 0.93 in the
+/// of the map's own image reach 0.99, the 5th percentile 0.93–0.94 in the
 /// closed loops of docs/closed-loop.md). Below it the frame is placed
 /// again on the four [`offset_channels`].
 pub const BRIGHTNESS_EXPLAINS: f64 = 0.95;
@@ -424,8 +424,9 @@ fn steps_2_and_3(
 /// Brightness alone places a frame of another band less precisely: with
 /// a near-infrared camera over the panchromatic Rotterdam base (the
 /// pair's misregistration undone) the closed loop's RMSE median was
-/// 0.81 m with brightness alone and 0.40 m with the four (20 seeds,
-/// docs/closed-loop.md), the same-band scenarios unchanged.
+/// 0.81 m with brightness alone and 0.42 m with the four below
+/// [`BRIGHTNESS_EXPLAINS`] (20 seeds, docs/closed-loop.md), the same-band
+/// scenarios unchanged.
 fn offset_channels(img: &GrayImage) -> [GrayImage; 4] {
     let [m, c, s] = orientation_channels(img);
     [img.clone(), m, c, s]
