@@ -1,20 +1,24 @@
-//! The metric offset inside the recognised footprint (step 6 of the
-//! search), coarse to fine (docs/design.md §6, §11):
+//! The metric offset inside the recognised footprint (the last step of
+//! the search, docs/recognition.md "The search"), coarse to fine
+//! (docs/design.md §6, §11):
 //!
 //! 1. sub-pixel at the structural level: a parabola through the guide's AM
 //!    (ZNCC) at the best integer offset and its four neighbours;
-//! 2. the mean ZNCC of four channels — the query's fine working area
-//!    (brightness) and its three orientation channels, which survive a
-//!    change of band ([`offset_channels`]) — at half the fine sampling
-//!    (2 samples per structural pixel) against the same channels of the
-//!    checkpoint's fine image (2×2 block means) within
-//!    ±[`COARSE_RADIUS_PX`] of that prediction;
-//! 3. the same score at the fine sampling within ±1 pixel of step 2's
-//!    peak, and a parabola through the peak for sub-pixel.
+//! 2. ZNCC of the query's fine working area at half the fine sampling
+//!    (2 samples per structural pixel) against the checkpoint's fine image
+//!    (2×2 block means) within ±[`COARSE_RADIUS_PX`] of that prediction;
+//! 3. ZNCC at the fine sampling within ±1 pixel of step 2's peak, and a
+//!    parabola through the peak for sub-pixel;
+//! 4. where brightness does not explain the frame (its peak under
+//!    [`BRIGHTNESS_EXPLAINS`]: another band, sensor or light), steps 2 and
+//!    3 again on the mean ZNCC of four channels, brightness and its three
+//!    orientation channels, which survive a change of band
+//!    ([`offset_channels`]).
 //!
 //! The work is bounded by the fine image's size, not by the map's
-//! resolution: the channels of the part of the fine image steps 2 and 3
-//! can reach, and about 1.4 M multiply-adds per fix at the defaults.
+//! resolution: the part of the fine image steps 2 and 3 can reach, about
+//! 0.35 M multiply-adds per fix at the defaults, four times that more
+//! for step 4.
 
 use super::kernels::{RowFn, row_kernel};
 use super::pose::Hyp;
