@@ -13,7 +13,8 @@
 #     rotterdam-ms-red rotterdam-ms-green rotterdam-ms-blue landsat-pose10
 #     landsat-pose15 rotterdam-pose10 rotterdam-pose15 and both changes at
 #     once: landsat-red-pose10 landsat-nir-pose10 rotterdam-red-pose10
-#     rotterdam-nir-pose10
+#     rotterdam-nir-pose10; the other way round (panchromatic frames
+#     against a multispectral base): rotterdam-pan-msgrey rotterdam-pan-msnir
 # Work files (band images, routes, bases) in target/appearance/.
 # $TERRANAV overrides the binary (default: a release build of this tree).
 set -euo pipefail
@@ -22,7 +23,7 @@ cd "$ROOT"
 TRIALS=${1:-1000}
 SEED=${2:-1}
 shift $(( $# > 2 ? 2 : $# ))
-CONDITIONS=${*:-landsat-red landsat-nir rotterdam-red rotterdam-green rotterdam-nir atlanta-pose10 atlanta-pose15 vegas-pose10 vegas-pose15 landsat-vis-red landsat-vis-green rotterdam-ms-red rotterdam-ms-green rotterdam-ms-blue landsat-pose10 landsat-pose15 rotterdam-pose10 rotterdam-pose15 landsat-red-pose10 landsat-nir-pose10 rotterdam-red-pose10 rotterdam-nir-pose10}
+CONDITIONS=${*:-landsat-red landsat-nir rotterdam-red rotterdam-green rotterdam-nir atlanta-pose10 atlanta-pose15 vegas-pose10 vegas-pose15 landsat-vis-red landsat-vis-green rotterdam-ms-red rotterdam-ms-green rotterdam-ms-blue landsat-pose10 landsat-pose15 rotterdam-pose10 rotterdam-pose15 landsat-red-pose10 landsat-nir-pose10 rotterdam-red-pose10 rotterdam-nir-pose10 rotterdam-pan-msgrey rotterdam-pan-msnir}
 if [ -z "${TERRANAV:-}" ]; then
     cargo build --quiet --release --locked -p terranav-cli >&2
     TERRANAV="$ROOT/target/release/terranav"
@@ -57,6 +58,10 @@ for c in $CONDITIONS; do
         base landsat_vis "$W/landsat_vis.tif" "$W/landsat_route.csv" 2000 1500 1800 ;;
     rotterdam-ms-*)
         base rotterdam_msgrey "$W/rotterdam_msgrey.tif" "$W/rotterdam_route.csv" 25 30 22 ;;
+    rotterdam-pan-msgrey)
+        base rotterdam_msgrey "$W/rotterdam_msgrey.tif" "$W/rotterdam_route.csv" 25 30 22 ;;
+    rotterdam-pan-msnir)
+        base rotterdam_msnir "$W/rotterdam_nir.tif" "$W/rotterdam_route.csv" 25 30 22 ;;
     rotterdam-*)
         base rotterdam_pan "$W/rotterdam_pan.tif" "$W/rotterdam_route.csv" 25 30 22 ;;
     atlanta-*)
@@ -95,6 +100,10 @@ for c in $CONDITIONS; do
         run "Rotterdam, $b frames (multispectral, 1 m), panchromatic reference, heading ±10°, altitude ±10 %" \
             rotterdam_pan "$W/rotterdam_pan.tif" --query-map "$W/rotterdam_$b.tif" --heading-err-deg 10 \
             --scale-err 0.1 --negatives 0 ;;
+    rotterdam-pan-msgrey) run "Rotterdam, panchromatic frames (0.5 m), reference the visible grey of the multispectral image (1 m)" \
+        rotterdam_msgrey "$W/rotterdam_msgrey.tif" --query-map "$W/rotterdam_pan.tif" --negatives 0 ;;
+    rotterdam-pan-msnir) run "Rotterdam, panchromatic frames (0.5 m), reference the multispectral near-infrared band (1 m)" \
+        rotterdam_msnir "$W/rotterdam_nir.tif" --query-map "$W/rotterdam_pan.tif" --negatives 0 ;;
     atlanta-pose10) run "Atlanta, heading ±10°, altitude ±10 %" atlanta data/aerial/spacenet_atlanta_pan_0.5m.tif \
         --heading-err-deg 10 --scale-err 0.1 ;;
     atlanta-pose15) run "Atlanta, heading ±15°, altitude ±15 %" atlanta data/aerial/spacenet_atlanta_pan_0.5m.tif \

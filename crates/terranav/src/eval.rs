@@ -414,7 +414,7 @@ pub fn evaluate(
             outcomes.push(Outcome {
                 positive: truth.is_some(),
                 right: right_of(f),
-                kappa: f.consistent.then_some(f.reliability),
+                kappa: f.acceptance_reliability(),
             });
         }
         progress(trial + 1, config.trials);
@@ -594,7 +594,7 @@ pub fn calibrate(
         };
         misses = 0;
         let (fix, _) = rec.locate_at(&q, 0.0)?;
-        outcomes.push(fix.consistent.then_some(fix.reliability));
+        outcomes.push(fix.acceptance_reliability());
         progress(outcomes.len(), n);
     }
     Calibration::from_decoys(&outcomes, config.false_fix_rate, config.floor, config.seed).map(Some)

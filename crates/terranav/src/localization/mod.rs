@@ -318,7 +318,12 @@ pub struct Fix {
     pub offset_m: (f64, f64),
     /// κ.
     pub reliability: f64,
-    /// κ ≥ the threshold.
+    /// κ of the appearance-invariant member's own ranking
+    /// ([`Invariant::reliability`]) where the base has that member; `None`
+    /// for single methods, NCC and bases without it.
+    pub invariant_reliability: Option<f64>,
+    /// Consistent, and κ and the invariant member's κ both ≥ the
+    /// threshold ([`Fix::acceptance_reliability`]).
     pub accepted: bool,
     /// D_A of P* (or 1 − ρ for NCC; for an inconsistent fix, the
     /// appearance-invariant member's D_k / s_k).
@@ -337,6 +342,23 @@ pub struct Fix {
     /// Standard deviation of [`Fix::scale_correction`]; `None` when the
     /// scale was not estimated.
     pub scale_sigma: Option<f64>,
+}
+
+impl Fix {
+    /// The κ the threshold is applied to: `None` for an inconsistent fix
+    /// (never accepted); else the smaller of κ and the invariant member's
+    /// κ. The members may agree on a wrong checkpoint whose margin only the
+    /// ensemble sees: panchromatic Rotterdam frames against its
+    /// near-infrared band accepted 4 wrong fixes of 420 at κ 0.15–0.21
+    /// with the ensemble's κ alone, none of 407 with both
+    /// (docs/recognition.md, "Panchromatic frames against a multispectral
+    /// base").
+    pub fn acceptance_reliability(&self) -> Option<f64> {
+        self.consistent.then(|| match self.invariant_reliability {
+            Some(k) => self.reliability.min(k),
+            None => self.reliability,
+        })
+    }
 }
 
 /// Recognises frames against a base.

@@ -526,7 +526,8 @@ impl Recognizer {
                 )?
             },
         };
-        fix.accepted = fix.consistent && fix.reliability >= threshold;
+        fix.invariant_reliability = rec.invariant.as_ref().map(|i| i.reliability);
+        fix.accepted = fix.acceptance_reliability().is_some_and(|k| k >= threshold);
         Ok((fix, rec))
     }
 
@@ -780,6 +781,39 @@ mod tests {
             pose: PoseHypothesis::IDENTITY,
             distances: PerMember::from_fn(|_| f64::NAN),
         }
+    }
+
+    #[test]
+    fn a_fix_is_judged_on_the_weaker_of_its_two_margins() {
+        let fix = |consistent: bool, reliability: f64, invariant: Option<f64>| Fix {
+            consistent,
+            index: 0,
+            seq: 0,
+            x_m: 0.0,
+            y_m: 0.0,
+            offset_m: (0.0, 0.0),
+            reliability,
+            invariant_reliability: invariant,
+            accepted: false,
+            score: 0.0,
+            heading_correction_deg: 0.0,
+            heading_sigma_deg: None,
+            scale_correction: 1.0,
+            scale_sigma: None,
+        };
+        // The ensemble sure, the invariant member not: its κ decides.
+        assert_eq!(
+            fix(true, 0.3, Some(0.1)).acceptance_reliability(),
+            Some(0.1)
+        );
+        assert_eq!(
+            fix(true, 0.3, Some(0.5)).acceptance_reliability(),
+            Some(0.3)
+        );
+        // No invariant member (single methods, NCC, brightness-only bases).
+        assert_eq!(fix(true, 0.3, None).acceptance_reliability(), Some(0.3));
+        // An inconsistent fix has none, whatever its margins.
+        assert_eq!(fix(false, 0.9, Some(0.9)).acceptance_reliability(), None);
     }
 
     #[test]

@@ -207,6 +207,7 @@ impl Recognizer {
             y_m: cp.y_m + offset_m.1,
             offset_m,
             reliability,
+            invariant_reliability: None,
             accepted: reliability >= self.options.min_reliability,
             consistent: true,
             score,
