@@ -16,8 +16,9 @@ use terranav::localization::{Recognizer, SearchOptions};
 
 /// Localise frames: the recognised checkpoint P* (eq. 7) by the integral
 /// metric D_A (eq. 5), its reliability κ and the metric fix (the frame's
-/// offset inside P*'s footprint). A fix with κ below --min-reliability is
-/// reported as rejected.
+/// offset inside P*'s footprint). A fix with κ below --min-reliability
+/// (or, on a base with the invariant member AM-O, with AM-O's own κ below
+/// it), or whose members disagree, is reported as rejected.
 ///
 /// One FRAME: the fix, the top candidates (and --ncc), as a table or --json.
 /// Several FRAMEs, --frames, --poses, --csv or --sequential: the base is

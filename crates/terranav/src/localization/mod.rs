@@ -143,7 +143,8 @@ pub struct SearchOptions {
     pub coarse_steps: usize,
     /// How many candidates to report (≥ 2, so κ is defined).
     pub top_k: usize,
-    /// Fixes with κ below this are reported as rejected.
+    /// Fixes with κ below this (or the invariant member's κ below it,
+    /// [`Fix::acceptance_reliability`]) are reported as rejected.
     pub min_reliability: f64,
     /// Lower bounds and early abandoning (exact); `false` is brute force.
     pub pruning: bool,
