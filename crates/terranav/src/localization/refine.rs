@@ -353,8 +353,8 @@ pub(super) fn zncc_at(t: &Template, r: &Searched, u: usize, v: usize) -> f64 {
 
 /// ZNCC of brightness alone above which steps 2 and 3 keep its offset
 /// (brightness explains 90 % of the frame's variance at the peak; frames
-/// of the map's own image reach 0.99, the 5th percentile 0.93–0.94 in the
-/// closed loops of docs/closed-loop.md). Below it the frame is placed
+/// of the map's own image reach 0.99, the 5th percentile 0.93–0.94 in
+/// seed 1 of the closed loops of docs/closed-loop.md). Below it the frame is placed
 /// again on the four [`offset_channels`].
 pub const BRIGHTNESS_EXPLAINS: f64 = 0.95;
 
@@ -372,11 +372,7 @@ fn coarse_to_fine(fine: &GrayImage, reference: &GrayImage, predicted: (f64, f64)
     // parabola's neighbours): the part of the reference they cover, with
     // the 2 px the orientation channels look beyond a pixel, from an even
     // corner (so its 2×2 blocks are the whole reference's).
-    let c2 = (reference.width() / 2) as f64 / 2.0 - (side / 2) as f64 / 2.0;
-    let g2 = (
-        (c2 + predicted.0 / 2.0).round() as i64,
-        (c2 + predicted.1 / 2.0).round() as i64,
-    );
+    let g2 = half_prediction(reference.width(), side, predicted);
     let reach = 2 * COARSE_RADIUS_PX + 2 + 2;
     let (region, origin) = crop(
         reference,
@@ -394,6 +390,17 @@ fn coarse_to_fine(fine: &GrayImage, reference: &GrayImage, predicted: (f64, f64)
     }
     let (tc, rc) = (offset_channels(fine), offset_channels(&region));
     steps_2_and_3(&tc, &rc, g2, origin).0
+}
+
+/// The half-sampling corner (the whole reference's, of side `reference`)
+/// predicted for a template of side `side` at `predicted` fine pixels
+/// from the centred position.
+fn half_prediction(reference: usize, side: usize, predicted: (f64, f64)) -> (i64, i64) {
+    let c2 = (reference / 2) as f64 / 2.0 - (side / 2) as f64 / 2.0;
+    (
+        (c2 + predicted.0 / 2.0).round() as i64,
+        (c2 + predicted.1 / 2.0).round() as i64,
+    )
 }
 
 /// Steps 2 and 3 on the channels `tc` of the query against the channels
@@ -778,28 +785,18 @@ mod tests {
                 (u - u0 as f64).abs() <= 0.25 && (v - v0 as f64).abs() <= 0.25,
                 "window {k}: ({u:.3}, {v:.3}) against the cut at ({u0}, {v0})"
             );
-            let (bu, bv) = refine_zncc_brightness(&negative, &reference, predicted);
+            // Steps 2 and 3 on brightness alone, over the whole reference.
+            let g2 = half_prediction(side, t_side, predicted);
+            let ((bu, bv), _) = steps_2_and_3(
+                std::slice::from_ref(&negative),
+                std::slice::from_ref(&reference),
+                g2,
+                (0, 0),
+            );
             assert!(
                 (bu - u0 as f64).abs() > 0.5 || (bv - v0 as f64).abs() > 0.5,
                 "window {k}: brightness alone placed the negative at ({bu:.3}, {bv:.3})"
             );
         }
-    }
-
-    /// Steps 2 and 3 on brightness alone (what the fix did before the
-    /// orientation channels), for the test above.
-    fn refine_zncc_brightness(
-        fine: &GrayImage,
-        reference: &GrayImage,
-        predicted: (f64, f64),
-    ) -> (f64, f64) {
-        let (t2, r2) = (halve(fine), halve(reference));
-        let c2 = (r2.width() as f64 - t2.width() as f64) / 2.0;
-        let guess = (c2 + predicted.0 / 2.0, c2 + predicted.1 / 2.0);
-        let r2s = [around(&r2, t2.width(), guess, COARSE_RADIUS_PX)];
-        let (u2, v2) = best_score(&[Template::new(&t2)], &r2s, guess, COARSE_RADIUS_PX);
-        let guess = (2.0 * u2, 2.0 * v2);
-        let rs = [around(reference, fine.width(), guess, 2)];
-        refine_score(&[Template::new(fine)], &rs, guess, 1).0
     }
 }
