@@ -15,6 +15,10 @@
 #     once: landsat-red-pose10 landsat-nir-pose10 rotterdam-red-pose10
 #     rotterdam-nir-pose10; the other way round (panchromatic frames
 #     against a multispectral base): rotterdam-pan-msgrey rotterdam-pan-msnir
+#   negatives-CONDITION: CONDITION's frames cut at off-route places only
+#     (`--negatives 1`; where the route covers the map, anywhere, each
+#     searched with the checkpoints near it held out): the share of
+#     off-route frames accepted. Not in the default list.
 # Work files (band images, routes, bases) in target/appearance/.
 # $TERRANAV overrides the binary (default: a release build of this tree).
 set -euo pipefail
@@ -42,6 +46,15 @@ base() { # name map route spacing altitude min_separation
 run() { # title base map [eval args...]
     local title=$1 b=$2 map=$3
     shift 3
+    if [ -n "$NEGATIVES_ONLY" ]; then # every trial a negative
+        local args=()
+        while [ $# -gt 0 ]; do
+            if [ "$1" = --negatives ]; then shift 2; else args+=("$1"); shift; fi
+        done
+        set -- "${args[@]}" --negatives 1
+        case $title in *"negatives)") title=${title% (*} ;; esac
+        title="Off-route frames only: $title"
+    fi
     echo "### $title"
     echo
     echo '```sh'
@@ -52,6 +65,8 @@ run() { # title base map [eval args...]
     echo
 }
 for c in $CONDITIONS; do
+    NEGATIVES_ONLY=
+    case $c in negatives-*) NEGATIVES_ONLY=1; c=${c#negatives-} ;; esac
     case $c in
     landsat-*)
         base landsat_grey "$W/landsat_grey.tif" "$W/landsat_route.csv" 2000 1500 1800

@@ -99,6 +99,8 @@ pub struct EvalReport {
     pub positives: usize,
     /// Negative trials run.
     pub negatives: usize,
+    /// Where the negatives were cut ([`DecoyPlaces`]).
+    pub negative_places: DecoyPlaces,
     /// Trials whose frame gave no query (flat terrain etc.; no fix).
     pub no_query: usize,
     /// Rows: single methods, ensemble, NCC.
@@ -214,21 +216,87 @@ fn perturb(frame: &GrayImage, p: &Perturbation, rng: &mut ChaCha8Rng) -> Result<
     GrayImage::new(frame.width(), frame.height(), out)
 }
 
-/// One draw of an off-route place: uniform in the map, kept when 1.5
-/// footprints or more from every checkpoint.
-fn off_route_place(
-    map: &Map,
-    base: &ReferenceBase,
-    footprint: f64,
-    rng: &mut ChaCha8Rng,
-) -> Option<(f64, f64)> {
-    let [x0, y0, x1, y1] = map.bounds_m();
-    let x = rng.random_range(x0..x1);
-    let y = rng.random_range(y0..y1);
+/// Where the decoys of a calibration and the negatives of an evaluation
+/// are cut: a place whose frame no checkpoint it is searched among can
+/// claim, so that every fix of it is wrong.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum DecoyPlaces {
+    /// Off-route places, 1.5 footprints or more from every checkpoint,
+    /// searched among all of them.
+    #[default]
+    OffRoute,
+    /// Anywhere on the map, searched with the checkpoints within 1.5
+    /// footprints of the place held out: where the route covers the map
+    /// and leaves no off-route place (a survey lawnmower).
+    HeldOut,
+}
+
+impl DecoyPlaces {
+    /// Off-route places when the map has one whose frame fits at any
+    /// heading (a grid probe every quarter footprint, 0.75 footprints in
+    /// from the edges), else places with their neighbours held out.
+    pub fn for_map(map: &Map, base: &ReferenceBase, footprint: f64) -> DecoyPlaces {
+        let [x0, y0, x1, y1] = map.bounds_m();
+        let (margin, step) = (0.75 * footprint, (0.25 * footprint).max(1e-6));
+        let (nx, ny) = (
+            ((x1 - x0 - 2.0 * margin) / step).floor(),
+            ((y1 - y0 - 2.0 * margin) / step).floor(),
+        );
+        if !(nx >= 0.0 && ny >= 0.0) {
+            return DecoyPlaces::HeldOut;
+        }
+        let off_route = (0..=ny as usize).any(|j| {
+            (0..=nx as usize).any(|i| {
+                let (x, y) = (x0 + margin + i as f64 * step, y0 + margin + j as f64 * step);
+                far_from_all(base, footprint, x, y)
+            })
+        });
+        if off_route {
+            DecoyPlaces::OffRoute
+        } else {
+            DecoyPlaces::HeldOut
+        }
+    }
+}
+
+fn far_from_all(base: &ReferenceBase, footprint: f64, x: f64, y: f64) -> bool {
     base.checkpoints
         .iter()
         .all(|c| (c.checkpoint.x_m - x).hypot(c.checkpoint.y_m - y) >= 1.5 * footprint)
-        .then_some((x, y))
+}
+
+/// Fewest checkpoints a held-out decoy is searched among (κ needs a
+/// runner-up).
+const MIN_HELD_OUT_GATE: usize = 2;
+
+/// One draw of a decoy place, uniform in the map, with the checkpoints it
+/// is searched among: with [`DecoyPlaces::OffRoute`] kept when 1.5
+/// footprints or more from every checkpoint (searched among all); with
+/// [`DecoyPlaces::HeldOut`] kept when at least two checkpoints are that
+/// far (searched among those, the gate). `None` for the gate: all.
+fn decoy_place(
+    map: &Map,
+    base: &ReferenceBase,
+    footprint: f64,
+    places: DecoyPlaces,
+    rng: &mut ChaCha8Rng,
+) -> Option<(f64, f64, Option<Vec<usize>>)> {
+    let [x0, y0, x1, y1] = map.bounds_m();
+    let x = rng.random_range(x0..x1);
+    let y = rng.random_range(y0..y1);
+    match places {
+        DecoyPlaces::OffRoute => far_from_all(base, footprint, x, y).then_some((x, y, None)),
+        DecoyPlaces::HeldOut => {
+            let among: Vec<usize> = (0..base.checkpoints.len())
+                .filter(|&i| {
+                    let c = &base.checkpoints[i].checkpoint;
+                    (c.x_m - x).hypot(c.y_m - y) >= 1.5 * footprint
+                })
+                .collect();
+            (among.len() >= MIN_HELD_OUT_GATE).then_some((x, y, Some(among)))
+        }
+    }
 }
 
 /// Runs the evaluation of `rec` (built on `map`) with `config`, the query
@@ -263,16 +331,17 @@ pub fn evaluate(
     let pert = config.perturbation;
     let (mut ensemble_outcomes, mut ncc_outcomes) = (Vec::new(), Vec::new());
     let mut records: Vec<Trial> = Vec::with_capacity(config.trials);
+    let places = DecoyPlaces::for_map(map, base, footprint);
     for trial in 0..config.trials {
         // Draw a frame that fits the map.
         let mut drawn = None;
         let negative = rng.random_bool(config.negative_fraction.clamp(0.0, 1.0));
         for _ in 0..1000 {
-            let (truth, x, y) = if negative {
-                let Some((x, y)) = off_route_place(map, base, footprint, &mut rng) else {
+            let (truth, x, y, gate) = if negative {
+                let Some((x, y, gate)) = decoy_place(map, base, footprint, places, &mut rng) else {
                     continue;
                 };
-                (None, x, y)
+                (None, x, y, gate)
             } else {
                 let i = rng.random_range(0..base.checkpoints.len());
                 let c = &base.checkpoints[i].checkpoint;
@@ -290,7 +359,7 @@ pub fn evaluate(
                 if !nearest {
                     continue;
                 }
-                (Some(i), x, y)
+                (Some(i), x, y, None)
             };
             let heading = rng.random_range(0.0..360.0);
             let z = p.altitude_m * (1.0 + rng.random_range(-1.0..=1.0) * pert.scale_err);
@@ -304,7 +373,7 @@ pub fn evaluate(
             let frame = perturb(&frame, &pert, &mut rng)?;
             // The corrections a perfect pose search would report.
             let pose = (heading - reported, z / p.altitude_m);
-            drawn = Some((truth, x, y, frame, reported, pose));
+            drawn = Some((truth, x, y, gate, frame, reported, pose));
             records.push(Trial {
                 trial,
                 truth,
@@ -318,11 +387,12 @@ pub fn evaluate(
             });
             break;
         }
-        let Some((truth, x, y, frame, reported, pose)) = drawn else {
+        let Some((truth, x, y, gate, frame, reported, pose)) = drawn else {
             let why = if negative {
-                "no off-route place for a negative: none of 1000 draws was inside the map and \
-                 1.5 footprints from every checkpoint (the route covers the map? set the \
-                 negative share to 0: --negatives 0)"
+                "no place for a negative: none of 1000 draws was inside the map and 1.5 \
+                 footprints from every checkpoint (or, where the route covers the map, from \
+                 all but one) with its frame inside the map (set the negative share to 0: \
+                 --negatives 0)"
             } else {
                 "no query frame near a checkpoint fits inside the map in 1000 draws \
                  (footprint too large?)"
@@ -376,6 +446,7 @@ pub fn evaluate(
         for (mi, &m) in methods.iter().enumerate() {
             let mut order: Vec<(f64, usize)> = table
                 .iter()
+                .filter(|r| gate.as_ref().is_none_or(|g| g.contains(&r.index)))
                 .map(|r| (*r.distances.get(m), r.index))
                 .collect();
             order.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
@@ -388,14 +459,20 @@ pub fn evaluate(
             accs[mi].time_s += table_s;
         }
         let t0 = Instant::now();
-        let (fix, r) = rec.locate(&q)?;
+        let (fix, r) = match &gate {
+            None => rec.locate(&q)?,
+            Some(g) => rec.locate_among(&q, g)?,
+        };
         accs[methods.len()].time_s += t0.elapsed().as_secs_f64();
         pruned += r.stats.pruned;
         searched += r.stats.checkpoints;
         shortlisted += r.stats.shortlisted;
         score(&mut accs[methods.len()], &fix);
         let t0 = Instant::now();
-        let ncc = rec.locate_ncc(&q)?;
+        let ncc = match &gate {
+            None => rec.locate_ncc(&q)?,
+            Some(g) => rec.locate_ncc_among(&q, g)?,
+        };
         accs[methods.len() + 1].time_s += t0.elapsed().as_secs_f64();
         score(&mut accs[methods.len() + 1], &ncc);
         let record = |f: &crate::localization::Fix| TrialFix {
@@ -453,6 +530,7 @@ pub fn evaluate(
     Ok(EvalReport {
         positives,
         negatives,
+        negative_places: places,
         no_query,
         rows,
         pruned_fraction: pruned as f64 / shortlisted.max(1) as f64,
@@ -518,12 +596,15 @@ pub struct CalibrationConfig {
 
 /// Calibrates `rec`'s reliability threshold on decoys cut from `map` (the
 /// map the base was built from): `decoys` frames at off-route places (1.5
-/// footprints or more from every checkpoint) at a random heading and the
+/// footprints or more from every checkpoint), or, where the route covers
+/// the map, anywhere with the checkpoints within 1.5 footprints held out of
+/// the decoy's search ([`DecoyPlaces`]), at a random heading and the
 /// nominal altitude ±5 %, with eval's default brightness and noise
 /// perturbations, every second one with its darkest 30 % or 50 % of
 /// values folded (an appearance change, [`crate::family::Perturbation::Fold`]),
 /// each localised by the ensemble with the consistency check run at any κ.
-/// `Ok(None)` when no off-route place exists (the route covers the map).
+/// `Ok(None)` when no decoy place exists (a map hardly larger than a
+/// frame, or a base of one or two checkpoints).
 /// `progress(done, total)` after each decoy.
 ///
 /// # Errors
@@ -562,6 +643,7 @@ pub fn calibrate(
     let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
     let mut outcomes = Vec::with_capacity(n);
     let mut misses = 0;
+    let places = DecoyPlaces::for_map(map, base, footprint);
     while outcomes.len() < n {
         if misses >= 1000 {
             if outcomes.is_empty() {
@@ -569,7 +651,7 @@ pub fn calibrate(
             }
             break;
         }
-        let Some((x, y)) = off_route_place(map, base, footprint, &mut rng) else {
+        let Some((x, y, gate)) = decoy_place(map, base, footprint, places, &mut rng) else {
             misses += 1;
             continue;
         };
@@ -593,9 +675,15 @@ pub fn calibrate(
             continue;
         };
         misses = 0;
-        let (fix, _) = rec.locate_at(&q, 0.0)?;
+        let (fix, _) = match &gate {
+            None => rec.locate_at(&q, 0.0)?,
+            Some(g) => rec.locate_among_at(&q, g, 0.0)?,
+        };
         outcomes.push(fix.acceptance_reliability());
         progress(outcomes.len(), n);
     }
-    Calibration::from_decoys(&outcomes, config.false_fix_rate, config.floor, config.seed).map(Some)
+    let mut c =
+        Calibration::from_decoys(&outcomes, config.false_fix_rate, config.floor, config.seed)?;
+    c.places = places;
+    Ok(Some(c))
 }

@@ -2,13 +2,17 @@
 //! docs/recognition.md "Reliability"): on fresh decoys of the same real map
 //! (another seed), the threshold accepts the share of decoys it was set for,
 //! within the calibration's own 95 % interval; the calibration is stored in
-//! the base and read back.
+//! the base and read back; where the route covers the map, decoys and
+//! negatives are searched with their neighbouring checkpoints held out.
 
 mod common;
 
 use common::atlanta;
-use terranav::eval::{CalibrationConfig, calibrate};
+use terranav::eval::{
+    CalibrationConfig, DecoyPlaces, EvalConfig, Perturbation, calibrate, evaluate,
+};
 use terranav::io::base::{BaseParams, ReferenceBase, clopper_pearson};
+use terranav::io::route::Checkpoint;
 use terranav::localization::{Recognizer, SearchOptions};
 
 fn recognizer() -> (terranav::io::map::Map, Recognizer) {
@@ -108,4 +112,94 @@ fn the_calibration_is_stored_in_the_base() {
         assert!(e.contains("decoys") || e.contains("false-fix-rate"), "{e}");
     }
     std::fs::remove_dir_all(dir).unwrap();
+}
+
+/// A 3 × 3 grid every 150 m over the 450 m Atlanta map at 100 m: a
+/// footprint of 115 m, so no place of the map is 1.5 footprints from every
+/// checkpoint (a survey route that covers its map).
+fn covering_recognizer() -> (terranav::io::map::Map, Recognizer, f64) {
+    let map = atlanta();
+    let params = BaseParams::new(60.0, (116, 116), 100.0).unwrap();
+    let cps: Vec<Checkpoint> = (0..9)
+        .map(|i| Checkpoint {
+            seq: i,
+            x_m: -150.0 + 150.0 * (i % 3) as f64,
+            y_m: -150.0 + 150.0 * (i / 3) as f64,
+            z_m: 100.0,
+            heading_deg: 0.0,
+            distance_m: 150.0 * i as f64,
+        })
+        .collect();
+    let base = ReferenceBase::build(&map, &cps, &params, |_, _| {}).unwrap();
+    let footprint = 116.0 * params.gsd_m();
+    let rec = Recognizer::new(base, SearchOptions::default()).unwrap();
+    (map, rec, footprint)
+}
+
+#[test]
+fn a_route_that_covers_its_map_gets_decoys_with_their_neighbours_held_out() {
+    let (map, rec) = recognizer();
+    let footprint = 116.0 * rec.base().params.gsd_m();
+    assert_eq!(
+        DecoyPlaces::for_map(&map, rec.base(), footprint),
+        DecoyPlaces::OffRoute
+    );
+    let (map, rec, footprint) = covering_recognizer();
+    assert_eq!(
+        DecoyPlaces::for_map(&map, rec.base(), footprint),
+        DecoyPlaces::HeldOut
+    );
+    let config = CalibrationConfig {
+        decoys: 40,
+        false_fix_rate: 0.05,
+        floor: 0.15,
+        seed: 1,
+    };
+    let c = calibrate(&map, &rec, &config, |_, _| {}).unwrap().unwrap();
+    assert_eq!(c.places, DecoyPlaces::HeldOut);
+    assert_eq!(c.decoys(), 40);
+    assert!(c.threshold >= 0.15);
+}
+
+#[test]
+fn negatives_on_a_covering_route_are_never_placed_at_a_held_out_checkpoint() {
+    let (map, rec, footprint) = covering_recognizer();
+    let config = EvalConfig {
+        trials: 30,
+        seed: 4,
+        negative_fraction: 1.0,
+        perturbation: Perturbation::default(),
+    };
+    let report = evaluate(&map, &map, &rec, &config, |_, _| {}).unwrap();
+    assert_eq!(report.negative_places, DecoyPlaces::HeldOut);
+    assert_eq!(report.negatives, 30);
+    let cps = &rec.base().checkpoints;
+    let mut near = 0;
+    for t in &report.trials {
+        assert!(t.truth.is_none());
+        let distance = |i: usize| {
+            let c = &cps[i].checkpoint;
+            (c.x_m - t.x_m).hypot(c.y_m - t.y_m)
+        };
+        // Every negative has a checkpoint near it (the route covers the
+        // map) — the one a search over all of them could find.
+        if cps
+            .iter()
+            .enumerate()
+            .any(|(i, _)| distance(i) < 1.5 * footprint)
+        {
+            near += 1;
+        }
+        for fix in [&t.ensemble, &t.ncc].into_iter().flatten() {
+            assert!(
+                distance(fix.index) >= 1.5 * footprint,
+                "trial {}: fix at checkpoint {} only {:.0} m from the frame, which was held out",
+                t.trial,
+                fix.index,
+                distance(fix.index)
+            );
+            assert!(!fix.right);
+        }
+    }
+    assert_eq!(near, 30);
 }

@@ -156,7 +156,9 @@ pub struct BuildArgs {
     /// Decoys for the reliability threshold: frames cut from off-route
     /// places of the map (1.5 footprints or more from every checkpoint;
     /// half of them with a texture class folded, like a change of band),
-    /// localised against the new base. The threshold stored in the base is
+    /// localised against the new base. Where the route covers the map (no
+    /// off-route place), anywhere, each searched with the checkpoints
+    /// within 1.5 footprints of it held out. The threshold stored in the base is
     /// the smallest κ accepting at most --false-fix-rate of them, never
     /// below 0.15; locate, eval and run use it unless --min-reliability is
     /// given. 0: no calibration (the default 0.15). Not with --flight.
@@ -387,8 +389,8 @@ fn calibrate(args: &BuildArgs, map: &Map, base: &mut ReferenceBase) -> anyhow::R
     bar.finish_and_clear();
     let Some(c) = calibration else {
         return Ok(format!(
-            "reliability threshold: κ ≥ {} (the default: no off-route place for a decoy — \
-             the route covers the map)",
+            "reliability threshold: κ ≥ {} (the default: no place for a decoy — none is 1.5 \
+             footprints from two checkpoints with its frame inside the map)",
             terranav::localization::DEFAULT_MIN_RELIABILITY
         ));
     };
@@ -400,8 +402,15 @@ fn calibrate(args: &BuildArgs, map: &Map, base: &mut ReferenceBase) -> anyhow::R
 /// One line on a calibration: the threshold, what the decoys say of it.
 pub(crate) fn calibration_line(c: &terranav::io::base::Calibration) -> String {
     let (rate, lo, hi) = c.rate_interval();
+    let places = match c.places {
+        terranav::eval::DecoyPlaces::OffRoute => "",
+        terranav::eval::DecoyPlaces::HeldOut => {
+            " (the route covers the map: each searched with \
+                                                 the checkpoints near it held out)"
+        }
+    };
     format!(
-        "reliability threshold: κ ≥ {:.3} (calibrated on {} decoys for a false-fix rate of {} %: \
+        "reliability threshold: κ ≥ {:.3} (calibrated on {} decoys{places} for a false-fix rate of {} %: \
          decoy threshold {:.3}, floor {}; {} decoys accepted = {:.2} %, 95 % CI {:.2}–{:.2} %; \
          {} rejected by the consistency check)",
         c.threshold,

@@ -67,7 +67,9 @@ pub struct Args {
     #[arg(long, value_name = "F", default_value_t = 0.05)]
     pub noise: f64,
     /// Share of negative trials: frames from places 1.5 footprints or more
-    /// from every checkpoint (0 when the route covers the whole map).
+    /// from every checkpoint; where the route covers the map, from
+    /// anywhere, each searched with the checkpoints within 1.5 footprints
+    /// of it held out (as the base's decoys).
     #[arg(long, value_name = "F", default_value_t = 0.1)]
     pub negatives: f64,
     /// Reliability threshold.
@@ -203,8 +205,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         outln!("{}", serde_json::to_string_pretty(&report)?)?;
         return Ok(());
     }
+    let held_out = match report.negative_places {
+        terranav::eval::DecoyPlaces::HeldOut if report.negatives > 0 => {
+            " (the route covers the map: each with the checkpoints near it held out)"
+        }
+        _ => "",
+    };
     outln!(
-        "{} positives, {} negatives ({} without a usable frame), {} checkpoints, κ threshold {}",
+        "{} positives, {} negatives{held_out} ({} without a usable frame), {} checkpoints, κ threshold {}",
         report.positives,
         report.negatives,
         report.no_query,

@@ -7,7 +7,7 @@ use rustfft::num_complex::Complex;
 
 use super::refine::parabola;
 use super::{Fix, Query, Recognizer};
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::imagery::GrayImage;
 
 impl Recognizer {
@@ -19,6 +19,23 @@ impl Recognizer {
     /// # Errors
     /// Those of [`Recognizer::query_fine`] (a query without a frame).
     pub fn locate_ncc(&self, q: &Query) -> Result<Fix> {
+        let all: Vec<usize> = (0..self.base.checkpoints.len()).collect();
+        self.locate_ncc_among(q, &all)
+    }
+
+    /// [`Recognizer::locate_ncc`] among the checkpoints `among` (indices).
+    ///
+    /// # Errors
+    /// As [`Recognizer::locate_ncc`]; [`Error::InvalidParameter`] for an
+    /// empty or out-of-range gate.
+    pub fn locate_ncc_among(&self, q: &Query, among: &[usize]) -> Result<Fix> {
+        if among.is_empty() || among.iter().any(|&i| i >= self.base.checkpoints.len()) {
+            return Err(Error::invalid(
+                "checkpoints",
+                among.len(),
+                "gate empty or out of range",
+            ));
+        }
         let fine = self.query_fine(q)?;
         if self.ncc_spectra.get().is_none() {
             let mut made = Vec::with_capacity(self.base.checkpoints.len());
@@ -51,7 +68,10 @@ impl Recognizer {
         let mut planner = FftPlanner::<f64>::new();
         let inv = planner.plan_fft_inverse(side);
         let mut scores: Vec<(f64, usize, (f64, f64))> = Vec::with_capacity(spectra.len());
-        for (i, rf) in spectra.iter().enumerate() {
+        for (i, rf) in among
+            .iter()
+            .filter_map(|&i| spectra.get(i).map(|rf| (i, rf)))
+        {
             let mut prod: Vec<Complex<f64>> =
                 rf.iter().zip(&tf).map(|(a, b)| a * b.conj()).collect();
             ifft2_in_place(&mut prod, side, &*inv);

@@ -490,7 +490,12 @@ impl Recognizer {
         self.locate_among_at(q, &all, threshold)
     }
 
-    fn locate_among_at(
+    /// [`Recognizer::locate_among`] with the reliability threshold
+    /// `threshold` (as [`Recognizer::locate_at`]).
+    ///
+    /// # Errors
+    /// As [`Recognizer::locate_among`].
+    pub fn locate_among_at(
         &self,
         q: &Query,
         among: &[usize],

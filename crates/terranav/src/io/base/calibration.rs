@@ -3,7 +3,10 @@
 //! set for a stated false-fix rate, stored in the base.
 //!
 //! A **decoy** is a frame cut from an off-checkpoint place of the map (1.5
-//! footprints or more from every checkpoint), so any fix it gives is wrong.
+//! footprints or more from every checkpoint), so any fix it gives is wrong;
+//! where the route covers the map, from anywhere, searched with the
+//! checkpoints within 1.5 footprints of it held out
+//! ([`crate::eval::DecoyPlaces`]), so again any fix is wrong.
 //! The recogniser localises each (half of them with a texture class folded,
 //! the appearance change of a band or season); a decoy the consistency
 //! check rejects is never accepted, whatever κ. The decoy threshold is the
@@ -45,6 +48,10 @@ pub struct Calibration {
     pub decoy_threshold: f64,
     /// The threshold used: max(decoy threshold, floor).
     pub threshold: f64,
+    /// Where the decoys were cut (off-route, or with their neighbours held
+    /// out; absent in bases written before it: off-route).
+    #[serde(default)]
+    pub places: crate::eval::DecoyPlaces,
 }
 
 impl Calibration {
@@ -70,6 +77,7 @@ impl Calibration {
             threshold: decoy_threshold.max(floor),
             inconsistent: decoys.len() - kappas.len(),
             kappas,
+            places: crate::eval::DecoyPlaces::OffRoute,
         };
         c.validate()?;
         Ok(c)
