@@ -12,7 +12,6 @@ use terranav::eval::{
     CalibrationConfig, DecoyPlaces, EvalConfig, Perturbation, calibrate, evaluate,
 };
 use terranav::io::base::{BaseParams, ReferenceBase, clopper_pearson};
-use terranav::io::route::Checkpoint;
 use terranav::localization::{Recognizer, SearchOptions};
 
 fn recognizer() -> (terranav::io::map::Map, Recognizer) {
@@ -120,16 +119,7 @@ fn the_calibration_is_stored_in_the_base() {
 fn covering_recognizer() -> (terranav::io::map::Map, Recognizer, f64) {
     let map = atlanta();
     let params = BaseParams::new(60.0, (116, 116), 100.0).unwrap();
-    let cps: Vec<Checkpoint> = (0..9)
-        .map(|i| Checkpoint {
-            seq: i,
-            x_m: -150.0 + 150.0 * (i % 3) as f64,
-            y_m: -150.0 + 150.0 * (i / 3) as f64,
-            z_m: 100.0,
-            heading_deg: 0.0,
-            distance_m: 150.0 * i as f64,
-        })
-        .collect();
+    let cps = common::grid_checkpoints(150.0, 100.0);
     let base = ReferenceBase::build(&map, &cps, &params, |_, _| {}).unwrap();
     let footprint = 116.0 * params.gsd_m();
     let rec = Recognizer::new(base, SearchOptions::default()).unwrap();

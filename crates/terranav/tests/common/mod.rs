@@ -98,17 +98,22 @@ pub fn atlanta() -> Map {
 /// A base of nine checkpoints 40 m apart on a 3 × 3 grid around the map
 /// centre, built with `params`.
 pub fn grid_base(map: &Map, params: &BaseParams) -> ReferenceBase {
-    let cps: Vec<Checkpoint> = (0..9)
+    ReferenceBase::build(map, &grid_checkpoints(40.0, 50.0), params, |_, _| {}).unwrap()
+}
+
+/// A 3 × 3 grid of checkpoints `spacing_m` apart about the map centre, at
+/// `z_m`.
+pub fn grid_checkpoints(spacing_m: f64, z_m: f64) -> Vec<Checkpoint> {
+    (0..9)
         .map(|i| Checkpoint {
             seq: i,
-            x_m: -40.0 + 40.0 * (i % 3) as f64,
-            y_m: -40.0 + 40.0 * (i / 3) as f64,
-            z_m: 50.0,
+            x_m: -spacing_m + spacing_m * (i % 3) as f64,
+            y_m: -spacing_m + spacing_m * (i / 3) as f64,
+            z_m,
             heading_deg: 0.0,
-            distance_m: 40.0 * i as f64,
+            distance_m: spacing_m * i as f64,
         })
-        .collect();
-    ReferenceBase::build(map, &cps, params, |_, _| {}).unwrap()
+        .collect()
 }
 
 /// A fresh temporary folder for one test.
