@@ -2,7 +2,9 @@
 //! calibrates and says so, `base info` (text and JSON) prints it, `eval`
 //! uses it unless `--min-reliability` is given and draws the calibration
 //! curve; bad flags are refused naming them, with no file left; `base
-//! verify` checks the whole base.
+//! verify` checks the whole base; where the route covers the map, the
+//! decoys and eval's negatives are cut with their neighbours held out, and
+//! both say so.
 
 mod common;
 use common::{ATLANTA, fails_with, stderr, stdout, temp_dir, terranav};
@@ -61,6 +63,8 @@ fn build_calibrates_info_prints_and_eval_uses_the_threshold() {
         c["kappas"].as_array().unwrap().len() + c["inconsistent"].as_u64().unwrap() as usize,
         40
     );
+    assert_eq!(c["places"], "off-route");
+    assert!(!o.contains("held out"), "{o}");
     let threshold = json["min_reliability"].as_f64().unwrap();
     assert_eq!(threshold, c["threshold"].as_f64().unwrap());
     assert!(threshold >= 0.15, "{threshold}");
@@ -154,5 +158,67 @@ fn build_calibrates_info_prints_and_eval_uses_the_threshold() {
     assert!(!bad.exists());
     fails_with(&build_args(bad_s, &["--decoys", "-3"]), &["-3"]);
     assert!(!bad.exists());
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
+fn a_route_that_covers_the_map_is_calibrated_and_evaluated_with_neighbours_held_out() {
+    let dir = temp_dir("calibration-cli-covering");
+    // A 3 × 3 grid every 150 m at 100 m (a 115 m footprint) over the
+    // 450 m map: no place 1.5 footprints from every checkpoint.
+    let cps = dir.join("cps.csv");
+    let rows: String = (0..9)
+        .map(|i| format!("{},{}\n", -150 + 150 * (i % 3), -150 + 150 * (i / 3)))
+        .collect();
+    std::fs::write(&cps, format!("x_m,y_m\n{rows}")).unwrap();
+    let base = dir.join("grid.tnav");
+    let b = base.to_str().unwrap();
+    let out = terranav(&[
+        "base",
+        "build",
+        "--map",
+        ATLANTA,
+        "--checkpoints",
+        cps.to_str().unwrap(),
+        "--altitude-m",
+        "100",
+        "--methods",
+        "am,ft",
+        "--decoys",
+        "20",
+        "--out",
+        b,
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let o = stdout(&out);
+    assert!(
+        o.contains("calibrated on 20 decoys (the route covers the map: each searched with the checkpoints near it held out)"),
+        "{o}"
+    );
+    let json: serde_json::Value =
+        serde_json::from_str(&stdout(&terranav(&["base", "info", b, "--json"]))).unwrap();
+    assert_eq!(json["calibration"]["places"], "held-out");
+    // eval's negatives too: every trial one, none refused.
+    let args = [
+        "eval",
+        "--base",
+        b,
+        "--map",
+        ATLANTA,
+        "--trials",
+        "6",
+        "--negatives",
+        "1",
+    ];
+    let out = terranav(&args);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let o = stdout(&out);
+    assert!(
+        o.contains("0 positives, 6 negatives (the route covers the map: each with the checkpoints near it held out)"),
+        "{o}"
+    );
+    let out = terranav(&[&args[..], &["--json"]].concat());
+    let v: serde_json::Value = serde_json::from_str(&stdout(&out)).unwrap();
+    assert_eq!(v["negative_places"], "held-out");
     std::fs::remove_dir_all(dir).unwrap();
 }
