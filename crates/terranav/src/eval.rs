@@ -164,6 +164,16 @@ pub struct TrialFix {
     pub right: bool,
     /// Distance of the fix from the frame's true centre, m.
     pub error_m: f64,
+    /// κ of the appearance-invariant member's ranking
+    /// ([`crate::localization::Fix::invariant_reliability`]).
+    pub invariant_reliability: Option<f64>,
+    /// κ of the orientation members' ranking
+    /// ([`crate::localization::Fix::orientation_reliability`]).
+    pub orientation_reliability: Option<f64>,
+    /// The pose search's heading correction, degrees.
+    pub heading_correction_deg: f64,
+    /// The pose search's altitude (scale) correction.
+    pub scale_correction: f64,
 }
 
 /// One point of the calibration curve: the figures at κ ≥ `threshold`.
@@ -482,6 +492,10 @@ pub fn evaluate(
             accepted: f.accepted,
             right: right_of(f),
             error_m: error_of(f),
+            invariant_reliability: f.invariant_reliability,
+            orientation_reliability: f.orientation_reliability,
+            heading_correction_deg: f.heading_correction_deg,
+            scale_correction: f.scale_correction,
         };
         if let Some(t) = records.last_mut() {
             t.ensemble = Some(record(&fix));

@@ -96,7 +96,7 @@ fn the_check_on_the_searchs_distances_equals_the_check_on_fresh_ones() {
         },
     )
     .unwrap();
-    let (mut agree, mut disagree) = (0, 0);
+    let (mut agree, mut disagree, mut oriented) = (0, 0, 0);
     for (i, heading) in [(4, 30.0), (0, 200.0), (8, 95.0), (2, 310.0), (6, 140.0)] {
         let c = pruned.base().checkpoints[i].checkpoint;
         let frame = map
@@ -145,7 +145,9 @@ fn the_check_on_the_searchs_distances_equals_the_check_on_fresh_ones() {
             // The same decision (the first's distances may be partial where
             // the pruned search stopped early: compare what decides).
             let key = |c: Consistency| match c {
-                Consistency::Agree => None,
+                Consistency::Agree {
+                    orientation_reliability,
+                } => orientation_reliability.map(|k| (usize::MAX, (0, 0), k.to_bits(), 0)),
                 Consistency::Disagree {
                     first,
                     reliability,
@@ -159,11 +161,46 @@ fn the_check_on_the_searchs_distances_equals_the_check_on_fresh_ones() {
             };
             let kept = pruned.consistency(&q, &rp);
             assert_eq!(key(kept.clone()), key(brute.consistency(&q, &rb)));
+            // κ_O by its definition, from the brute-force candidates' own
+            // distances: the orientation members' mean D_k / s_k, sorted.
+            if let Consistency::Agree {
+                orientation_reliability: Some(k),
+            } = brute.consistency(&q, &rb)
+            {
+                let members: Vec<_> = brute
+                    .base()
+                    .params
+                    .members()
+                    .into_iter()
+                    .filter(|m| m.representation == Representation::Orientation)
+                    .collect();
+                let scales = &brute.base().scales;
+                let mut means: Vec<f64> = rb
+                    .candidates
+                    .iter()
+                    .map(|c| {
+                        members
+                            .iter()
+                            .map(|&m| c.distances.get(m) / scales.get(m))
+                            .sum::<f64>()
+                            / members.len() as f64
+                    })
+                    .collect();
+                means.sort_by(f64::total_cmp);
+                let want = (means[1] - means[0]) / means[1];
+                assert!(
+                    (k - want.clamp(0.0, 1.0)).abs() < 1e-12,
+                    "κ_O {k} vs {want}"
+                );
+                let (fix, _) = brute.locate(&q).unwrap();
+                assert_eq!(fix.orientation_reliability, Some(k));
+                oriented += 1;
+            }
             let mut fresh = rp.clone();
             for c in &mut fresh.candidates {
                 c.distances = terranav::method::PerMember::from_fn(|_| f64::NAN);
             }
-            let kept = kept == Consistency::Agree;
+            let kept = matches!(kept, Consistency::Agree { .. });
             assert_eq!(kept, pruned.members_agree(&q, &fresh));
             if kept {
                 agree += 1;
@@ -177,4 +214,5 @@ fn the_check_on_the_searchs_distances_equals_the_check_on_fresh_ones() {
         agree >= 3 && disagree >= 1,
         "{agree} agree, {disagree} disagree"
     );
+    assert!(oriented >= 3, "κ_O checked on {oriented} frames");
 }

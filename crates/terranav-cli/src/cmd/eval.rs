@@ -275,7 +275,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 /// The header of `--trials-csv`.
 const TRIALS_HEADER: &str = "trial,seq,x_m,y_m,heading_deg,reported_heading_deg,altitude_m,\
 ensemble_seq,ensemble_reliability,ensemble_consistent,ensemble_accepted,ensemble_right,\
-ensemble_error_m,ncc_seq,ncc_reliability,ncc_accepted,ncc_right,ncc_error_m";
+ensemble_error_m,ncc_seq,ncc_reliability,ncc_accepted,ncc_right,ncc_error_m,\
+ensemble_invariant_reliability,ensemble_orientation_reliability,\
+ensemble_heading_correction_deg,ensemble_scale_correction";
 
 /// The trials as CSV ([`TRIALS_HEADER`]; checkpoints by their seq).
 fn trials_csv(trials: &[terranav::eval::Trial], base: &ReferenceBase) -> String {
@@ -318,6 +320,21 @@ fn trials_csv(trials: &[terranav::eval::Trial], base: &ReferenceBase) -> String 
                 );
             }
             None => s.push_str(",,,,,"),
+        }
+        // Appended, so the columns before keep their places.
+        let opt = |v: Option<f64>| v.map(|v| format!("{v:.4}")).unwrap_or_default();
+        match &t.ensemble {
+            Some(f) => {
+                let _ = write!(
+                    s,
+                    ",{},{},{:.3},{:.4}",
+                    opt(f.invariant_reliability),
+                    opt(f.orientation_reliability),
+                    f.heading_correction_deg,
+                    f.scale_correction
+                );
+            }
+            None => s.push_str(",,,"),
         }
         s.push('\n');
     }

@@ -323,6 +323,14 @@ pub struct Fix {
     /// ([`Invariant::reliability`]) where the base has that member; `None`
     /// for single methods, NCC and bases without it.
     pub invariant_reliability: Option<f64>,
+    /// κ of the orientation members' own ranking of the top candidates
+    /// (the mean of their D_k / s_k, as the consistency check ranks them)
+    /// for a consistent fix on a base with both representations; `None`
+    /// otherwise. Reported, not used for acceptance: off-route frames the
+    /// ensemble accepts under a change of band have it low
+    /// (docs/recognition.md, "Off-route frames, and on maps the route
+    /// covers").
+    pub orientation_reliability: Option<f64>,
     /// Consistent, and κ and the invariant member's κ both ≥ the
     /// threshold ([`Fix::acceptance_reliability`]).
     pub accepted: bool,

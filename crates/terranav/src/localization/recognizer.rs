@@ -507,14 +507,19 @@ impl Recognizer {
             .first()
             .ok_or_else(|| Error::invalid("candidates", "none", "no checkpoint passes the gate"))?;
         let mut fix = match self.consistency(q, &rec) {
-            Consistency::Agree => self.fix(
-                q,
-                best.index,
-                best.offset_px,
-                best.pose,
-                rec.reliability,
-                best.d_a,
-            )?,
+            Consistency::Agree {
+                orientation_reliability,
+            } => Fix {
+                orientation_reliability,
+                ..self.fix(
+                    q,
+                    best.index,
+                    best.offset_px,
+                    best.pose,
+                    rec.reliability,
+                    best.d_a,
+                )?
+            },
             Consistency::Disagree {
                 first,
                 reliability,
@@ -538,7 +543,7 @@ impl Recognizer {
 
     /// Whether the consistency check passes ([`Recognizer::consistency`]).
     pub fn members_agree(&self, q: &Query, rec: &Recognition) -> bool {
-        self.consistency(q, rec) == Consistency::Agree
+        matches!(self.consistency(q, rec), Consistency::Agree { .. })
     }
 
     /// The consistency check of the members (issue 11): P* must be
@@ -564,7 +569,9 @@ impl Recognizer {
         reps.sort();
         reps.dedup();
         if reps.len() < 2 || candidates.len() < 2 {
-            return Consistency::Agree;
+            return Consistency::Agree {
+                orientation_reliability: None,
+            };
         }
         // The search's own distances where it compared every member (the
         // same windows, hypothesis and methods: the same values); computed
@@ -602,7 +609,15 @@ impl Recognizer {
             _ => first_of(r),
         });
         if agree {
-            return Consistency::Agree;
+            let mut orientation: Vec<f64> = rows
+                .iter()
+                .map(|row| score(Representation::Orientation, row))
+                .filter(|d| d.is_finite())
+                .collect();
+            orientation.sort_by(f64::total_cmp);
+            return Consistency::Agree {
+                orientation_reliability: Some(reliability(&orientation)),
+            };
         }
         if let Some(inv) = invariant {
             return Consistency::Disagree {
@@ -665,7 +680,12 @@ fn representation_window(
 #[derive(Clone, Debug, PartialEq)]
 pub enum Consistency {
     /// P* passes (or there is nothing to check).
-    Agree,
+    Agree {
+        /// κ of the orientation members' ranking of the top candidates
+        /// ([`Fix::orientation_reliability`]); `None` when there was
+        /// nothing to check.
+        orientation_reliability: Option<f64>,
+    },
     /// It does not: the candidate the appearance-invariant member (or, on a
     /// base without it, the orientation members) ranks first.
     Disagree {
@@ -799,6 +819,7 @@ mod tests {
             offset_m: (0.0, 0.0),
             reliability,
             invariant_reliability: invariant,
+            orientation_reliability: None,
             accepted: false,
             score: 0.0,
             heading_correction_deg: 0.0,

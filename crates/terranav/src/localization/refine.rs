@@ -208,6 +208,7 @@ impl Recognizer {
             offset_m,
             reliability,
             invariant_reliability: None,
+            orientation_reliability: None,
             accepted: reliability >= self.options.min_reliability,
             consistent: true,
             score,
