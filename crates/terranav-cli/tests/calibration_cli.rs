@@ -95,13 +95,27 @@ fn build_calibrates_info_prints_and_eval_uses_the_threshold() {
     let text = std::fs::read_to_string(&trials).unwrap();
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    assert_eq!(header.len(), 18, "{header:?}");
+    assert_eq!(header.len(), 22, "{header:?}");
     let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
     assert_eq!(rows.len(), 6);
     let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
     for (k, r) in rows.iter().enumerate() {
         assert_eq!(r.len(), header.len(), "{r:?}");
         assert_eq!(r[col("trial")], k.to_string());
+        // The appended columns: κ_O never for an inconsistent fix, else a
+        // κ in [0, 1]; the pose corrections always with a fix.
+        if !r[col("ensemble_seq")].is_empty() {
+            let o = r[col("ensemble_orientation_reliability")];
+            if r[col("ensemble_consistent")] != "true" {
+                assert!(o.is_empty(), "{r:?}");
+            } else if !o.is_empty() {
+                assert!((0.0..=1.0).contains(&o.parse::<f64>().unwrap()), "{r:?}");
+            }
+            r[col("ensemble_heading_correction_deg")]
+                .parse::<f64>()
+                .unwrap();
+            assert!(r[col("ensemble_scale_correction")].parse::<f64>().unwrap() > 0.0);
+        }
     }
     let positives = rows.iter().filter(|r| !r[col("seq")].is_empty()).count();
     assert_eq!(positives as u64, v["positives"].as_u64().unwrap());
