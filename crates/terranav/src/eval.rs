@@ -270,10 +270,16 @@ impl DecoyPlaces {
     }
 }
 
+/// Whether checkpoint `c` is 1.5 footprints or more from (x, y): too far
+/// for a frame there to be its.
+fn far(c: &crate::io::route::Checkpoint, footprint: f64, x: f64, y: f64) -> bool {
+    (c.x_m - x).hypot(c.y_m - y) >= 1.5 * footprint
+}
+
 fn far_from_all(base: &ReferenceBase, footprint: f64, x: f64, y: f64) -> bool {
     base.checkpoints
         .iter()
-        .all(|c| (c.checkpoint.x_m - x).hypot(c.checkpoint.y_m - y) >= 1.5 * footprint)
+        .all(|c| far(&c.checkpoint, footprint, x, y))
 }
 
 /// Fewest checkpoints a held-out decoy is searched among (κ needs a
@@ -299,10 +305,7 @@ fn decoy_place(
         DecoyPlaces::OffRoute => far_from_all(base, footprint, x, y).then_some((x, y, None)),
         DecoyPlaces::HeldOut => {
             let among: Vec<usize> = (0..base.checkpoints.len())
-                .filter(|&i| {
-                    let c = &base.checkpoints[i].checkpoint;
-                    (c.x_m - x).hypot(c.y_m - y) >= 1.5 * footprint
-                })
+                .filter(|&i| far(&base.checkpoints[i].checkpoint, footprint, x, y))
                 .collect();
             (among.len() >= MIN_HELD_OUT_GATE).then_some((x, y, Some(among)))
         }
@@ -453,10 +456,17 @@ pub fn evaluate(
         let t0 = Instant::now();
         let table = rec.table(&q);
         let table_s = t0.elapsed().as_secs_f64();
+        // The gate as a mask over the table's rows (all when none).
+        let mut in_gate = vec![gate.is_none(); table.len()];
+        for &i in gate.iter().flatten() {
+            if let Some(g) = in_gate.get_mut(i) {
+                *g = true;
+            }
+        }
         for (mi, &m) in methods.iter().enumerate() {
             let mut order: Vec<(f64, usize)> = table
                 .iter()
-                .filter(|r| gate.as_ref().is_none_or(|g| g.contains(&r.index)))
+                .filter(|r| in_gate.get(r.index).copied().unwrap_or(false))
                 .map(|r| (*r.distances.get(m), r.index))
                 .collect();
             order.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
