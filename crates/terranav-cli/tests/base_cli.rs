@@ -45,6 +45,36 @@ fn build_spaced(out: &str, spacing_m: &str, extra: &[&str]) -> Output {
 }
 
 #[test]
+fn a_base_whose_checkpoints_are_not_assessed_says_so() {
+    let dir = temp_dir("unassessed");
+    // 40×40 px frames (1.4 m/px): a 46 px reference, the adequacy family's
+    // steps halved (assessed, no warning); 24×24 px: a 27 px reference,
+    // too small even for those (equal weights, a warning).
+    for (frame, warned) in [("40x40", false), ("24x24", true)] {
+        let base = dir.join(format!("b{frame}.tnav"));
+        let out = build(base.to_str().unwrap(), &["--frame-px", frame]);
+        let (_, e) = text(&out);
+        assert!(out.status.success(), "{e}");
+        assert_eq!(
+            e.contains("warning: adequacy not assessed at"),
+            warned,
+            "{frame}: {e}"
+        );
+        let info = terranav(&["base", "info", base.to_str().unwrap()]);
+        let (o, _) = text(&info);
+        let n = terranav::io::base::ReferenceBase::open(&base, None)
+            .unwrap()
+            .checkpoints
+            .len();
+        let assessed = if warned { 0 } else { n };
+        assert!(
+            o.contains(&format!("mean Φ of {assessed} of {n} checkpoint profiles")),
+            "{o}"
+        );
+    }
+}
+
+#[test]
 fn build_info_and_locate_a_frame_cut_from_the_map() {
     let dir = temp_dir("ok");
     let base = dir.join("atl.tnav");

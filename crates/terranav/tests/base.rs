@@ -3,9 +3,9 @@
 
 mod common;
 
-use common::{small_base, small_params, temp_dir};
+use common::{checkpoints, small_base, small_params, synthetic_map, temp_dir};
 use terranav::Error;
-use terranav::io::base::{ReferenceBase, SCHEMA_VERSION};
+use terranav::io::base::{BaseParams, ReferenceBase, SCHEMA_VERSION};
 
 #[test]
 fn a_written_base_opens_to_an_equal_base() {
@@ -338,6 +338,56 @@ fn a_built_base_carries_each_checkpoints_own_profile_and_the_global_one() {
         let got = rec.integral_metric(k, &d);
         assert!((got - expect(&profiles[k])).abs() < 1e-9, "{got}");
     }
+}
+
+#[test]
+fn a_small_reference_halves_the_family_steps_and_is_still_assessed() {
+    use terranav::adequacy::AdequacyConfig;
+    use terranav::io::base::{Profile, adequacy_config};
+    // A 32×32 camera over the same ground as small_params: 1 m/px, a
+    // reference under the 48 px the default family (n = 5, steps 2 and
+    // 4 px) needs.
+    let small = small_params();
+    let mut p = BaseParams::new(60.0, (32, 32), small.altitude_m).unwrap();
+    p.signal.size = 16;
+    let side = p.reference_px();
+    assert!((28..48).contains(&side), "reference {side} px");
+    let config = adequacy_config(&p);
+    assert_eq!(config.steps, vec![1.0, 2.0]);
+    assert_eq!(
+        adequacy_config(&small).steps,
+        AdequacyConfig::default().steps
+    );
+    let map = synthetic_map(300, 12);
+    let base = ReferenceBase::build(&map, &checkpoints(&map, 12.0, 30.0), &p, |_, _| {}).unwrap();
+    let profiles: Vec<Profile> = base
+        .checkpoints
+        .iter()
+        .map(|c| Profile::from_json(&c.profile).unwrap())
+        .collect();
+    assert!(profiles.iter().all(|q| q.assessed));
+    assert!(
+        profiles.windows(2).any(|w| w[0].weights != w[1].weights),
+        "all per-checkpoint profiles are equal"
+    );
+    // With the default steps the family leaves the reference: the
+    // assessment fails (what gave such a base equal weights before).
+    let c = &base.checkpoints[0].checkpoint;
+    let side_m = side as f64 * p.gsd_m();
+    let reference = map
+        .cut_north_up((c.x_m, c.y_m), (side_m, side_m), (side, side))
+        .unwrap();
+    let methods = terranav::Methods::new(&p.method_config).unwrap();
+    let signal = terranav::SignalConfig {
+        gsd_m: None,
+        ..p.signal.clone()
+    };
+    let default_steps = AdequacyConfig {
+        steps: AdequacyConfig::default().steps,
+        ..config.clone()
+    };
+    assert!(terranav::adequacy::assess(&reference, &signal, &methods, &default_steps).is_err());
+    assert!(terranav::adequacy::assess(&reference, &signal, &methods, &config).is_ok());
 }
 
 #[test]

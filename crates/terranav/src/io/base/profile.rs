@@ -76,15 +76,29 @@ impl Profile {
 /// The adequacy settings of a base's profiles: the project's defaults
 /// ([`AdequacyConfig::default`]: shift families along x with steps 2 and
 /// 4 px and n = 5 at the base GSD, α = [`Alpha::PROJECT`], C5 against
-/// decoy windows) over the base's methods.
+/// decoy windows) over the base's methods. Where that family does not fit
+/// the reference ([`BaseParams::reference_px`] under 48 px: n·h = 20 px of
+/// margin on each side and a window of at least 8 px; a small frame at a
+/// coarse GSD), the steps are halved, 1 and 2 px, so its checkpoints are
+/// still assessed rather than given equal weights.
 pub fn adequacy_config(params: &BaseParams) -> AdequacyConfig {
-    AdequacyConfig {
+    let mut config = AdequacyConfig {
         methods: params.methods.clone(),
         representations: params.representations.clone(),
         orientation_methods: params.orientation_methods.clone(),
         alpha: Alpha::PROJECT,
         ..AdequacyConfig::default()
+    };
+    let side = params.reference_px() as f64;
+    let fits =
+        |steps: &[f64]| 2.0 * config.n as f64 * steps.last().copied().unwrap_or(0.0) + 8.0 <= side;
+    if !fits(&config.steps) {
+        let halved: Vec<f64> = config.steps.iter().map(|s| s / 2.0).collect();
+        if halved.iter().all(|s| s.fract() == 0.0) && fits(&halved) {
+            config.steps = halved;
+        }
     }
+    config
 }
 
 /// A checkpoint's own adequacy profile: [`crate::adequacy::assess`] of its
