@@ -48,8 +48,8 @@ fn build_spaced(out: &str, spacing_m: &str, extra: &[&str]) -> Output {
 fn a_base_whose_checkpoints_are_not_assessed_says_so() {
     let dir = temp_dir("unassessed");
     // 40×40 px frames (1.4 m/px): a 46 px reference, the adequacy family's
-    // steps halved (assessed, no warning); 24×24 px: a 27 px reference,
-    // too small even for those (equal weights, a warning).
+    // steps 1 and 2 px (assessed, no warning); 24×24 px: a 27 px
+    // reference, too small even for those (equal weights, a warning).
     for (frame, warned) in [("40x40", false), ("24x24", true)] {
         let base = dir.join(format!("b{frame}.tnav"));
         let out = build(base.to_str().unwrap(), &["--frame-px", frame]);

@@ -341,23 +341,45 @@ fn a_built_base_carries_each_checkpoints_own_profile_and_the_global_one() {
 }
 
 #[test]
-fn a_small_reference_halves_the_family_steps_and_is_still_assessed() {
+fn the_family_step_is_one_structural_pixel_whatever_the_frame_size() {
     use terranav::adequacy::AdequacyConfig;
     use terranav::io::base::{Profile, adequacy_config};
-    // A 32×32 camera over the same ground as small_params: 1 m/px, a
-    // reference under the 48 px the default family (n = 5, steps 2 and
-    // 4 px) needs.
+    // The same ground (small_params' footprint) seen by cameras of 32 to
+    // 256 px: the family's step h is one pixel of the structural signal
+    // the family is measured on (its window, the reference less n·2h on
+    // each side, at the working-area fraction, resampled to N), to
+    // rounding; so it grows with the frame.
     let small = small_params();
-    let mut p = BaseParams::new(60.0, (32, 32), small.altitude_m).unwrap();
-    p.signal.size = 16;
+    let params = |side: usize| {
+        let mut p = BaseParams::new(60.0, (side, side), small.altitude_m).unwrap();
+        p.signal.size = 16;
+        p
+    };
+    let mut last = 0.0;
+    for side in [32, 64, 128, 256] {
+        let p = params(side);
+        let config = adequacy_config(&p);
+        let h = config.steps[0];
+        assert_eq!(config.steps, vec![h, 2.0 * h], "{side} px");
+        let (f, n, big_n) = (p.signal.working_area.fraction, config.n as f64, 16.0);
+        let window = p.reference_px() as f64 - 2.0 * n * 2.0 * h;
+        let structural = f * window / big_n;
+        let tolerance = 0.5 * (1.0 + 4.0 * n * f / big_n);
+        assert!(
+            (h - structural).abs() <= tolerance,
+            "{side} px: h {h} against a structural pixel of {structural:.2} px"
+        );
+        assert!(h >= last && h >= 1.0, "{side} px: h {h} after {last}");
+        last = h;
+    }
+    assert!(last >= 4.0, "h {last} at 256 px");
+    // A 32 px frame: a reference under the 48 px the paper's 2 and 4 px
+    // family (n = 5) needs; still assessed, every checkpoint.
+    let p = params(32);
     let side = p.reference_px();
     assert!((28..48).contains(&side), "reference {side} px");
     let config = adequacy_config(&p);
     assert_eq!(config.steps, vec![1.0, 2.0]);
-    assert_eq!(
-        adequacy_config(&small).steps,
-        AdequacyConfig::default().steps
-    );
     let map = synthetic_map(300, 12);
     let base = ReferenceBase::build(&map, &checkpoints(&map, 12.0, 30.0), &p, |_, _| {}).unwrap();
     let profiles: Vec<Profile> = base
@@ -370,7 +392,7 @@ fn a_small_reference_halves_the_family_steps_and_is_still_assessed() {
         profiles.windows(2).any(|w| w[0].weights != w[1].weights),
         "all per-checkpoint profiles are equal"
     );
-    // With the default steps the family leaves the reference: the
+    // With steps of 2 and 4 px the family leaves that reference: the
     // assessment fails (what gave such a base equal weights before).
     let c = &base.checkpoints[0].checkpoint;
     let side_m = side as f64 * p.gsd_m();
@@ -382,11 +404,11 @@ fn a_small_reference_halves_the_family_steps_and_is_still_assessed() {
         gsd_m: None,
         ..p.signal.clone()
     };
-    let default_steps = AdequacyConfig {
-        steps: AdequacyConfig::default().steps,
+    let paper_steps = AdequacyConfig {
+        steps: vec![2.0, 4.0],
         ..config.clone()
     };
-    assert!(terranav::adequacy::assess(&reference, &signal, &methods, &default_steps).is_err());
+    assert!(terranav::adequacy::assess(&reference, &signal, &methods, &paper_steps).is_err());
     assert!(terranav::adequacy::assess(&reference, &signal, &methods, &config).is_ok());
 }
 

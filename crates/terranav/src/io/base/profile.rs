@@ -74,13 +74,15 @@ impl Profile {
 }
 
 /// The adequacy settings of a base's profiles: the project's defaults
-/// ([`AdequacyConfig::default`]: shift families along x with steps 2 and
-/// 4 px and n = 5 at the base GSD, α = [`Alpha::PROJECT`], C5 against
-/// decoy windows) over the base's methods. Where that family does not fit
-/// the reference ([`BaseParams::reference_px`] under 48 px: n·h = 20 px of
-/// margin on each side and a window of at least 8 px; a small frame at a
-/// coarse GSD), the steps are halved, 1 and 2 px, so its checkpoints are
-/// still assessed rather than given equal weights.
+/// ([`AdequacyConfig::default`]: shift families along x, n = 5,
+/// α = [`Alpha::PROJECT`], C5 against decoy windows) over the base's
+/// methods, with steps h and 2h where h is one structural pixel of the
+/// family's own signal: h = f·(R − 4·n·h)/N for a reference of R px,
+/// working-area fraction f and window N, so h = f·R/(N + 4·n·f), rounded,
+/// at least 1 px (2 and 4 px on the Atlanta base, 132 px; 10 and 20 px
+/// on a 0.1 m/px map of the same ground). A family in pixels of the map
+/// would shift a fine map's signal by a fraction of a sample and a coarse
+/// one's by several.
 pub fn adequacy_config(params: &BaseParams) -> AdequacyConfig {
     let mut config = AdequacyConfig {
         methods: params.methods.clone(),
@@ -89,15 +91,12 @@ pub fn adequacy_config(params: &BaseParams) -> AdequacyConfig {
         alpha: Alpha::PROJECT,
         ..AdequacyConfig::default()
     };
-    let side = params.reference_px() as f64;
-    let fits =
-        |steps: &[f64]| 2.0 * config.n as f64 * steps.last().copied().unwrap_or(0.0) + 8.0 <= side;
-    if !fits(&config.steps) {
-        let halved: Vec<f64> = config.steps.iter().map(|s| s / 2.0).collect();
-        if halved.iter().all(|s| s.fract() == 0.0) && fits(&halved) {
-            config.steps = halved;
-        }
-    }
+    let f = params.signal.working_area.fraction;
+    let n = config.n as f64;
+    let h = (f * params.reference_px() as f64 / (params.window_px() as f64 + 4.0 * n * f))
+        .round()
+        .max(1.0);
+    config.steps = vec![h, 2.0 * h];
     config
 }
 
