@@ -247,14 +247,6 @@ fn bases_of_older_schemas_are_refused_with_a_rebuild_hint() {
     assert_eq!(SCHEMA_VERSION, 5);
 }
 
-/// Each checkpoint's stored adequacy profile.
-fn profiles_of(base: &ReferenceBase) -> Vec<terranav::io::base::Profile> {
-    base.checkpoints
-        .iter()
-        .map(|c| terranav::io::base::Profile::from_json(&c.profile).unwrap())
-        .collect()
-}
-
 #[test]
 fn a_built_base_carries_each_checkpoints_own_profile_and_the_global_one() {
     use terranav::SignalConfig;
@@ -262,7 +254,7 @@ fn a_built_base_carries_each_checkpoints_own_profile_and_the_global_one() {
     let (map, base) = small_base(12);
     let p = &base.params;
     let methods = terranav::Methods::new(&p.method_config).unwrap();
-    let profiles = profiles_of(&base);
+    let profiles = base.profiles().unwrap();
     assert!(profiles.iter().all(|q| q.assessed));
     // Each is the adequacy assessment of the checkpoint's own reference
     // image (cut from the map at the base GSD), straight from the adequacy
@@ -386,7 +378,7 @@ fn the_family_step_is_one_structural_pixel_whatever_the_frame_size() {
     assert_eq!(config.steps, vec![1.0, 2.0]);
     let map = synthetic_map(300, 12);
     let base = ReferenceBase::build(&map, &checkpoints(&map, 12.0, 30.0), &p, |_, _| {}).unwrap();
-    let profiles = profiles_of(&base);
+    let profiles = base.profiles().unwrap();
     assert!(profiles.iter().all(|q| q.assessed));
     assert!(
         profiles.windows(2).any(|w| w[0].weights != w[1].weights),

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 
 use anyhow::{Context, bail};
 use terranav::imagery::Representation;
-use terranav::io::base::{BaseParams, Profile, ReferenceBase};
+use terranav::io::base::{BaseParams, ReferenceBase};
 use terranav::io::geotiff::{RasterOptions, StretchRule};
 use terranav::io::map::Map;
 
@@ -359,11 +359,7 @@ fn build(args: BuildArgs) -> anyhow::Result<()> {
             .join(",")
     )?;
     outln!("{calibration_note}")?;
-    let unassessed = base
-        .checkpoints
-        .iter()
-        .filter(|c| Profile::from_json(&c.profile).is_ok_and(|p| !p.assessed))
-        .count();
+    let unassessed = base.profiles()?.iter().filter(|p| !p.assessed).count();
     if unassessed > 0 {
         eprintln!(
             "warning: adequacy not assessed at {unassessed} of {} checkpoints (a degenerate family, or a {} px reference too small for it): their members weigh equally (`terranav base info` lists the weights)",

@@ -3,7 +3,7 @@
 
 use anyhow::Context;
 use serde::Serialize;
-use terranav::io::base::{Profile, ReferenceBase};
+use terranav::io::base::ReferenceBase;
 
 use super::InfoArgs;
 use crate::out::outln;
@@ -154,11 +154,7 @@ pub(super) fn info(args: InfoArgs) -> anyhow::Result<()> {
         )?,
     }
     let global = base.global()?;
-    let profiles: Vec<Profile> = base
-        .checkpoints
-        .iter()
-        .map(|c| Profile::from_json(&c.profile))
-        .collect::<Result<_, _>>()?;
+    let profiles = base.profiles()?;
     let assessed = profiles.iter().filter(|p| p.assessed).count();
     outln!(
         "adequacy    global weights from the mean Φ of {assessed} of {} checkpoint profiles (project α, C5); per checkpoint: min / median / max weight, times selected M*",

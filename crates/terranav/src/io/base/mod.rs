@@ -247,6 +247,17 @@ impl ReferenceBase {
         Profile::from_json(&self.global_profile)
     }
 
+    /// Each checkpoint's own profile, parsed, in checkpoint order.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] when one is not a profile.
+    pub fn profiles(&self) -> Result<Vec<Profile>> {
+        self.checkpoints
+            .iter()
+            .map(|c| Profile::from_json(&c.profile))
+            .collect()
+    }
+
     /// The fine image of checkpoint `index`: from memory, or read from the
     /// base file and checked on first use (then kept).
     ///
