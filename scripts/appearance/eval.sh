@@ -10,10 +10,10 @@
 #   conditions (default all): landsat-red landsat-nir rotterdam-red
 #     rotterdam-green rotterdam-nir atlanta-pose10 atlanta-pose15
 #     vegas-pose10 vegas-pose15 landsat-vis-red landsat-vis-green
-#     rotterdam-ms-red rotterdam-ms-green rotterdam-ms-blue landsat-pose10
-#     landsat-pose15 rotterdam-pose10 rotterdam-pose15 and both changes at
-#     once: landsat-red-pose10 landsat-nir-pose10 rotterdam-red-pose10
-#     rotterdam-nir-pose10; the other way round (panchromatic frames
+#     rotterdam-ms-red rotterdam-ms-green rotterdam-ms-blue rotterdam-ms-nir
+#     landsat-pose10 landsat-pose15 rotterdam-pose10 rotterdam-pose15 and
+#     both changes at once: landsat-red-pose10 landsat-nir-pose10
+#     rotterdam-red-pose10 rotterdam-nir-pose10; the other way round (panchromatic frames
 #     against a multispectral base): rotterdam-pan-msgrey rotterdam-pan-msnir
 #   negatives-CONDITION: CONDITION's frames cut at off-route places only
 #     (`--negatives 1`; where the route covers the map, anywhere, each
@@ -27,7 +27,7 @@ cd "$ROOT"
 TRIALS=${1:-1000}
 SEED=${2:-1}
 shift $(( $# > 2 ? 2 : $# ))
-CONDITIONS=${*:-landsat-red landsat-nir rotterdam-red rotterdam-green rotterdam-nir atlanta-pose10 atlanta-pose15 vegas-pose10 vegas-pose15 landsat-vis-red landsat-vis-green rotterdam-ms-red rotterdam-ms-green rotterdam-ms-blue landsat-pose10 landsat-pose15 rotterdam-pose10 rotterdam-pose15 landsat-red-pose10 landsat-nir-pose10 rotterdam-red-pose10 rotterdam-nir-pose10 rotterdam-pan-msgrey rotterdam-pan-msnir}
+CONDITIONS=${*:-landsat-red landsat-nir rotterdam-red rotterdam-green rotterdam-nir atlanta-pose10 atlanta-pose15 vegas-pose10 vegas-pose15 landsat-vis-red landsat-vis-green rotterdam-ms-red rotterdam-ms-green rotterdam-ms-blue rotterdam-ms-nir landsat-pose10 landsat-pose15 rotterdam-pose10 rotterdam-pose15 landsat-red-pose10 landsat-nir-pose10 rotterdam-red-pose10 rotterdam-nir-pose10 rotterdam-pan-msgrey rotterdam-pan-msnir}
 if [ -z "${TERRANAV:-}" ]; then
     cargo build --quiet --release --locked -p terranav-cli >&2
     TERRANAV="$ROOT/target/release/terranav"
@@ -95,7 +95,7 @@ for c in $CONDITIONS; do
     landsat-vis-red|landsat-vis-green)
         run "Landsat 7, ${c#landsat-vis-}-band frames, visible reference (mean of red and green)" landsat_vis \
             "$W/landsat_vis.tif" --query-map "$W/landsat_${c#landsat-vis-}.tif" ;;
-    rotterdam-ms-red|rotterdam-ms-green|rotterdam-ms-blue)
+    rotterdam-ms-red|rotterdam-ms-green|rotterdam-ms-blue|rotterdam-ms-nir)
         run "Rotterdam, ${c#rotterdam-ms-} frames, reference the visible grey of the same multispectral image (1 m)" \
             rotterdam_msgrey "$W/rotterdam_msgrey.tif" --query-map "$W/rotterdam_${c#rotterdam-ms-}.tif" --negatives 0 ;;
     landsat-pose10|landsat-pose15)

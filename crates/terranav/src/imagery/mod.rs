@@ -88,7 +88,7 @@ pub use grayscale::{grayscale, luma_bt601};
 pub use normalize::{FLAT_RELATIVE_STD, Normalization};
 pub use patch::{PATCH_FACTOR, PoseHypothesis, QueryPatch, orientation_channels};
 pub use raster::GrayImage;
-pub use represent::{Representation, orientation_image};
+pub use represent::{PAIR_DELTA, Representation, normalize_pair, orientation_image};
 pub use scale::halve;
 pub use view::{MAX_TILT_DEG, ViewGeometry};
 pub(crate) use window::{SummedArea, lane_sum, max_abs_f32, mean_and_variance};

@@ -119,7 +119,8 @@ impl QueryPatch {
     /// the three channels of [`orientation_channels`] (r = √|∇I| and the
     /// doubled-angle pair r·cos 2φ, r·sin 2φ) computed once on the patch, sampled like
     /// [`QueryPatch::brightness`], the pair rotated with the hypothesis,
-    /// stacked (N × 3N) and z-scored over all three.
+    /// stacked (N × 3N), normalised ([`super::normalize_pair`]: the pair
+    /// divided by r + δ, the first channel 0) and z-scored over all three.
     ///
     /// # Errors
     /// [`Error::FlatTerrain`] for a flat result.
@@ -140,6 +141,7 @@ impl QueryPatch {
         for (c, s) in c.iter_mut().zip(s.iter_mut()) {
             (*c, *s) = (cos2 * *c - sin2 * *s, sin2 * *c + cos2 * *s);
         }
+        super::represent::normalize_pair(&mut v, nn);
         zscore(&mut v)?;
         GrayImage::new(self.n, 3 * self.n, v)
     }
@@ -771,10 +773,16 @@ mod tests {
                 zscore(&mut v).unwrap();
                 GrayImage::new(32, 32, v).unwrap()
             };
-            for k in 0..3 {
+            for k in 1..3 {
                 let cc = corr(&z(&got, k), &z(&want, k));
                 assert!(cc > 0.97, "rot {rot} scale {scale} channel {k}: corr {cc}");
             }
+            // The first channel is zero (normalize_pair), so constant once z-scored.
+            let first = &got.pixels()[..1024];
+            assert!(
+                first.iter().all(|&v| v == first[0]),
+                "rot {rot} scale {scale}"
+            );
         }
     }
 

@@ -4,16 +4,19 @@
 //! - **Brightness** (the paper's): the z-scored grey level.
 //! - **Orientation**: local structure, which survives a change of band,
 //!   season or light where brightness does not (vegetation is dark in the
-//!   visible and bright in near-infrared, but its edges stay): three
-//!   channels — the square root of the gradient magnitude r = √|∇I| and
-//!   the doubled-angle pair r·cos 2φ, r·sin 2φ (φ the gradient direction;
-//!   doubling makes the pair blind to the sign of the contrast, the square
-//!   root less dependent on its strength) — computed at two samples per
-//!   structural pixel, smoothed by a 3×3 binomial filter and averaged over
-//!   each structural pixel ([`orientation_channels`]). It is the first
-//!   circular harmonic of a CFOG-like orientation histogram (Ye et al.,
-//!   IEEE TGRS 2019, doi:10.1109/TGRS.2019.2924684); a rotation by θ
-//!   rotates the pair by 2θ.
+//!   visible and bright in near-infrared, but its edges stay): the
+//!   doubled-angle pair r·cos 2φ, r·sin 2φ (r = √|∇I|, φ the gradient
+//!   direction; doubling makes the pair blind to the sign of the contrast,
+//!   the square root less dependent on its strength), computed at two
+//!   samples per structural pixel, smoothed by a 3×3 binomial filter and
+//!   averaged over each structural pixel ([`orientation_channels`]), then
+//!   divided by the local magnitude plus a constant ([`normalize_pair`]).
+//!   It is the first circular harmonic of a CFOG-like orientation
+//!   histogram (Ye et al., IEEE TGRS 2019, doi:10.1109/TGRS.2019.2924684),
+//!   normalised per pixel as CFOG's is; a rotation by θ rotates the pair
+//!   by 2θ. The image keeps three channels, the first (once r itself)
+//!   zero: another band changes an edge's strength more than its
+//!   direction, and r cost the near-infrared frames what the pair found.
 //!
 //! A multi-channel structural image is one [`GrayImage`] with the channels
 //! stacked vertically (width M, height M·channels).
@@ -34,8 +37,8 @@ pub enum Representation {
     /// The z-scored grey level (one channel).
     #[default]
     Brightness,
-    /// Compressed gradient magnitude and doubled-angle orientation (three
-    /// channels).
+    /// The doubled-angle orientation pair, contrast-normalised (three
+    /// channels, the first zero).
     Orientation,
 }
 
@@ -77,14 +80,53 @@ impl std::str::FromStr for Representation {
 
 /// The orientation structural image of a region seen at two samples per
 /// structural pixel (`twice`, side 2M): the three channels of
-/// [`orientation_channels`], 2×2 block means, stacked (M × 3M).
+/// [`orientation_channels`], 2×2 block means, stacked (M × 3M), then
+/// [`normalize_pair`].
 pub fn orientation_image(twice: &GrayImage) -> Result<GrayImage> {
     let (w, h) = (twice.width() / 2, twice.height() / 2);
     let mut out = Vec::with_capacity(3 * w * h);
     for ch in orientation_channels(twice) {
         out.extend_from_slice(halve(&ch).pixels());
     }
+    normalize_pair(&mut out, w * h);
     GrayImage::new(w, 3 * h, out)
+}
+
+/// δ of [`normalize_pair`] in units of the image's mean magnitude.
+///
+/// Measured (500 trials, seed 1, AM-O's top-1; docs/recognition.md, "The
+/// orientation pair normalised"): δ = 0.25, 1, 2, 4 mean magnitudes gave
+/// near-infrared frames on the 1 m Rotterdam visible grey 89.8, 89.2, 88.2,
+/// 87.0 % (80.0 % with r kept as a channel) and red frames on the
+/// panchromatic base 98.4, 99.2, 99.4, 99.8 % (99.6 %): a small δ
+/// amplifies the direction of faint texture, which another band does not
+/// keep.
+pub const PAIR_DELTA: f32 = 4.0;
+
+/// Contrast normalisation of a stacked orientation image `v` (three
+/// channels of `nn` values: r, r·cos 2φ, r·sin 2φ): the pair divided by
+/// r + δ at each pixel, δ = [`PAIR_DELTA`] × the mean of r over the image
+/// (strong edges compressed, faint ones kept in proportion, a change of
+/// contrast over the whole image undone), and the first channel set to 0.
+/// An image without gradient is left flat.
+pub fn normalize_pair(v: &mut [f32], nn: usize) {
+    if nn == 0 || v.len() < 3 * nn {
+        return;
+    }
+    let (m, pair) = v.split_at_mut(nn);
+    let mean = m.iter().sum::<f32>() / nn as f32;
+    let delta = PAIR_DELTA * mean;
+    if !(delta > 0.0 && delta.is_finite()) {
+        m.fill(0.0);
+        return;
+    }
+    let (c, s) = pair.split_at_mut(nn);
+    for ((r, c), s) in m.iter_mut().zip(c.iter_mut()).zip(s.iter_mut()) {
+        let k = 1.0 / (*r + delta);
+        *c *= k;
+        *s *= k;
+        *r = 0.0;
+    }
 }
 
 #[cfg(test)]
@@ -151,19 +193,40 @@ mod tests {
     }
 
     #[test]
-    fn the_channels_are_block_means_of_the_magnitude_and_doubled_angle_pair() {
+    fn the_pair_is_the_block_means_over_the_local_magnitude_plus_delta() {
         let img = texture(16, 16);
         let o = orientation_image(&img).unwrap();
         let ch = orientation_channels(&img);
-        for (c, chan) in ch.iter().enumerate() {
-            for (y, x) in [(0, 0), (3, 5), (7, 7)] {
-                let want = (chan.get(2 * x, 2 * y)
-                    + chan.get(2 * x + 1, 2 * y)
-                    + chan.get(2 * x, 2 * y + 1)
-                    + chan.get(2 * x + 1, 2 * y + 1))
-                    / 4.0;
-                assert_eq!(o.get(x, c * 8 + y), want);
+        let block = |chan: &GrayImage, x: usize, y: usize| {
+            (chan.get(2 * x, 2 * y)
+                + chan.get(2 * x + 1, 2 * y)
+                + chan.get(2 * x, 2 * y + 1)
+                + chan.get(2 * x + 1, 2 * y + 1))
+                / 4.0
+        };
+        // δ from the 8×8 block means of r, by its definition.
+        let mean = (0..64).map(|k| block(&ch[0], k % 8, k / 8)).sum::<f32>() / 64.0;
+        let delta = PAIR_DELTA * mean;
+        assert!(delta > 0.0);
+        for (y, x) in [(0, 0), (3, 5), (7, 7)] {
+            let r = block(&ch[0], x, y);
+            assert_eq!(o.get(x, y), 0.0, "the first channel is zero");
+            for c in 1..3 {
+                let want = block(&ch[c], x, y) / (r + delta);
+                let got = o.get(x, c * 8 + y);
+                assert!(
+                    (got - want).abs() <= 1e-6 * (1.0 + want.abs()),
+                    "{got} {want}"
+                );
             }
+        }
+        // Twice the contrast leaves the pair nearly as it was (r and δ
+        // both grow by √2), where the unnormalised pair grows by √2.
+        let twice = GrayImage::new(16, 16, img.pixels().iter().map(|v| 2.0 * v).collect()).unwrap();
+        let o2 = orientation_image(&twice).unwrap();
+        for k in 64..192 {
+            let (a, b) = (o.pixels()[k], o2.pixels()[k]);
+            assert!((a - b).abs() <= 1e-5 * (1.0 + a.abs()), "{a} {b}");
         }
         // The magnitude channel is non-negative; the pair is bounded by it.
         let m = &ch[0];

@@ -103,7 +103,10 @@ pub use store::fnv1a64;
 
 /// Schema version this library writes and reads.
 ///
-/// Version 5: the orientation channels of the square root of the gradient
+/// Version 6: the orientation pair divided by the local magnitude plus a
+/// constant, the magnitude channel zero ([`crate::imagery::normalize_pair`];
+/// version 5's orientation images no longer match a query's). Version 5:
+/// the orientation channels of the square root of the gradient
 /// magnitude ([`crate::imagery::orientation_channels`]; version 4's held
 /// the magnitude itself, so its orientation images no longer match a
 /// query's). Version 4: the orientation image in 8 bits per channel (version 3
@@ -113,7 +116,7 @@ pub use store::fnv1a64;
 /// own resolution (f32) and the centred window's features; version 1 had
 /// equal-weight placeholder profiles. Older bases are refused with a
 /// rebuild hint.
-pub const SCHEMA_VERSION: i64 = 5;
+pub const SCHEMA_VERSION: i64 = 6;
 
 /// The tables every base has.
 pub const TABLES: [&str; 4] = ["meta", "checkpoints", "images", "scales"];
