@@ -217,14 +217,15 @@ fn bases_of_older_schemas_are_refused_with_a_rebuild_hint() {
     // and stored window features; 3: f32 orientation images (the layouts
     // of versions 2 and 3 are made here by hand: version 2's `features`
     // table and `reference` images, version 3's 12·M² bytes orientation
-    // blobs); 4: the layout of 5, orientation of the uncompressed
-    // gradient magnitude.
+    // blobs); 4: the layout of 6, orientation of the uncompressed
+    // gradient magnitude; 5: the layout of 6, the pair not normalised and
+    // the magnitude channel kept.
     let (_, base) = small_base(9);
     assert!(base.params.uses_orientation());
-    for version in ["1", "2", "3", "4"] {
+    for version in ["1", "2", "3", "4", "5"] {
         let path = temp_dir(&format!("schema{version}")).join("b.tnav");
         base.write(&path).unwrap();
-        let layout = if version == "4" {
+        let layout = if version == "4" || version == "5" {
             ""
         } else if version == "3" {
             "UPDATE images SET data = zeroblob(12 * width * width) WHERE kind = 'orientation';"
@@ -244,7 +245,7 @@ fn bases_of_older_schemas_are_refused_with_a_rebuild_hint() {
             "{text}"
         );
     }
-    assert_eq!(SCHEMA_VERSION, 5);
+    assert_eq!(SCHEMA_VERSION, 6);
 }
 
 #[test]

@@ -211,8 +211,8 @@ mod tests {
         for (y, x) in [(0, 0), (3, 5), (7, 7)] {
             let r = block(&ch[0], x, y);
             assert_eq!(o.get(x, y), 0.0, "the first channel is zero");
-            for c in 1..3 {
-                let want = block(&ch[c], x, y) / (r + delta);
+            for (c, chan) in ch.iter().enumerate().skip(1) {
+                let want = block(chan, x, y) / (r + delta);
                 let got = o.get(x, c * 8 + y);
                 assert!(
                     (got - want).abs() <= 1e-6 * (1.0 + want.abs()),
