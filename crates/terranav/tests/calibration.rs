@@ -25,11 +25,12 @@ fn recognizer() -> (terranav::io::map::Map, Recognizer) {
 #[test]
 fn the_calibrated_threshold_reproduces_its_false_fix_rate_on_fresh_decoys() {
     let (map, rec) = recognizer();
-    // A rate the decoys can resolve (≥ 10 of 200 accepted), no floor: the
-    // threshold is the decoys' own.
+    // A rate the decoys can resolve (8 of 200 accepted; 15 of them pass
+    // the consistency check at 282c63b, the others are never accepted), no
+    // floor: the threshold is the decoys' own.
     let config = CalibrationConfig {
         decoys: 200,
-        false_fix_rate: 0.1,
+        false_fix_rate: 0.04,
         floor: 0.0,
         seed: 1,
     };
@@ -37,8 +38,8 @@ fn the_calibrated_threshold_reproduces_its_false_fix_rate_on_fresh_decoys() {
     assert_eq!(c.decoys(), 200);
     assert_eq!(c.threshold, c.decoy_threshold);
     let k = c.accepted_at(c.threshold);
-    assert!(k <= 20, "{k} of 200 decoys accepted at a 10 % rate");
-    // Not a degenerate threshold: a little lower accepts more than 20.
+    assert!(k <= 8, "{k} of 200 decoys accepted at a 4 % rate");
+    // Not a degenerate threshold: a little lower accepts more.
     assert!(
         c.accepted_at(c.threshold - 0.02) > k,
         "threshold {} is not at the decoys' tail",
@@ -71,7 +72,7 @@ fn the_calibrated_threshold_reproduces_its_false_fix_rate_on_fresh_decoys() {
     let (lo2, hi2) = clopper_pearson(k2, fresh.decoys(), 0.05);
     assert!(
         (lo2..=hi2).contains(&config.false_fix_rate),
-        "stated 10 % outside the fresh interval {lo2}–{hi2}"
+        "stated 4 % outside the fresh interval {lo2}–{hi2}"
     );
 }
 
