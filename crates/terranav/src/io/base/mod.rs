@@ -97,8 +97,7 @@ pub use params::{
     DEFAULT_REPRESENTATIONS, ReferenceSource, SourceKind,
 };
 pub use profile::{
-    GLOBAL_EPSILON, Profile, adequacy_config, assess_checkpoint, assess_checkpoint_with,
-    global_profile,
+    Profile, adequacy_config, assess_checkpoint, assess_checkpoint_with, global_profile,
 };
 pub use store::fnv1a64;
 

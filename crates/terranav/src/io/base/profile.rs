@@ -130,25 +130,9 @@ pub fn assess_checkpoint_with(
     }
 }
 
-/// ε of eq. (6) for a base's global weights ([`global_profile`]), in
-/// place of [`crate::adequacy::DEFAULT_EPSILON`] (1e-9).
-///
-/// The mean Φ of a member that failed no discrimination trial of any
-/// checkpoint's family is exactly 0, and with ε = 1e-9 that member takes
-/// all the weight from one whose mean Φ is a few thousandths — less than
-/// one failure's share at one checkpoint. On the Rotterdam ms visible grey
-/// base FT-O took all of it at 282c63b (AM-O, at 0.03, none), and the
-/// ensemble's κ became FT-O's alone: 84.0 % of ms blue frames accepted,
-/// where AM and AM-O alone accept 99.4 and 99.2 %. At ε = 1e-3, 500
-/// trials: the same top-1 in seven conditions, more accepted in five (ms
-/// blue 84.0 → 90.0 %, Rotterdam red 39.4 → 44.4 %), fewer in one (Landsat
-/// near-infrared 8.1 → 7.2 %) (docs/recognition.md, "ε of the global
-/// weights").
-pub const GLOBAL_EPSILON: f64 = 1e-3;
-
 /// The global profile of a base: w = eq. (6) of the mean Φ_k over the
-/// assessed checkpoint profiles (as `terranav identify`'s global weights,
-/// but with ε = [`GLOBAL_EPSILON`]); equal weights when none is assessed.
+/// assessed checkpoint profiles (as `terranav identify`'s global weights);
+/// equal weights when none is assessed.
 pub fn global_profile(params: &BaseParams, profiles: &[Profile]) -> Profile {
     let members = params.members();
     let assessed: Vec<&PerMember<Option<f64>>> = profiles
@@ -169,7 +153,7 @@ pub fn global_profile(params: &BaseParams, profiles: &[Profile]) -> Profile {
                 / assessed.len() as f64
         })
         .collect();
-    let Ok(w) = crate::adequacy::weights(&mean, GLOBAL_EPSILON) else {
+    let Ok(w) = crate::adequacy::weights(&mean, crate::adequacy::DEFAULT_EPSILON) else {
         return Profile::equal(&members);
     };
     let selected = crate::adequacy::select(&mean).map(|k| members[k]);
