@@ -94,8 +94,9 @@ pub fn orientation_image(twice: &GrayImage) -> Result<GrayImage> {
 
 /// δ of [`normalize_pair`] in units of the image's mean magnitude.
 ///
-/// Measured (500 trials, seed 1, AM-O's top-1; docs/recognition.md, "The
-/// orientation pair normalised"): δ = 0.25, 1, 2, 4 mean magnitudes gave
+/// Measured (500 trials, seed 1, AM-O's top-1; docs/recognition.md,
+/// "Near-infrared frames against a visible grey, and the orientation pair
+/// normalised"): δ = 0.25, 1, 2, 4 mean magnitudes gave
 /// near-infrared frames on the 1 m Rotterdam visible grey 89.8, 89.2, 88.2,
 /// 87.0 % (80.0 % with r kept as a channel) and red frames on the
 /// panchromatic base 98.4, 99.2, 99.4, 99.8 % (99.6 %): a small δ
